@@ -1,0 +1,1 @@
+"""The physical platform: parameters, the nominal design model and the MuJoCo plant builder."""

@@ -1,0 +1,192 @@
+"""Load a scenario file, apply ``--set key.path=value`` overrides, validate, and explain errors.
+
+Errors are :class:`mjbench.errors.MjbenchInputError` with one line each naming the file,
+the key path and what is allowed; the CLI prints them and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any, Iterable
+
+import pydantic
+import yaml
+
+from mjbench.errors import MjbenchInputError
+from mjbench.scenario.schema import Scenario
+from mjbench.scenario.yaml_io import parse_yaml
+
+MAX_SCENARIO_BYTES = 1_000_000
+
+
+def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
+    """Read, override and validate a scenario file.
+
+    Args:
+        path: the YAML file.
+        overrides: ``"key.path=value"`` strings; the value is parsed as YAML (never evaluated).
+            List items are addressed by index (``platform.carts.0.mass_kg``) or, for carts,
+            by name (``platform.carts.agent1.mass_kg``).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise MjbenchInputError(f"{path}: scenario file not found; give the path to a .yaml file (see scenarios/)")
+    if not path.is_file():
+        raise MjbenchInputError(f"{path}: is not a file; give the path to a scenario .yaml file")
+    if path.stat().st_size > MAX_SCENARIO_BYTES:
+        raise MjbenchInputError(f"{path}: file is larger than {MAX_SCENARIO_BYTES} bytes; is it a scenario?")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise MjbenchInputError(f"{path}: is not UTF-8 text; a scenario is a YAML text file") from None
+    return load_scenario_text(text, source=str(path), overrides=overrides)
+
+
+def load_scenario_text(text: str, *, source: str = "<scenario>", overrides: Iterable[str] = ()) -> Scenario:
+    """Validate a scenario given as YAML text; ``source`` names it in error messages."""
+    try:
+        document = parse_yaml(text)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise MjbenchInputError(f"{source}: malformed YAML{where}: {problem}") from None
+    if document is None:
+        document = {}
+    if not isinstance(document, dict):
+        raise MjbenchInputError(
+            f"{source}: a scenario must be a mapping of keys (name, duration, platform, ...), "
+            f"got a {type(document).__name__}"
+        )
+    document = apply_overrides(document, overrides, source=source)
+    return validate_document(document, source=source)
+
+
+def validate_document(document: dict, *, source: str) -> Scenario:
+    """Validate a parsed document into a frozen :class:`Scenario`."""
+    try:
+        return Scenario.model_validate(document)
+    except pydantic.ValidationError as error:
+        raise MjbenchInputError(format_validation_error(error, source)) from None
+
+
+def format_validation_error(error: pydantic.ValidationError, source: str) -> str:
+    """One line per problem: ``source: key.path: message (got value)``."""
+    lines = []
+    items = error.errors(include_url=False)
+    locations = [tuple(p for p in item["loc"] if not _is_union_tag(p)) for item in items]
+    for item, loc in zip(items, locations):
+        kind = item["type"]
+        if kind == "too_short" and any(len(other) > len(loc) and other[: len(loc)] == loc for other in locations):
+            continue  # a list emptied by its items' own errors: those errors say it better
+        location = ".".join(str(part) for part in loc) or "(top level)"
+        if kind == "extra_forbidden":
+            allowed = _allowed_keys(loc[:-1])
+            message = "unknown key" + (f"; allowed here: {', '.join(allowed)}" if allowed else "")
+        elif kind == "missing":
+            message = "required key is missing"
+        else:
+            message = item["msg"]
+            if message.startswith("Value error, "):
+                message = message[len("Value error, ") :]
+            if kind != "value_error" and "input" in item and not isinstance(item["input"], (dict, list)):
+                message += f" (got {item['input']!r})"
+        lines.append(f"{source}: {location}: {message}")
+    unique = list(dict.fromkeys(lines))
+    if len(unique) > 8:
+        unique = unique[:8] + [f"{source}: ... and {len(unique) - 8} more problems"]
+    return "\n".join(unique)
+
+
+def _allowed_keys(loc: tuple) -> list[str]:
+    """The field names of the model at ``loc`` in the Scenario schema (best effort)."""
+    model: Any = Scenario
+    for part in loc:
+        if isinstance(part, int) or model is None:
+            continue
+        field = model.model_fields.get(part) if hasattr(model, "model_fields") else None
+        if field is None:
+            return []
+        model = _model_in(field.annotation)
+    return list(model.model_fields) if model is not None and hasattr(model, "model_fields") else []
+
+
+def _model_in(annotation: Any) -> Any:
+    import typing
+
+    if isinstance(annotation, type) and issubclass(annotation, pydantic.BaseModel):
+        return annotation
+    for arg in typing.get_args(annotation):
+        found = _model_in(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _is_union_tag(part: Any) -> bool:
+    # pydantic puts the union member's type in the location (e.g. 'literal[...]', 'PendulumConfig')
+    return isinstance(part, str) and (part.startswith("literal[") or part[:1].isupper())
+
+
+def apply_overrides(document: dict, overrides: Iterable[str], *, source: str) -> dict:
+    """Return a copy of ``document`` with each ``key.path=value`` applied (value parsed as YAML)."""
+    result = copy.deepcopy(document)
+    for override in overrides:
+        if "=" not in override:
+            raise MjbenchInputError(f"--set {override!r}: expected key.path=value, e.g. --set duration=20")
+        key_path, raw_value = override.split("=", 1)
+        keys = [k for k in key_path.strip().split(".")]
+        if not key_path.strip() or any(not k for k in keys):
+            raise MjbenchInputError(f"--set {override!r}: empty key in path; write it like platform.motor.resistance_ohm")
+        try:
+            value = parse_yaml(raw_value)
+        except yaml.YAMLError:
+            raise MjbenchInputError(f"--set {override!r}: the value is not valid YAML") from None
+        _set_path(result, keys, value, override=override)
+    return result
+
+
+def _set_path(node: Any, keys: list[str], value: Any, *, override: str) -> None:
+    for depth, key in enumerate(keys):
+        last = depth == len(keys) - 1
+        where = ".".join(keys[: depth + 1])
+        if isinstance(node, dict):
+            if last:
+                node[key] = value
+                return
+            if key not in node:
+                if key == "carts" and where == "platform.carts":
+                    node[key] = [dict(c) for c in _default_cart_documents()]
+                else:
+                    node[key] = {}
+            node = node[key]
+        elif isinstance(node, list):
+            index = _list_index(node, key)
+            if index is None:
+                raise MjbenchInputError(
+                    f"--set {override!r}: {where}: no list item {key!r}; use an index 0..{len(node) - 1}"
+                    + (" or a cart name" if any(isinstance(i, dict) and "name" in i for i in node) else "")
+                )
+            if last:
+                node[index] = value
+                return
+            node = node[index]
+        else:
+            raise MjbenchInputError(
+                f"--set {override!r}: {'.'.join(keys[:depth])} is a value, not a section; it has no key {key!r}"
+            )
+
+
+def _list_index(items: list, key: str) -> int | None:
+    if key.isdigit():
+        index = int(key)
+        return index if index < len(items) else None
+    for index, item in enumerate(items):
+        if isinstance(item, dict) and item.get("name") == key:
+            return index
+    return None
+
+
+def _default_cart_documents() -> list[dict]:
+    return [c.model_dump(mode="json") for c in Scenario().platform.carts]

@@ -1,0 +1,277 @@
+"""The scenario schema: frozen pydantic models with unknown keys forbidden.
+
+Every physical quantity carries its unit in its name. A scenario describes the
+platform (carts, pendulums, track), the unmodeled uncertainty of the true plant
+(friction, cable; per cart), the sensors and the timesteps. ``Scenario.nominal()``
+returns the same scenario with every unmodeled effect switched off: the plant of
+thesis eq. 2.22-2.24.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from mjbench.platform import parameters as P
+
+PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+NonNegativeFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class Strict(BaseModel):
+    """Base: unknown keys are errors, values are immutable, numbers are not parsed from strings."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class MotorConfig(Strict):
+    """DC motor and transmission (Table 2.3). Same for every cart unless a cart overrides it."""
+
+    gear_ratio: PositiveFloat = P.MotorParameters.gear_ratio
+    gearbox_efficiency: Annotated[float, Field(gt=0.0, le=1.0)] = P.MotorParameters.gearbox_efficiency
+    motor_efficiency: Annotated[float, Field(gt=0.0, le=1.0)] = P.MotorParameters.motor_efficiency
+    torque_constant_nm_per_a: PositiveFloat = P.MotorParameters.torque_constant_nm_per_a
+    back_emf_constant_v_s_per_rad: PositiveFloat = P.MotorParameters.back_emf_constant_v_s_per_rad
+    resistance_ohm: PositiveFloat = P.MotorParameters.resistance_ohm
+    pinion_radius_m: Annotated[float, Field(gt=0.0, le=0.1)] = P.MotorParameters.pinion_radius_m
+    rotor_inertia_kg_m2: NonNegativeFloat = P.MotorParameters.rotor_inertia_kg_m2
+    voltage_limit_v: Annotated[float, Field(gt=0.0, le=1000.0)] = P.MotorParameters.voltage_limit_v
+
+    def parameters(self) -> P.MotorParameters:
+        return P.MotorParameters(**self.model_dump())
+
+
+class PendulumConfig(Strict):
+    """A custom pendulum (uniform rod). The named ones are ``long`` and ``medium`` (Table 2.3)."""
+
+    mass_kg: Annotated[float, Field(gt=0.0, le=100.0)]
+    length_m: Annotated[float, Field(gt=0.0, le=5.0)]
+    inertia_about_com_kg_m2: PositiveFloat
+    pivot_damping_n_m_s_per_rad: NonNegativeFloat = 0.0024
+
+
+class FrictionConfig(Strict):
+    """Cart-side Coulomb + stick-slip friction, simulated with dcmotor's LuGre model.
+
+    Steady sliding at speed v gives the Stribeck curve
+    F(v) = sign(v) [F_c + (F_s - F_c) exp(-(v / v_s)^2)] (the viscous part is B_eq).
+    ``bristle_damping_n_s_per_m`` None means critical damping for 1 kg, 2 sqrt(sigma_0 * 1 kg).
+    """
+
+    coulomb_n: NonNegativeFloat = 1.0
+    static_n: NonNegativeFloat = 1.4
+    stribeck_velocity_m_s: Annotated[float, Field(gt=0.0, le=10.0)] = 0.01
+    bristle_stiffness_n_per_m: Annotated[float, Field(gt=0.0, le=1e8)] = 1e5
+    bristle_damping_n_s_per_m: NonNegativeFloat | None = None
+
+    @model_validator(mode="after")
+    def _static_not_below_coulomb(self) -> "FrictionConfig":
+        if self.static_n < self.coulomb_n:
+            raise ValueError(
+                f"static_n ({self.static_n}) must be >= coulomb_n ({self.coulomb_n}): "
+                "static friction is the breakaway force, at least the kinetic one"
+            )
+        return self
+
+    @property
+    def bristle_damping(self) -> float:
+        if self.bristle_damping_n_s_per_m is not None:
+            return self.bristle_damping_n_s_per_m
+        return 2.0 * math.sqrt(self.bristle_stiffness_n_per_m * 1.0)
+
+    @property
+    def enabled(self) -> bool:
+        return self.static_n > 0.0 or self.coulomb_n > 0.0
+
+
+class CableConfig(Strict):
+    """The umbilical cable: restoring spring to a neutral point plus viscous and dry drag.
+
+    Force on the cart: F = -k (x - x_n) - b xdot - (dry friction up to ``dry_friction_n``),
+    with x the cart position on the track and x_n = ``neutral_position_m`` (track coordinates).
+    """
+
+    stiffness_n_per_m: NonNegativeFloat = 0.5
+    damping_n_s_per_m: NonNegativeFloat = 0.2
+    dry_friction_n: NonNegativeFloat = 0.1
+    neutral_position_m: Annotated[float, Field(ge=-5.0, le=5.0)] = 0.0
+
+    @property
+    def enabled(self) -> bool:
+        return self.stiffness_n_per_m > 0 or self.damping_n_s_per_m > 0 or self.dry_friction_n > 0
+
+
+class CartUncertainty(Strict):
+    """Per-cart override of the uncertainty defaults (heterogeneous carts)."""
+
+    friction: FrictionConfig | None = None
+    cable: CableConfig | None = None
+
+
+class UncertaintyConfig(Strict):
+    """Unmodeled effects of the true plant. ``enabled: false`` leaves the nominal plant."""
+
+    enabled: bool = True
+    friction: FrictionConfig = FrictionConfig()
+    cable: CableConfig = CableConfig()
+    carts: dict[str, CartUncertainty] = {}
+
+    def friction_for(self, cart: str) -> FrictionConfig | None:
+        if not self.enabled:
+            return None
+        override = self.carts.get(cart)
+        chosen = override.friction if override and override.friction is not None else self.friction
+        return chosen if chosen.enabled else None
+
+    def cable_for(self, cart: str) -> CableConfig | None:
+        if not self.enabled:
+            return None
+        override = self.carts.get(cart)
+        chosen = override.cable if override and override.cable is not None else self.cable
+        return chosen if chosen.enabled else None
+
+
+class CartConfig(Strict):
+    """One cart on the track, with its pendulum (``long``, ``medium``, a custom one, or ``none``)."""
+
+    name: Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")]
+    position_m: FiniteFloat
+    pendulum: Literal["long", "medium", "none"] | PendulumConfig = "none"
+    mass_kg: Annotated[float, Field(gt=0.0, le=100.0)] = P.CartParameters.mass_kg
+    viscous_damping_n_s_per_m: NonNegativeFloat = P.CartParameters.viscous_damping_n_s_per_m
+    length_m: Annotated[float, Field(gt=0.0, le=1.0)] = P.CartParameters.length_m
+    initial_angle_rad: Annotated[float, Field(ge=-math.pi, le=math.pi)] = 0.0
+
+    @field_validator("pendulum", mode="before")
+    @classmethod
+    def _known_pendulum(cls, value):
+        if isinstance(value, str) and value not in ("long", "medium", "none"):
+            raise ValueError(
+                f"unknown pendulum {value!r}: use 'long', 'medium', 'none', or a mapping with "
+                "mass_kg, length_m, inertia_about_com_kg_m2"
+            )
+        return value
+
+    def cart_parameters(self) -> P.CartParameters:
+        return P.CartParameters(
+            mass_kg=self.mass_kg, viscous_damping_n_s_per_m=self.viscous_damping_n_s_per_m, length_m=self.length_m
+        )
+
+    def pendulum_parameters(self) -> P.PendulumParameters | None:
+        if self.pendulum == "none":
+            return None
+        if isinstance(self.pendulum, str):
+            return P.PENDULUMS[self.pendulum]
+        return P.PendulumParameters(name=f"{self.name}_pendulum", **self.pendulum.model_dump())
+
+
+def _default_carts() -> tuple[CartConfig, ...]:
+    return (
+        CartConfig(name="agent1", position_m=-0.30, pendulum="long"),
+        CartConfig(name="agent2", position_m=0.0, pendulum="none"),
+        CartConfig(name="agent3", position_m=0.30, pendulum="medium"),
+    )
+
+
+class PlatformConfig(Strict):
+    """The track and the carts on it (thesis Sec. 2.5, Fig. 2.2)."""
+
+    track_length_m: Annotated[float, Field(gt=0.0, le=100.0)] = P.TRACK_LENGTH_M
+    motor: MotorConfig = MotorConfig()
+    carts: tuple[CartConfig, ...] = Field(default_factory=_default_carts, min_length=1, max_length=256, strict=False)
+
+    @model_validator(mode="after")
+    def _carts_fit_on_track(self) -> "PlatformConfig":
+        names = [c.name for c in self.carts]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ValueError(f"cart names must be unique, repeated: {duplicates}")
+        half = 0.5 * self.track_length_m
+        ordered = sorted(self.carts, key=lambda c: c.position_m)
+        for cart in ordered:
+            if abs(cart.position_m) + 0.5 * cart.length_m > half:
+                raise ValueError(
+                    f"cart {cart.name!r} at position_m={cart.position_m} does not fit between the end stops "
+                    f"at +/-{half} m (cart length {cart.length_m} m)"
+                )
+        for left, right in zip(ordered, ordered[1:]):
+            gap = right.position_m - left.position_m - 0.5 * (left.length_m + right.length_m)
+            if gap < 0.0:
+                raise ValueError(
+                    f"carts {left.name!r} and {right.name!r} overlap (positions {left.position_m} and "
+                    f"{right.position_m} m, lengths {left.length_m} and {right.length_m} m): space them further apart"
+                )
+        return self
+
+
+class SensorConfig(Strict):
+    """Encoders and velocity estimation as on the hardware (REFERENCE.md Sec. 1).
+
+    ``ideal: true`` (as in the nominal plant) passes exact positions and velocities.
+    Velocities are otherwise estimated from the quantized positions by the derivative
+    filter H(s) = w_c s / (s + w_c), w_c = 2 pi ``velocity_filter_cutoff_hz``.
+    """
+
+    ideal: bool = False
+    cart_encoder_m_per_count: PositiveFloat = P.CART_ENCODER_M_PER_COUNT
+    pendulum_encoder_rad_per_count: PositiveFloat = P.PENDULUM_ENCODER_RAD_PER_COUNT
+    velocity_filter_cutoff_hz: Annotated[float, Field(gt=0.0, le=1e5)] = 50.0
+
+
+class PhysicsConfig(Strict):
+    """MuJoCo options. The control period must be a whole multiple of the physics timestep."""
+
+    timestep_s: Annotated[float, Field(gt=0.0, le=0.01)] = 0.001
+    integrator: Literal["implicitfast", "Euler", "implicit", "RK4"] = "implicitfast"
+    gravity_m_s2: Annotated[float, Field(ge=0.0, le=100.0)] = P.GRAVITY_M_S2
+
+
+class ControlTiming(Strict):
+    """When the controller runs: every ``period_s`` seconds of simulation time."""
+
+    period_s: Annotated[float, Field(gt=0.0, le=1.0)] = 0.001
+
+
+class Scenario(Strict):
+    """A complete mjbench scenario."""
+
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")] = "scenario"
+    description: str = ""
+    duration: Annotated[float, Field(gt=0.0, le=1e6)] = 10.0
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+    physics: PhysicsConfig = PhysicsConfig()
+    control: ControlTiming = ControlTiming()
+    platform: PlatformConfig = PlatformConfig()
+    uncertainty: UncertaintyConfig = UncertaintyConfig()
+    sensors: SensorConfig = SensorConfig()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Scenario":
+        ratio = self.control.period_s / self.physics.timestep_s
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise ValueError(
+                f"control.period_s ({self.control.period_s}) must be a whole multiple of physics.timestep_s "
+                f"({self.physics.timestep_s}); got ratio {ratio:.6g}"
+            )
+        names = {c.name for c in self.platform.carts}
+        unknown = sorted(set(self.uncertainty.carts) - names)
+        if unknown:
+            raise ValueError(f"uncertainty.carts names unknown carts {unknown}; the carts are {sorted(names)}")
+        return self
+
+    @property
+    def control_substeps(self) -> int:
+        """Physics steps per control period (a whole number, checked at load)."""
+        return int(round(self.control.period_s / self.physics.timestep_s))
+
+    def nominal(self) -> "Scenario":
+        """The same scenario with every unmodeled effect off: the plant of eq. 2.22-2.24."""
+        return self.model_copy(
+            update={
+                "uncertainty": self.uncertainty.model_copy(update={"enabled": False}),
+                "sensors": self.sensors.model_copy(update={"ideal": True}),
+            }
+        )
