@@ -112,6 +112,12 @@ class Plant:
         mujoco.mj_forward(self.model, data)
 
     def to_xml(self) -> str:
+        """The plant as one flat MJCF document that reloads to a bit-identical model.
+
+        Saved with ``compiler.savecompiled = False``: MuJoCo then writes every value at full
+        precision (the compiled form rounds to 6 digits, which changes trajectories at 1e-8).
+        """
+        self.spec.compiler.savecompiled = False
         return self.spec.to_xml()
 
 
@@ -145,6 +151,7 @@ def build_spec(scenario: Scenario) -> mujoco.MjSpec:
     motor = scenario.platform.motor.parameters()
     for cart in scenario.platform.carts:
         cart_spec = mujoco.MjSpec.from_file(str(folder / "cart.xml"))
+        cart_spec.default.name = "cart"
         _configure_cart(
             cart_spec,
             cart,
@@ -157,6 +164,7 @@ def build_spec(scenario: Scenario) -> mujoco.MjSpec:
         if pendulum is not None:
             pendulum_spec = mujoco.MjSpec.from_file(str(folder / "pendulum.xml"))
             _configure_pendulum(pendulum_spec, pendulum)
+            pendulum_spec.default.name = "pendulum"  # distinct from the cart's "main" class after prefixing
             track.attach(pendulum_spec, site=track.site(f"{cart.name}/pivot"), prefix=f"{cart.name}/")
         cable = scenario.uncertainty.cable_for(cart.name)
         if cable is not None:

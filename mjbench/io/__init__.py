@@ -1,0 +1,1 @@
+"""Files written by mjbench: atomic writes, logs, figures, clips."""

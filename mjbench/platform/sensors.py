@@ -1,0 +1,59 @@
+"""Sensors as on the IP02 hardware: quantized encoders and derivative-filter velocities.
+
+The controller never reads MuJoCo's exact state. Each control period it receives, per cart,
+
+* the cart position from an encoder with resolution ``cart_encoder_m_per_count``
+  (22.7485 um/count) and the pendulum angle from one with 2 pi / 4096 rad/count; a reading
+  is the nearest whole count times the resolution, relative to the zero at start-up;
+* velocities from the derivative filter H(s) = w_c s / (s + w_c) applied to the quantized
+  positions, discretized with the bilinear (Tustin) rule at the control period T:
+
+      v[k] = a v[k-1] + b (p[k] - p[k-1]),  a = (2 - w_c T) / (2 + w_c T),  b = 2 w_c / (2 + w_c T).
+
+With ``ideal: true`` (the nominal plant) the exact positions and velocities pass through.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def quantize(value: np.ndarray | float, resolution: float) -> np.ndarray:
+    """The encoder reading: nearest whole count of ``resolution`` (same unit as ``value``)."""
+    return np.floor(np.asarray(value, dtype=float) / resolution + 0.5) * resolution
+
+
+class DerivativeFilter:
+    """Bilinear discretization of H(s) = w_c s / (s + w_c) acting on a vector of positions.
+
+    Args:
+        cutoff_hz: corner frequency f_c (Hz), w_c = 2 pi f_c.
+        period_s: sample period T (s).
+        size: number of channels filtered in parallel.
+    """
+
+    def __init__(self, cutoff_hz: float, period_s: float, size: int):
+        wc = 2.0 * math.pi * cutoff_hz
+        self.a = (2.0 - wc * period_s) / (2.0 + wc * period_s)
+        self.b = 2.0 * wc / (2.0 + wc * period_s)
+        self._previous_input = np.zeros(size)
+        self._output = np.zeros(size)
+
+    def reset(self, initial_input: np.ndarray) -> None:
+        """Start at rest on ``initial_input`` (no derivative kick at the first sample)."""
+        self._previous_input = np.array(initial_input, dtype=float)
+        self._output = np.zeros_like(self._previous_input)
+
+    def update(self, position: np.ndarray) -> np.ndarray:
+        """Feed one sample; return the velocity estimate (unit of ``position`` per second)."""
+        position = np.asarray(position, dtype=float)
+        self._output = self.a * self._output + self.b * (position - self._previous_input)
+        self._previous_input = position.copy()
+        return self._output.copy()
+
+    def frequency_response(self, frequency_hz: float, period_s: float) -> complex:
+        """H(e^{j w T}) of the discrete filter, for tests and documentation."""
+        z = complex(math.cos(2 * math.pi * frequency_hz * period_s), math.sin(2 * math.pi * frequency_hz * period_s))
+        return self.b * (z - 1.0) / (z - self.a)

@@ -1,0 +1,58 @@
+"""Encoder quantization and the derivative filter (mjbench/platform/sensors.py)."""
+
+import math
+
+import numpy as np
+from hypothesis import given, strategies as st
+
+from mjbench.platform.parameters import CART_ENCODER_M_PER_COUNT, PENDULUM_ENCODER_RAD_PER_COUNT
+from mjbench.platform.sensors import DerivativeFilter, quantize
+
+
+@given(st.floats(min_value=-1.0, max_value=1.0, allow_nan=False))
+def test_quantized_reading_is_a_whole_count_within_half_a_count(x):
+    reading = float(quantize(x, CART_ENCODER_M_PER_COUNT))
+    counts = reading / CART_ENCODER_M_PER_COUNT
+    assert abs(counts - round(counts)) < 1e-6
+    assert abs(reading - x) <= 0.5 * CART_ENCODER_M_PER_COUNT + 1e-15
+
+
+def test_pendulum_encoder_has_4096_counts_per_revolution():
+    assert quantize(2 * math.pi, PENDULUM_ENCODER_RAD_PER_COUNT) / PENDULUM_ENCODER_RAD_PER_COUNT == 4096
+    # below half a count the reading is zero: small pendulum motions are invisible
+    assert quantize(0.49 * PENDULUM_ENCODER_RAD_PER_COUNT, PENDULUM_ENCODER_RAD_PER_COUNT) == 0.0
+
+
+def test_filter_recovers_the_slope_of_a_ramp():
+    period = 1e-3
+    f = DerivativeFilter(cutoff_hz=50.0, period_s=period, size=1)
+    f.reset(np.zeros(1))
+    slope = 0.37
+    for k in range(1, 400):
+        v = f.update(np.array([slope * k * period]))
+    assert abs(v[0] - slope) < 1e-9
+
+
+def test_filter_frequency_response_matches_the_bilinear_closed_form():
+    """Simulated steady-state gain at 5 Hz equals |H(e^{jwT})| of the Tustin filter, and is close to
+    the continuous w_c w / sqrt(w^2 + w_c^2) well below the Nyquist rate."""
+    period, cutoff, f_in = 1e-3, 50.0, 5.0
+    f = DerivativeFilter(cutoff_hz=cutoff, period_s=period, size=1)
+    f.reset(np.zeros(1))
+    t = np.arange(0, 4.0, period)
+    out = np.array([f.update(np.array([math.sin(2 * math.pi * f_in * tk)]))[0] for tk in t])
+    steady = out[t > 2.0]
+    measured_gain = (steady.max() - steady.min()) / 2
+    discrete = abs(f.frequency_response(f_in, period))
+    w, wc = 2 * math.pi * f_in, 2 * math.pi * cutoff
+    continuous = wc * w / math.hypot(w, wc)
+    assert abs(measured_gain - discrete) / discrete < 2e-3
+    assert abs(discrete - continuous) / continuous < 5e-3
+
+
+def test_filter_channels_are_independent():
+    f = DerivativeFilter(cutoff_hz=20.0, period_s=1e-3, size=2)
+    f.reset(np.zeros(2))
+    for k in range(1, 100):
+        v = f.update(np.array([0.1 * k * 1e-3, 0.0]))
+    assert v[1] == 0.0 and v[0] > 0.05
