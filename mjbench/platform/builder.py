@@ -35,6 +35,7 @@ from mjbench.scenario.schema import CableConfig, CartConfig, FrictionConfig, Sce
 
 STOP_HALF_THICKNESS_M = 0.01
 CART_BODY_HALF_HEIGHT_M = 0.035
+CABLE_DRY_FRICTION_SOLIMP = [0.9999, 0.9999, 0.001, 0.5, 2.0]
 
 
 def models_dir() -> Path:
@@ -254,6 +255,10 @@ def _add_cable(spec: mujoco.MjSpec, cart: CartConfig, cable: CableConfig) -> Non
     tendon.stiffness = [cable.stiffness_n_per_m, 0.0, 0.0]
     tendon.damping = [cable.damping_n_s_per_m, 0.0, 0.0]
     tendon.frictionloss = cable.dry_friction_n
+    # MuJoCo's frictionloss is a soft constraint: below the limit it is a stiff damper, not
+    # stiction (with the default solimp d0 = 0.9 a 0.05 N pull creeps at 8e-5 m/s, 7 encoder
+    # counts in 2 s). Impedance near 1 makes the dry drag hold (creep ~1e-7 m/s).
+    tendon.solimp_friction = CABLE_DRY_FRICTION_SOLIMP
     rest = cable.neutral_position_m - cart.position_m
     tendon.springlength = [rest, rest]
 
