@@ -12,19 +12,20 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from mjbench.platform import parameters as P
 
-PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNegativeFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-
-
-class Strict(BaseModel):
-    """Base: unknown keys are errors, values are immutable, numbers are not parsed from strings."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+from mjbench.scenario.control_schema import (
+    AdaptationConfig,
+    AnalysisConfig,
+    ControllerConfig,
+    DesignCheckConfig,
+    GraphConfig,
+    LeaderConfig,
+    OutputConfig,
+)
+from mjbench.scenario.schema_base import FiniteFloat, NonNegativeFloat, PositiveFloat, Strict
 
 
 class MotorConfig(Strict):
@@ -240,13 +241,20 @@ class Scenario(Strict):
 
     name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")] = "scenario"
     description: str = ""
-    duration: Annotated[float, Field(gt=0.0, le=1e6)] = 10.0
+    duration: Annotated[float, Field(gt=0.0, le=1e6)] = 500.0
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
     physics: PhysicsConfig = PhysicsConfig()
     control: ControlTiming = ControlTiming()
     platform: PlatformConfig = PlatformConfig()
     uncertainty: UncertaintyConfig = UncertaintyConfig()
     sensors: SensorConfig = SensorConfig()
+    graph: GraphConfig = GraphConfig()
+    leader: LeaderConfig = LeaderConfig()
+    controller: ControllerConfig = ControllerConfig()
+    adaptation: AdaptationConfig = AdaptationConfig()
+    analysis: AnalysisConfig = AnalysisConfig()
+    design: DesignCheckConfig = DesignCheckConfig()
+    outputs: OutputConfig = OutputConfig()
 
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":
@@ -260,7 +268,31 @@ class Scenario(Strict):
         unknown = sorted(set(self.uncertainty.carts) - names)
         if unknown:
             raise ValueError(f"uncertainty.carts names unknown carts {unknown}; the carts are {sorted(names)}")
+        graph_names = {n for edge in self.graph.edges for n in edge} | set(self.graph.leader_edges)
+        unknown = sorted(graph_names - names)
+        if unknown:
+            raise ValueError(f"graph names unknown agents {unknown}; the carts are {sorted(names)}")
+        unknown = sorted(set(self.controller.agents) - names)
+        if unknown:
+            raise ValueError(f"controller.agents names unknown carts {unknown}; the carts are {sorted(names)}")
+        end = self.analysis.window_end_s if self.analysis.window_end_s is not None else self.duration
+        if not self.analysis.window_start_s < end <= self.duration:
+            raise ValueError(
+                f"analysis window [{self.analysis.window_start_s}, {end}] s must be non-empty and inside "
+                f"[0, duration={self.duration}] s; shorten it or lengthen duration"
+            )
+        if self.outputs.record_period_s < self.control.period_s:
+            raise ValueError(
+                f"outputs.record_period_s ({self.outputs.record_period_s}) must be >= control.period_s "
+                f"({self.control.period_s})"
+            )
         return self
+
+    @property
+    def analysis_window_s(self) -> tuple[float, float]:
+        """The metric window [t0, t1] (s)."""
+        end = self.analysis.window_end_s if self.analysis.window_end_s is not None else self.duration
+        return (self.analysis.window_start_s, end)
 
     @property
     def control_substeps(self) -> int:

@@ -1,0 +1,1 @@
+"""Simulation: the leader, the controller dispatcher at the MuJoCo step, recording and metrics."""

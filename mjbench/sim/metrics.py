@@ -1,0 +1,85 @@
+"""Metrics of a run over the analysis window (the issue's metrics object).
+
+For each agent i over the window [t0, t1] (default: after the 10 s initialisation):
+
+* ``rms_tracking_error_m``    RMS(y_i - y0)   (e_i of Sec. 2.4, against the leader)
+* ``rms_reference_error_m``   RMS(y_i - y_ri) (y~_i of eq. 2.16, against its reference model)
+* ``rms_pendulum_angle_rad``  RMS(theta_i), or None for a bare cart
+* ``max_abs_voltage_v``       max |u_i|
+* ``max_weight_norm``         max ||What_i||_F
+
+y_i is the cart's true displacement from its start (MuJoCo's state, not the encoder reading).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TimeSeries:
+    """Recorded signals, one row per record instant.
+
+    Attributes:
+        time_s: (T,) simulation time (s).
+        agents: agent names, length N.
+        output_m: (T, N) cart displacement y_i (m).
+        reference_output_m: (T, N) reference-model output y_ri (m).
+        leader_output_m: (T,) leader output y0 (m).
+        command_m: (T,) leader command c (m).
+        angle_rad: (T, N) pendulum angle (rad); NaN for bare carts.
+        voltage_v: (T, N) applied motor voltage u_i (V).
+        weight_norm: (T, N) ||What_i|| (Frobenius).
+        adaptation_on: (T,) whether the adaptive augmentation was active.
+    """
+
+    time_s: np.ndarray
+    agents: tuple[str, ...]
+    output_m: np.ndarray
+    reference_output_m: np.ndarray
+    leader_output_m: np.ndarray
+    command_m: np.ndarray
+    angle_rad: np.ndarray
+    voltage_v: np.ndarray
+    weight_norm: np.ndarray
+    adaptation_on: np.ndarray
+
+    def save(self, path) -> None:
+        """Write as a compressed ``.npz`` (arrays by field name)."""
+        np.savez_compressed(
+            path,
+            **{name: getattr(self, name) for name in self.__dataclass_fields__ if name != "agents"},
+            agents=np.array(self.agents),
+        )
+
+    @classmethod
+    def load(cls, path) -> "TimeSeries":
+        with np.load(path) as archive:
+            fields = {name: archive[name] for name in cls.__dataclass_fields__ if name != "agents"}
+            return cls(agents=tuple(str(a) for a in archive["agents"]), **fields)
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+def compute_metrics(series: TimeSeries, window_s: tuple[float, float]) -> dict:
+    """The metrics object ``{"window_s": [t0, t1], "agents": {name: {...}}}``."""
+    t0, t1 = window_s
+    mask = (series.time_s >= t0 - 1e-9) & (series.time_s <= t1 + 1e-9)
+    if not mask.any():
+        raise ValueError(f"no samples in the analysis window [{t0}, {t1}] s")
+    agents = {}
+    for column, name in enumerate(series.agents):
+        y = series.output_m[mask, column]
+        angle = series.angle_rad[mask, column]
+        agents[name] = {
+            "rms_tracking_error_m": _rms(y - series.leader_output_m[mask]),
+            "rms_reference_error_m": _rms(y - series.reference_output_m[mask, column]),
+            "rms_pendulum_angle_rad": None if np.isnan(angle).all() else _rms(angle),
+            "max_abs_voltage_v": float(np.max(np.abs(series.voltage_v[mask, column]))),
+            "max_weight_norm": float(np.max(series.weight_norm[mask, column])),
+        }
+    return {"window_s": [float(t0), float(t1)], "agents": agents}
