@@ -57,3 +57,52 @@ class DerivativeFilter:
         """H(e^{j w T}) of the discrete filter, for tests and documentation."""
         z = complex(math.cos(2 * math.pi * frequency_hz * period_s), math.sin(2 * math.pi * frequency_hz * period_s))
         return self.b * (z - 1.0) / (z - self.a)
+
+
+class CartSensors:
+    """All carts' encoders and velocity filters, read once per control tick.
+
+    ``measure`` returns, per cart, the state vector the controller sees in the design
+    model's order: [x, theta, xdot, thetadot] for a pendulum cart, [x, xdot] for a bare cart.
+
+    Args:
+        carts: the plant's :class:`~mjbench.platform.builder.CartIndex` entries.
+        config: the scenario's :class:`~mjbench.scenario.schema.SensorConfig`.
+        period_s: the control period (s), the filters' sample time.
+    """
+
+    def __init__(self, carts, config, period_s: float):
+        self.ideal = config.ideal
+        position_qpos, velocity_dofs, resolutions, slices = [], [], [], []
+        for cart in carts:
+            start = len(position_qpos)
+            position_qpos.append(cart.slide_qpos)
+            velocity_dofs.append(cart.slide_dof)
+            resolutions.append(config.cart_encoder_m_per_count)
+            if cart.has_pendulum:
+                position_qpos.append(cart.hinge_qpos)
+                velocity_dofs.append(cart.hinge_dof)
+                resolutions.append(config.pendulum_encoder_rad_per_count)
+            slices.append(slice(start, len(position_qpos)))
+        self.position_qpos = np.array(position_qpos)
+        self.velocity_dofs = np.array(velocity_dofs)
+        self.resolutions = np.array(resolutions)
+        self.slices = slices
+        self.filter = DerivativeFilter(config.velocity_filter_cutoff_hz, period_s, len(position_qpos))
+
+    def reset(self, data) -> None:
+        """Zero the encoders' filters at the present positions (called at the start of a run)."""
+        self.filter.reset(self._positions(data))
+
+    def _positions(self, data) -> np.ndarray:
+        exact = data.qpos[self.position_qpos]
+        return exact.copy() if self.ideal else np.floor(exact / self.resolutions + 0.5) * self.resolutions
+
+    def measure(self, data) -> list[np.ndarray]:
+        """One reading per cart (see class docstring); advances the velocity filters once."""
+        positions = self._positions(data)
+        if self.ideal:
+            velocities = data.qvel[self.velocity_dofs].copy()
+        else:
+            velocities = self.filter.update(positions)
+        return [np.concatenate((positions[s], velocities[s])) for s in self.slices]

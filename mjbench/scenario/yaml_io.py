@@ -13,8 +13,21 @@ import yaml
 
 
 class ScenarioYamlLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` plus YAML 1.2 floats (``1e5``, ``-2.5E-3``)."""
+    """``yaml.SafeLoader`` with YAML 1.2 floats (``1e5``) and booleans (only true / false).
 
+    YAML 1.1 reads ``on``, ``off``, ``yes``, ``no`` as booleans, so ``mode: off`` would
+    arrive as False; here they stay strings.
+    """
+
+
+# a class-level copy, so that yaml.SafeLoader itself is not changed
+ScenarioYamlLoader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:bool"]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+ScenarioYamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
+)
 
 ScenarioYamlLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float",

@@ -1,0 +1,136 @@
+"""Run a scenario headless: build the plant, check the design, step with the controllers, measure.
+
+``run_scenario`` is the one entry point; ``compare`` runs the adaptation-off and -on arms
+of one scenario (built from the same document, so they cannot drift apart).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from mjbench.control.from_scenario import communication_graph, design_report, make_agents
+from mjbench.errors import MjbenchInputError
+from mjbench.platform.builder import build_plant
+from mjbench.scenario.schema import Scenario
+from mjbench.sim.callbacks import control_callback
+from mjbench.sim.dispatcher import AdaptationSchedule, NetworkDispatcher
+from mjbench.sim.metrics import TimeSeries, compute_metrics
+from mjbench.sim.recorder import Recorder
+
+
+class SimulationDiverged(RuntimeError):
+    """The plant state became non-finite (MuJoCo instability or a controller blow-up)."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What one run produced.
+
+    Attributes:
+        scenario: the scenario as run.
+        series: the recorded signals.
+        metrics: the metrics object (see :mod:`mjbench.sim.metrics`).
+        design: the design-check report (``NetworkDesignReport.to_dict()``).
+        wall_time_s: wall-clock time of the stepping loop (s).
+        steps: physics steps taken.
+    """
+
+    scenario: Scenario
+    series: TimeSeries
+    metrics: dict
+    design: dict
+    wall_time_s: float
+    steps: int
+    warnings: list = field(default_factory=list)
+
+
+def with_adaptation(scenario: Scenario, mode: str) -> Scenario:
+    """The same scenario with ``adaptation.mode`` replaced."""
+    return scenario.model_copy(update={"adaptation": scenario.adaptation.model_copy(update={"mode": mode})})
+
+
+def check_design(scenario: Scenario) -> dict:
+    """The design report; refuse a scenario that violates a check unless ``design.force``."""
+    report = design_report(scenario)
+    violations = report.violations()
+    if violations and not scenario.design.force:
+        raise MjbenchInputError(
+            f"scenario {scenario.name!r} fails its design checks: " + "; ".join(violations)
+            + " (set design.force: true to run it anyway)"
+        )
+    return report.to_dict()
+
+
+def run_scenario(scenario: Scenario, *, progress: bool | None = None) -> RunResult:
+    """Simulate the scenario for ``duration`` seconds with the controllers at the MuJoCo step."""
+    design = check_design(scenario)
+    plant = build_plant(scenario)
+    graph = communication_graph(scenario)
+    agents = make_agents(scenario)
+    schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
+    dispatcher = NetworkDispatcher(scenario, plant, graph, agents, schedule)
+    data = plant.make_data()
+    dispatcher.start(data)
+    n_steps = int(round(scenario.duration / scenario.physics.timestep_s))
+    n_ticks = n_steps // scenario.control_substeps
+    record_every = max(1, int(round(scenario.outputs.record_period_s / scenario.control.period_s)))
+    recorder = Recorder(plant, dispatcher.names, n_ticks, record_every, data)
+    dispatcher.on_tick = recorder
+    bar = _progress_bar(n_steps, scenario.name, progress)
+    check_every = max(1, int(round(0.1 / scenario.physics.timestep_s)))
+    model = plant.model
+    start = time.perf_counter()
+    with control_callback(dispatcher):
+        for step in range(n_steps):
+            mujoco.mj_step(model, data)
+            if step % check_every == 0:
+                if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
+                    raise SimulationDiverged(f"non-finite plant state at t = {data.time:.3f} s")
+                if bar is not None:
+                    bar.update(check_every)
+    wall = time.perf_counter() - start
+    if bar is not None:
+        bar.close()
+    series = recorder.series()
+    metrics = compute_metrics(series, scenario.analysis_window_s)
+    return RunResult(scenario, series, metrics, design, wall, n_steps)
+
+
+def _progress_bar(total: int, name: str, progress: bool | None):
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=name, unit="step", unit_scale=True, file=sys.stderr, leave=False)
+
+
+ARM_MODES = {"adaptive_off": "off", "adaptive_on": None}
+
+
+def comparison_arms(scenario: Scenario) -> dict[str, Scenario]:
+    """The two arms of :func:`compare`: adaptation off, and on as the scenario says (or from t = 0)."""
+    on_mode = scenario.adaptation.mode if scenario.adaptation.mode in ("on", "switch") else "on"
+    return {"adaptive_off": with_adaptation(scenario, "off"), "adaptive_on": with_adaptation(scenario, on_mode)}
+
+
+def _run_quiet(scenario: Scenario) -> RunResult:
+    return run_scenario(scenario, progress=False)
+
+
+def compare(scenario: Scenario, *, jobs: int = 2, progress: bool | None = None) -> dict[str, RunResult]:
+    """Run both arms (in ``jobs`` processes when > 1) and return their results by arm name."""
+    arms = comparison_arms(scenario)
+    check_design(scenario)  # refuse before starting any process
+    if jobs <= 1:
+        return {name: run_scenario(arm, progress=progress) for name, arm in arms.items()}
+    with ProcessPoolExecutor(max_workers=min(jobs, len(arms))) as pool:
+        futures = {name: pool.submit(_run_quiet, arm) for name, arm in arms.items()}
+        return {name: future.result() for name, future in futures.items()}
