@@ -47,6 +47,64 @@ def command_model(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load(args: argparse.Namespace):
+    from mjbench.scenario import load_scenario
+
+    return load_scenario(args.scenario, args.overrides)
+
+
+def _prepare_out_dir(out: Path) -> Path:
+    if out.exists() and not out.is_dir():
+        raise MjbenchInputError(f"--out {out}: exists and is not a folder; give a folder for the results")
+    return out
+
+
+def command_design(args: argparse.Namespace) -> int:
+    """Print the design checks of a scenario (A_fi Hurwitz, gamma_i, rho(FA), (2.15), Assumptions 4-7)."""
+    from mjbench.control.from_scenario import design_report
+    from mjbench.sim.report import format_design_report
+
+    scenario = _load(args)
+    report = design_report(scenario)
+    print(format_design_report(report.to_dict()))
+    if args.out:
+        import json
+        from mjbench.io.atomic import write_text_atomic
+
+        write_text_atomic(Path(args.out), json.dumps(report.to_dict(), indent=2) + "\n")
+        print(f"wrote {args.out}")
+    return 0 if not report.violations() else 1
+
+
+def command_run(args: argparse.Namespace) -> int:
+    """Run one scenario headless and write metrics.json, design.json, timeseries.npz, scenario.yaml."""
+    from mjbench.sim.report import format_metrics_table, write_run
+    from mjbench.sim.runner import run_scenario
+
+    scenario = _load(args)
+    out = _prepare_out_dir(Path(args.out or f"runs/{scenario.name}"))
+    result = run_scenario(scenario, progress=None)
+    write_run(out, result)
+    print(format_metrics_table({"run": result.metrics}))
+    print(f"{result.steps} steps in {result.wall_time_s:.1f} s; wrote {out}/metrics.json, timeseries.npz, design.json")
+    return 0
+
+
+def command_compare(args: argparse.Namespace) -> int:
+    """Run adaptation off and on from one scenario; print the table; write comparison.json."""
+    from mjbench.sim.report import format_metrics_table, write_comparison
+    from mjbench.sim.runner import compare
+
+    scenario = _load(args)
+    out = _prepare_out_dir(Path(args.out or f"runs/{scenario.name}"))
+    print(f"running {scenario.name!r}: {scenario.duration:g} s, adaptation off and on ({args.jobs} processes) ...", flush=True)
+    results = compare(scenario, jobs=args.jobs, progress=None)
+    write_comparison(out, results)
+    print(format_metrics_table({arm: r.metrics for arm, r in results.items()}))
+    print(f"wrote {out}/comparison.json and one folder per arm")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mjbench",
@@ -61,6 +119,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--nominal", action="store_true", help="switch every unmodeled effect off (friction, cable, sensor effects)"
     )
     model.set_defaults(handler=command_model)
+
+    design = sub.add_parser("design", help="print the design checks of a scenario's controllers")
+    _add_scenario_arguments(design)
+    design.add_argument("--out", help="also write the report as JSON to this file")
+    design.set_defaults(handler=command_design)
+
+    run = sub.add_parser("run", help="run a scenario headless; write metrics.json and the time series")
+    _add_scenario_arguments(run)
+    run.add_argument("--out", help="output folder (default runs/NAME)")
+    run.set_defaults(handler=command_run)
+
+    comp = sub.add_parser("compare", help="run adaptation off and on; write comparison.json")
+    _add_scenario_arguments(comp)
+    comp.add_argument("--out", help="output folder (default runs/NAME)")
+    comp.add_argument("--jobs", type=int, default=2, help="processes to run the two arms in (default 2)")
+    comp.set_defaults(handler=command_compare)
     return parser
 
 

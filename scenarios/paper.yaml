@@ -1,7 +1,7 @@
 # The three-cart experiment of thesis Sec. 2.5-2.6 (Yildirim 2019, Figs. 2.1-2.10).
 # Agent 1: cart + long pendulum; agent 2: bare cart; agent 3: cart + medium pendulum.
 # Friction and cable values are not published for the IP02: the defaults below are
-# chosen for an IP02-like cart (see docs/platform.md) and swept in scenarios/sweeps/.
+# chosen for an IP02-like cart (docs/platform.md) and swept in the tests.
 name: paper
 description: >-
   Three Quanser IP02 carts on one 102 cm track following a leader over a directed graph,
@@ -37,3 +37,19 @@ sensors:
   cart_encoder_m_per_count: 22.7485e-6
   pendulum_encoder_rad_per_count: 1.5339807878856412e-3   # 2 pi / 4096
   velocity_filter_cutoff_hz: 50.0
+graph:
+  preset: chain                  # leader -> agent1 -> agent2 -> agent3 (Fig. 2.3 lists no edges)
+leader:
+  time_constant_s: 1.0           # y0' = -y0 + c(t), eq. 2.25
+  command: {kind: square, amplitude_m: 0.10, half_period_s: 70.0, start_s: 10.0}
+controller:
+  gains: thesis                  # Table 2.4 by pendulum kind
+  w_max: 2.0
+  projection_epsilon: 0.01
+adaptation:
+  mode: switch                   # the thesis switched the adaptive part on by hand
+  switch_time_s: 10.0            # at the end of the 10 s initialisation
+analysis:
+  window_start_s: 10.0
+outputs:
+  record_period_s: 0.01

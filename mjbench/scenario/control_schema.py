@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
+from pydantic import Strict as PydanticStrict
 
 from mjbench.scenario.schema_base import FiniteFloat, NonNegativeFloat, PositiveFloat, Strict
 
@@ -26,7 +27,7 @@ class GraphConfig(Strict):
     """
 
     preset: Literal["chain", "ring", "none"] = "chain"
-    edges: tuple[tuple[AgentName, AgentName], ...] = Field(default=(), strict=False)
+    edges: tuple[Annotated[tuple[AgentName, AgentName], PydanticStrict(False)], ...] = Field(default=(), strict=False)
     weights: tuple[PositiveFloat, ...] = Field(default=(), strict=False)
     leader_edges: tuple[AgentName, ...] = Field(default=(), strict=False)
 

@@ -80,7 +80,7 @@ def format_validation_error(error: pydantic.ValidationError, source: str) -> str
         kind = item["type"]
         if kind == "too_short" and any(len(other) > len(loc) and other[: len(loc)] == loc for other in locations):
             continue  # a list emptied by its items' own errors: those errors say it better
-        location = ".".join(str(part) for part in loc) or "(top level)"
+        location = ".".join(str(part) for part in loc)
         if kind == "extra_forbidden":
             allowed = _allowed_keys(loc[:-1])
             message = "unknown key" + (f"; allowed here: {', '.join(allowed)}" if allowed else "")
@@ -92,7 +92,7 @@ def format_validation_error(error: pydantic.ValidationError, source: str) -> str
                 message = message[len("Value error, ") :]
             if kind != "value_error" and "input" in item and not isinstance(item["input"], (dict, list)):
                 message += f" (got {item['input']!r})"
-        lines.append(f"{source}: {location}: {message}")
+        lines.append(f"{source}: {location}: {message}" if location else f"{source}: {message}")
     unique = list(dict.fromkeys(lines))
     if len(unique) > 8:
         unique = unique[:8] + [f"{source}: ... and {len(unique) - 8} more problems"]

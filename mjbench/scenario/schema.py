@@ -272,6 +272,7 @@ class Scenario(Strict):
         unknown = sorted(graph_names - names)
         if unknown:
             raise ValueError(f"graph names unknown agents {unknown}; the carts are {sorted(names)}")
+        self._check_graph()
         unknown = sorted(set(self.controller.agents) - names)
         if unknown:
             raise ValueError(f"controller.agents names unknown carts {unknown}; the carts are {sorted(names)}")
@@ -287,6 +288,24 @@ class Scenario(Strict):
                 f"({self.control.period_s})"
             )
         return self
+
+    def _check_graph(self) -> None:
+        from mjbench.control.graph import CommunicationGraph, chain, ring
+
+        names = [c.name for c in self.platform.carts]
+        if self.graph.preset == "chain":
+            chain(names)
+        elif self.graph.preset == "ring":
+            if len(names) < 2:
+                raise ValueError("graph.preset ring needs at least 2 carts")
+            ring(names)
+        else:
+            weights = self.graph.weights or (1.0,) * len(self.graph.edges)
+            edges = [(j, i, w) for (j, i), w in zip(self.graph.edges, weights)]
+            try:
+                CommunicationGraph.from_edges(names, edges, self.graph.leader_edges)
+            except ValueError as error:
+                raise ValueError(f"graph: {error}") from None
 
     @property
     def analysis_window_s(self) -> tuple[float, float]:

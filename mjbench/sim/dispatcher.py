@@ -15,6 +15,7 @@ Installed as ``mjcb_control`` (see :mod:`mjbench.sim.callbacks`). MuJoCo calls i
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,7 +100,7 @@ class NetworkDispatcher:
         self.last_tick = -1
 
     def __call__(self, model, data) -> None:
-        tick = int(round(data.time / self.period_s))
+        tick = int(math.floor(data.time / self.period_s + 1e-6))  # the period that contains data.time
         if tick <= self.last_tick:
             return  # another mj_forward within the same control period: keep the held voltages
         self.last_tick = tick

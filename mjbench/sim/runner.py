@@ -112,9 +112,6 @@ def _progress_bar(total: int, name: str, progress: bool | None):
     return tqdm(total=total, desc=name, unit="step", unit_scale=True, file=sys.stderr, leave=False)
 
 
-ARM_MODES = {"adaptive_off": "off", "adaptive_on": None}
-
-
 def comparison_arms(scenario: Scenario) -> dict[str, Scenario]:
     """The two arms of :func:`compare`: adaptation off, and on as the scenario says (or from t = 0)."""
     on_mode = scenario.adaptation.mode if scenario.adaptation.mode in ("on", "switch") else "on"
@@ -125,12 +122,17 @@ def _run_quiet(scenario: Scenario) -> RunResult:
     return run_scenario(scenario, progress=False)
 
 
-def compare(scenario: Scenario, *, jobs: int = 2, progress: bool | None = None) -> dict[str, RunResult]:
-    """Run both arms (in ``jobs`` processes when > 1) and return their results by arm name."""
-    arms = comparison_arms(scenario)
-    check_design(scenario)  # refuse before starting any process
-    if jobs <= 1:
-        return {name: run_scenario(arm, progress=progress) for name, arm in arms.items()}
-    with ProcessPoolExecutor(max_workers=min(jobs, len(arms))) as pool:
-        futures = {name: pool.submit(_run_quiet, arm) for name, arm in arms.items()}
+def run_many(scenarios: dict[str, Scenario], *, jobs: int = 2, progress: bool | None = None) -> dict[str, RunResult]:
+    """Run several scenarios, in ``jobs`` worker processes when > 1 (each has its own mjcb_control)."""
+    for scenario in scenarios.values():
+        check_design(scenario)  # refuse before starting any process
+    if jobs <= 1 or len(scenarios) == 1:
+        return {name: run_scenario(s, progress=progress) for name, s in scenarios.items()}
+    with ProcessPoolExecutor(max_workers=min(jobs, len(scenarios))) as pool:
+        futures = {name: pool.submit(_run_quiet, s) for name, s in scenarios.items()}
         return {name: future.result() for name, future in futures.items()}
+
+
+def compare(scenario: Scenario, *, jobs: int = 2, progress: bool | None = None) -> dict[str, RunResult]:
+    """Run both arms (adaptation off, on) and return their results by arm name."""
+    return run_many(comparison_arms(scenario), jobs=jobs, progress=progress)

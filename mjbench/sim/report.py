@@ -1,0 +1,113 @@
+"""Results on disk and on the terminal: metrics tables, design reports, run folders."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import yaml
+
+from mjbench import __version__
+from mjbench.io.atomic import write_text_atomic
+
+
+def _json(obj) -> str:
+    return json.dumps(obj, indent=2, allow_nan=False) + "\n"
+
+
+def scenario_yaml(scenario) -> str:
+    """The scenario as run, as YAML (every default made explicit)."""
+    return yaml.safe_dump(scenario.model_dump(mode="json"), sort_keys=False)
+
+
+def write_run(out: Path, result) -> None:
+    """DIR/metrics.json, design.json, timeseries.npz, scenario.yaml (each written atomically)."""
+    import mujoco
+
+    out.mkdir(parents=True, exist_ok=True)
+    temporary = out / ".timeseries.npz.tmp.npz"
+    result.series.save(temporary)
+    temporary.replace(out / "timeseries.npz")
+    write_text_atomic(out / "scenario.yaml", scenario_yaml(result.scenario))
+    write_text_atomic(out / "design.json", _json(result.design))
+    run_info = {
+        "scenario": result.scenario.name,
+        "seed": result.scenario.seed,
+        "adaptation": result.scenario.adaptation.model_dump(mode="json"),
+        "steps": result.steps,
+        "wall_time_s": result.wall_time_s,
+        "mujoco_version": mujoco.__version__,
+        "mjbench_version": __version__,
+    }
+    write_text_atomic(out / "run.json", _json(run_info))
+    write_text_atomic(out / "metrics.json", _json(result.metrics))
+
+
+def write_comparison(out: Path, results: dict) -> None:
+    """DIR/comparison.json as {"arms": {arm: metrics}} plus one run folder per arm."""
+    out.mkdir(parents=True, exist_ok=True)
+    for arm, result in results.items():
+        write_run(out / arm, result)
+    write_text_atomic(out / "comparison.json", _json({"arms": {arm: r.metrics for arm, r in results.items()}}))
+
+
+METRIC_COLUMNS = (
+    ("rms_tracking_error_m", "RMS y-y0 [cm]", 100.0),
+    ("rms_reference_error_m", "RMS y-yr [cm]", 100.0),
+    ("rms_pendulum_angle_rad", "RMS theta [deg]", 180.0 / math.pi),
+    ("max_abs_voltage_v", "max|u| [V]", 1.0),
+    ("max_weight_norm", "max|W|", 1.0),
+)
+
+
+def format_metrics_table(metrics_by_arm: dict) -> str:
+    """A per-agent table, one row per (agent, arm); with two arms, the on/off ratio of the RMS values."""
+    arms = list(metrics_by_arm)
+    first = metrics_by_arm[arms[0]]
+    t0, t1 = first["window_s"]
+    header = f"{'agent':<8} {'arm':<13}" + "".join(f"{title:>17}" for _, title, _ in METRIC_COLUMNS)
+    lines = [f"metrics over t = {t0:g} .. {t1:g} s", header, "-" * len(header)]
+    for agent in first["agents"]:
+        for arm in arms:
+            values = metrics_by_arm[arm]["agents"][agent]
+            cells = "".join(
+                f"{'-':>17}" if values[key] is None else f"{values[key] * scale:>17.4f}" for key, _, scale in METRIC_COLUMNS
+            )
+            lines.append(f"{agent:<8} {arm:<13}{cells}")
+        if len(arms) == 2:
+            off, on = (metrics_by_arm[a]["agents"][agent] for a in arms)
+            cells = ""
+            for key, _, _ in METRIC_COLUMNS[:3]:
+                ratio = on[key] / off[key] if off[key] not in (None, 0.0) and on[key] is not None else None
+                cells += f"{'-':>17}" if ratio is None else f"{ratio:>17.3f}"
+            lines.append(f"{agent:<8} {'on/off':<13}{cells}")
+    return "\n".join(lines)
+
+
+def _number(value, spec: str) -> str:
+    return format(value, spec) if isinstance(value, (int, float)) else str(value)
+
+
+def format_design_report(report: dict) -> str:
+    """The design checks, one line per agent and one for the network."""
+    lines = ["design checks (thesis Sec. 2.4): A_fi Hurwitz, gamma_i (eq. 2.14), rho(FA), (2.15), Assumptions 4-7"]
+    graph = report["graph"]
+    edges = ", ".join(f"{j}->{i}" for j, i, _ in graph["edges"]) or "none"
+    lines.append(f"  graph: leader -> {', '.join(graph['leader_connected'])}; edges {edges}; rho(FA) = {report['rho_FA']:.4f}")
+    for agent in report["agents"]:
+        slowest = max(agent["A_f_eigenvalues"], key=lambda e: e[0])
+        lines.append(
+            f"  {agent['name']}: A_f Hurwitz {agent['A_f_hurwitz']} (slowest {slowest[0]:.4f}{slowest[1]:+.4f}j), "
+            f"gamma = {_number(agent['gamma'], '.6f')}, "
+            f"gamma*rho(FA) = {_number(report['condition_2_15'][agent['name']], '.4f')}, "
+            f"A5 {agent['assumption5']}, A6 {agent['assumption6']}, A7 {agent['assumption7']}"
+        )
+    slowest = report["coupled_slowest_eigenvalue"]
+    lines.append(
+        f"  network: Assumption 4 {report['assumption4']}, coupled reference models Hurwitz {report['coupled_hurwitz']} "
+        f"(slowest mode {slowest[0]:.4f} 1/s)"
+    )
+    violations = report["violations"]
+    lines.append("  result: " + ("all checks pass" if not violations else "VIOLATED: " + "; ".join(violations)))
+    return "\n".join(lines)

@@ -1,0 +1,70 @@
+"""``mjbench run``, ``compare`` and ``design`` on short horizons: files, schema, bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+SHORT = ["--set", "duration=12", "--set", "analysis.window_start_s=2"]
+
+
+def _run(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "mjbench.cli", *args], cwd=cwd, capture_output=True, text=True)
+
+
+def test_run_writes_the_metrics_object_and_time_series(tmp_path, repo_root):
+    out = tmp_path / "run"
+    result = _run("run", "scenarios/paper.yaml", "--out", str(out), *SHORT, cwd=repo_root)
+    assert result.returncode == 0, result.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["window_s"] == [2.0, 12.0]
+    assert set(metrics["agents"]) == {"agent1", "agent2", "agent3"}
+    for name, values in metrics["agents"].items():
+        assert set(values) == {
+            "rms_tracking_error_m", "rms_reference_error_m", "rms_pendulum_angle_rad", "max_abs_voltage_v", "max_weight_norm",
+        }
+        assert (values["rms_pendulum_angle_rad"] is None) == (name == "agent2")
+    series = np.load(out / "timeseries.npz")
+    assert series["time_s"][-1] > 11.9 and series["output_m"].shape[1] == 3
+    # metrics.json is recomputable from the stored time series (independent RMS)
+    t = series["time_s"]
+    window = (t >= 2.0 - 1e-9) & (t <= 12.0 + 1e-9)
+    e = series["output_m"][window, 1] - series["leader_output_m"][window]
+    assert np.sqrt(np.mean(e**2)) == metrics["agents"]["agent2"]["rms_tracking_error_m"]
+    design = json.loads((out / "design.json").read_text())
+    assert design["violations"] == [] and design["rho_FA"] == 0.0
+    assert "mjbench" not in result.stderr or "Traceback" not in result.stderr
+
+
+def test_compare_writes_both_arms(tmp_path, repo_root):
+    out = tmp_path / "cmp"
+    result = _run("compare", "scenarios/paper.yaml", "--out", str(out), *SHORT, cwd=repo_root)
+    assert result.returncode == 0, result.stderr
+    comparison = json.loads((out / "comparison.json").read_text())
+    assert set(comparison) == {"arms"} and set(comparison["arms"]) == {"adaptive_off", "adaptive_on"}
+    off, on = comparison["arms"]["adaptive_off"], comparison["arms"]["adaptive_on"]
+    assert off["agents"]["agent1"]["max_weight_norm"] == 0.0 and on["agents"]["agent1"]["max_weight_norm"] > 0.0
+    assert "on/off" in result.stdout and "agent3" in result.stdout
+
+
+def test_design_prints_the_checks_and_refuses_bad_designs(tmp_path, repo_root):
+    result = _run("design", "scenarios/paper.yaml", cwd=repo_root)
+    assert result.returncode == 0 and "gamma = 1.000000" in result.stdout and "all checks pass" in result.stdout
+    bad = ["--set", "controller.agents={agent2: {K1: [-5.0, 1.0], K2: 1.0, gamma_w: [5, 5, 5]}}"]
+    result = _run("design", "scenarios/paper.yaml", *bad, cwd=repo_root)
+    assert result.returncode == 1, result.stderr
+    assert "VIOLATED" in result.stdout and "agent2: A_f is not Hurwitz" in result.stdout and "gamma = inf" in result.stdout
+    out = tmp_path / "refused"
+    result = _run("run", "scenarios/paper.yaml", "--out", str(out), *SHORT, *bad, cwd=repo_root)
+    assert result.returncode == 2 and "fails its design checks" in result.stderr and "design.force" in result.stderr
+    assert not out.exists()
+
+
+def test_bad_run_input_exits_2_and_writes_nothing(tmp_path, repo_root):
+    out = tmp_path / "bad"
+    for override in ["adaptation.mode=sometimes", "graph.preset=star", "leader.command.kind=triangle", "duration=-5"]:
+        result = _run("run", "scenarios/paper.yaml", "--out", str(out), "--set", override, cwd=repo_root)
+        assert result.returncode == 2, (override, result.stderr)
+        assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+        assert not out.exists()
