@@ -77,8 +77,10 @@ class AgentGains(Strict):
 
 class ControllerConfig(Strict):
     """Controller gains. ``gains: thesis`` takes Table 2.4 by pendulum kind (long, none, medium);
-    ``agents`` overrides per agent; ``lqr`` designs K1, K2 for carts without thesis gains."""
+    ``agents`` overrides per agent; ``lqr`` designs K1, K2 for carts without thesis gains.
+    ``implementation``: ``reference`` (readable, per-agent numpy; the oracle) or ``fast``."""
 
+    implementation: Literal["reference", "fast"] = "reference"
     gains: Literal["thesis", "lqr"] = "thesis"
     agents: dict[AgentName, AgentGains] = {}
     lqr_state_weight: tuple[PositiveFloat, ...] = Field(default=(), strict=False)

@@ -94,6 +94,10 @@ class NetworkDispatcher:
         self.latest = TickRecord()
         self.on_tick = None  # optional hook(dispatcher) after each tick (recording)
 
+    def weight_norms(self) -> np.ndarray:
+        """||What_i|| (Frobenius) of every agent, shape (N,)."""
+        return np.array([np.linalg.norm(agent.W_hat) for agent in self.agents])
+
     def start(self, data) -> None:
         """Reset the sensors at the initial positions; call after the plant's reset, before stepping."""
         self.sensors.reset(data)

@@ -49,7 +49,7 @@ class Recorder:
             if hinge is not None:
                 self.angle_rad[k, column] = qpos[hinge]
         self.voltage_v[k] = latest.voltages_v
-        self.weight_norm[k] = [np.linalg.norm(agent.W_hat) for agent in dispatcher.agents]
+        self.weight_norm[k] = dispatcher.weight_norms()
         self.adaptation_on[k] = latest.adaptation_on
         self.count += 1
 

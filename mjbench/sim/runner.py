@@ -67,36 +67,102 @@ def check_design(scenario: Scenario) -> dict:
     return report.to_dict()
 
 
-def run_scenario(scenario: Scenario, *, progress: bool | None = None) -> RunResult:
-    """Simulate the scenario for ``duration`` seconds with the controllers at the MuJoCo step."""
+@dataclass(frozen=True)
+class RunContext:
+    """What a sink (a log writer, a live view) is told when a run starts."""
+
+    scenario: Scenario
+    plant: object
+    names: tuple[str, ...]
+    design: dict
+    record_every: int
+
+
+@dataclass(frozen=True)
+class RunStatus:
+    """How a run ended: ``completed``, ``interrupted`` (Ctrl-C, a signal) or ``failed`` (an exception)."""
+
+    state: str
+    time_s: float
+    reason: str = ""
+
+
+class RunInterrupted(RuntimeError):
+    """The run was stopped before its end (KeyboardInterrupt / SIGTERM); ``status`` says where."""
+
+    def __init__(self, status: RunStatus):
+        super().__init__(f"run stopped at t = {status.time_s:.3f} s: {status.reason}")
+        self.status = status
+
+
+def make_dispatcher(scenario: Scenario, plant, graph, agents, schedule):
+    """The controller implementation the scenario asks for (``controller.implementation``)."""
+    if scenario.controller.implementation == "reference":
+        return NetworkDispatcher(scenario, plant, graph, agents, schedule)
+    try:
+        from mjbench.fast.dispatcher import FastNetworkDispatcher
+    except ImportError as error:
+        raise MjbenchInputError(f"controller.implementation: fast is not available ({error})") from None
+    return FastNetworkDispatcher(scenario, plant, graph, agents, schedule)
+
+
+def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tuple = ()) -> RunResult:
+    """Simulate the scenario for ``duration`` seconds with the controllers at the MuJoCo step.
+
+    ``sinks`` get ``start(RunContext)``, ``record(dispatcher, data)`` at every record instant
+    (after the in-memory recorder) and ``finish(RunStatus)`` however the run ends, so a log
+    written as the run goes is closed cleanly on Ctrl-C, a signal or an exception.
+    """
     design = check_design(scenario)
     plant = build_plant(scenario)
     graph = communication_graph(scenario)
     agents = make_agents(scenario)
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
-    dispatcher = NetworkDispatcher(scenario, plant, graph, agents, schedule)
+    dispatcher = make_dispatcher(scenario, plant, graph, agents, schedule)
     data = plant.make_data()
     dispatcher.start(data)
     n_steps = int(round(scenario.duration / scenario.physics.timestep_s))
     n_ticks = n_steps // scenario.control_substeps
     record_every = max(1, int(round(scenario.outputs.record_period_s / scenario.control.period_s)))
     recorder = Recorder(plant, dispatcher.names, n_ticks, record_every, data)
-    dispatcher.on_tick = recorder
+    context = RunContext(scenario, plant, dispatcher.names, design, record_every)
+    for sink in sinks:
+        sink.start(context)
+
+    def on_tick(d) -> None:
+        recorder(d)
+        if sinks and d.last_tick % record_every == 0:
+            for sink in sinks:
+                sink.record(d, data)
+
+    dispatcher.on_tick = on_tick
     bar = _progress_bar(n_steps, scenario.name, progress)
     check_every = max(1, int(round(0.1 / scenario.physics.timestep_s)))
     model = plant.model
+    status = RunStatus("failed", 0.0, "did not start")
     start = time.perf_counter()
-    with control_callback(dispatcher):
-        for step in range(n_steps):
-            mujoco.mj_step(model, data)
-            if step % check_every == 0:
-                if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
-                    raise SimulationDiverged(f"non-finite plant state at t = {data.time:.3f} s")
-                if bar is not None:
-                    bar.update(check_every)
+    try:
+        with control_callback(dispatcher):
+            for step in range(n_steps):
+                mujoco.mj_step(model, data)
+                if step % check_every == 0:
+                    if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
+                        raise SimulationDiverged(f"non-finite plant state at t = {data.time:.3f} s")
+                    if bar is not None:
+                        bar.update(check_every)
+        status = RunStatus("completed", float(data.time))
+    except KeyboardInterrupt:
+        status = RunStatus("interrupted", float(data.time), "interrupted (Ctrl-C or a termination signal)")
+        raise RunInterrupted(status) from None
+    except BaseException as error:
+        status = RunStatus("failed", float(data.time), f"{type(error).__name__}: {error}")
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        for sink in sinks:
+            sink.finish(status)
     wall = time.perf_counter() - start
-    if bar is not None:
-        bar.close()
     series = recorder.series()
     metrics = compute_metrics(series, scenario.analysis_window_s)
     return RunResult(scenario, series, metrics, design, wall, n_steps)
