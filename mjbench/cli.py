@@ -140,9 +140,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 
+def _terminate_as_interrupt(signum, frame):  # SIGTERM ends a run like Ctrl-C: sinks close their files
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     try:
         return args.handler(args)
     except MjbenchInputError as error:
@@ -151,6 +158,15 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"mjbench {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as error:  # a run that stopped early says where; anything else is a bug and shows its traceback
+        from mjbench.sim.runner import RunInterrupted
+
+        if isinstance(error, RunInterrupted):
+            print(f"mjbench {args.command}: {error}", file=sys.stderr)
+            return 130
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":
