@@ -68,3 +68,33 @@ def test_bad_run_input_exits_2_and_writes_nothing(tmp_path, repo_root):
         assert result.returncode == 2, (override, result.stderr)
         assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
         assert not out.exists()
+
+
+def test_lqr_gains_for_a_custom_pendulum_pass_the_design_checks(repo_root):
+    from mjbench.control.from_scenario import agent_setups, design_report
+    from mjbench.scenario import load_scenario_text
+
+    text = """
+platform:
+  carts:
+    - {name: a, position_m: -0.2, pendulum: {mass_kg: 0.2, length_m: 0.5, inertia_about_com_kg_m2: 0.0041667}}
+    - {name: b, position_m: 0.2, pendulum: none}
+controller: {gains: lqr}
+"""
+    scenario = load_scenario_text(text)
+    report = design_report(scenario)
+    assert report.violations() == []
+    setups = agent_setups(scenario)
+    assert len(setups["a"].gains.k1_row) == 4 and len(setups["b"].gains.k1_row) == 2
+
+
+def test_thesis_gains_refuse_a_custom_pendulum(repo_root):
+    import pytest
+
+    from mjbench.control.from_scenario import agent_setups
+    from mjbench.errors import MjbenchInputError
+    from mjbench.scenario import load_scenario_text
+
+    text = "platform: {carts: [{name: a, position_m: 0, pendulum: {mass_kg: 0.2, length_m: 0.5, inertia_about_com_kg_m2: 0.004}}]}"
+    with pytest.raises(MjbenchInputError, match="controller.gains: lqr"):
+        agent_setups(load_scenario_text(text))

@@ -96,3 +96,17 @@ def test_full_500_s_paper_experiment():
             for key, value in values.items():
                 if value is not None:
                     assert metrics[agent][key] == pytest.approx(value, rel=tolerance), f"{arm} {agent} {key}"
+
+
+def test_on_the_nominal_plant_the_agents_follow_their_reference_models():
+    """With no unmodeled effect (no friction, cable, quantization) the design model is the plant:
+    y_i tracks y_ri to the ZOH discretization error and the adaptive weights barely move."""
+    from mjbench.sim.runner import run_scenario
+
+    scenario = load_scenario(REPO / "scenarios" / "paper.yaml", ["duration=40"]).nominal()
+    metrics = run_scenario(scenario, progress=False).metrics["agents"]
+    for agent, values in metrics.items():
+        assert values["rms_reference_error_m"] < 2e-5, agent
+        assert values["max_weight_norm"] < 1e-3, agent
+        # the reference models' own lag (slowest mode ~ -0.43 1/s) is what remains of y - y0
+        assert 0.01 < values["rms_tracking_error_m"] < 0.06, agent
