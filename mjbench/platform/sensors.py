@@ -98,9 +98,25 @@ class CartSensors:
         exact = data.qpos[self.position_qpos]
         return exact.copy() if self.ideal else np.floor(exact / self.resolutions + 0.5) * self.resolutions
 
-    def measure(self, data) -> list[np.ndarray]:
-        """One reading per cart (see class docstring); advances the velocity filters once."""
+    def channel_index(self, names) -> dict:
+        """``{agent: {"position": i, "angle": j}}``: where each encoder sits in the readings vector."""
+        index = {}
+        for name, part in zip(names, self.slices):
+            channels = {"position": part.start}
+            if part.stop - part.start == 2:
+                channels["angle"] = part.start + 1
+            index[name] = channels
+        return index
+
+    def measure(self, data, corrupt=None) -> list[np.ndarray]:
+        """One reading per cart (see class docstring); advances the velocity filters once.
+
+        ``corrupt(readings) -> readings`` (optional) changes the encoder readings before the
+        velocity filter, e.g. sensor faults.
+        """
         positions = self._positions(data)
+        if corrupt is not None:
+            positions = corrupt(positions)
         if self.ideal:
             velocities = data.qvel[self.velocity_dofs].copy()
         else:

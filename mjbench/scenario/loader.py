@@ -30,6 +30,14 @@ def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
             by name (``platform.carts.agent1.mass_kg``).
     """
     path = Path(path)
+    document = read_document(path)
+    document = resolve_base(document, path, chain=())
+    document = apply_overrides(document, overrides, source=str(path))
+    return validate_document(document, source=str(path))
+
+
+def read_document(path: Path) -> dict:
+    """Read and parse one scenario file into a mapping (clear errors for every way it can fail)."""
     if not path.exists():
         raise MjbenchInputError(f"{path}: scenario file not found; give the path to a .yaml file (see scenarios/)")
     if not path.is_file():
@@ -40,11 +48,65 @@ def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
         raise MjbenchInputError(f"{path}: is not UTF-8 text; a scenario is a YAML text file") from None
-    return load_scenario_text(text, source=str(path), overrides=overrides)
+    return parse_document(text, source=str(path))
+
+
+MAX_BASE_DEPTH = 8
+
+
+def scenario_root(path: Path) -> Path:
+    """The folder a scenario's ``base`` must stay inside: the nearest ancestor named ``scenarios``,
+    else the scenario's own folder."""
+    for parent in path.resolve().parents:
+        if parent.name == "scenarios":
+            return parent
+    return path.resolve().parent
+
+
+def resolve_base(document: dict, path: Path, *, chain: tuple) -> dict:
+    """Merge ``base: other.yaml`` (relative to this file) under this document, recursively.
+
+    Mappings merge key by key; any other value (lists included) replaces the base's. The
+    base must stay inside :func:`scenario_root`; cycles and chains deeper than 8 are refused.
+    """
+    if "base" not in document:
+        return document
+    base = document.pop("base")
+    if not isinstance(base, str) or not base:
+        raise MjbenchInputError(f"{path}: base: must be a relative path to another scenario file, got {base!r}")
+    if Path(base).is_absolute():
+        raise MjbenchInputError(f"{path}: base: {base!r} is absolute; give a path relative to {path.parent}")
+    target = (path.parent / base).resolve()
+    root = scenario_root(path)
+    if root not in target.parents:
+        raise MjbenchInputError(f"{path}: base: {base!r} points outside {root}; a base scenario must live under it")
+    if target in chain or len(chain) >= MAX_BASE_DEPTH:
+        raise MjbenchInputError(f"{path}: base: {base!r} makes a cycle or a chain deeper than {MAX_BASE_DEPTH}")
+    parent = resolve_base(read_document(target), target, chain=chain + (target,))
+    return _merge(parent, document)
+
+
+def _merge(base: dict, override: dict) -> dict:
+    merged = copy.deepcopy(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = _merge(merged[key], value)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
 
 
 def load_scenario_text(text: str, *, source: str = "<scenario>", overrides: Iterable[str] = ()) -> Scenario:
     """Validate a scenario given as YAML text; ``source`` names it in error messages."""
+    document = parse_document(text, source=source)
+    if "base" in document:
+        raise MjbenchInputError(f"{source}: base: is only allowed in scenario files (it is resolved relative to the file)")
+    document = apply_overrides(document, overrides, source=source)
+    return validate_document(document, source=source)
+
+
+def parse_document(text: str, *, source: str) -> dict:
+    """Parse YAML text into a scenario mapping."""
     try:
         document = parse_yaml(text)
     except yaml.YAMLError as error:
@@ -59,8 +121,7 @@ def load_scenario_text(text: str, *, source: str = "<scenario>", overrides: Iter
             f"{source}: a scenario must be a mapping of keys (name, duration, platform, ...), "
             f"got a {type(document).__name__}"
         )
-    document = apply_overrides(document, overrides, source=source)
-    return validate_document(document, source=source)
+    return document
 
 
 def validate_document(document: dict, *, source: str) -> Scenario:

@@ -25,6 +25,7 @@ from mjbench.scenario.control_schema import (
     LeaderConfig,
     OutputConfig,
 )
+from mjbench.scenario.adverse_schema import Fault, SafetyConfig
 from mjbench.scenario.schema_base import FiniteFloat, NonNegativeFloat, PositiveFloat, Strict
 
 
@@ -146,6 +147,13 @@ class CartConfig(Strict):
     length_m: Annotated[float, Field(gt=0.0, le=1.0)] = P.CartParameters.length_m
     initial_angle_rad: Annotated[float, Field(ge=-math.pi, le=math.pi)] = 0.0
 
+    @field_validator("name")
+    @classmethod
+    def _not_reserved(cls, value):
+        if value == "leader":
+            raise ValueError("'leader' is reserved for the leader (as a link sender in faults); name the cart otherwise")
+        return value
+
     @field_validator("pendulum", mode="before")
     @classmethod
     def _known_pendulum(cls, value):
@@ -255,6 +263,8 @@ class Scenario(Strict):
     analysis: AnalysisConfig = AnalysisConfig()
     design: DesignCheckConfig = DesignCheckConfig()
     outputs: OutputConfig = OutputConfig()
+    faults: tuple[Fault, ...] = Field(default=(), strict=False, max_length=1000)
+    safety: SafetyConfig = SafetyConfig()
 
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":
@@ -273,6 +283,7 @@ class Scenario(Strict):
         if unknown:
             raise ValueError(f"graph names unknown agents {unknown}; the carts are {sorted(names)}")
         self._check_graph()
+        self._check_faults()
         unknown = sorted(set(self.controller.agents) - names)
         if unknown:
             raise ValueError(f"controller.agents names unknown carts {unknown}; the carts are {sorted(names)}")
@@ -306,6 +317,38 @@ class Scenario(Strict):
                 CommunicationGraph.from_edges(names, edges, self.graph.leader_edges)
             except ValueError as error:
                 raise ValueError(f"graph: {error}") from None
+
+    def _check_faults(self) -> None:
+        from mjbench.control.graph import chain, ring, CommunicationGraph
+
+        carts = {c.name: c for c in self.platform.carts}
+        names = list(carts)
+        if self.graph.preset == "chain":
+            graph = chain(names)
+        elif self.graph.preset == "ring":
+            graph = ring(names)
+        else:
+            graph = CommunicationGraph.from_edges(names, list(self.graph.edges), self.graph.leader_edges)
+        for k, fault in enumerate(self.faults):
+            where = f"faults.{k} ({fault.kind})"
+            if hasattr(fault, "agent") and fault.agent not in carts:
+                raise ValueError(f"{where}: unknown agent {fault.agent!r}; the carts are {names}")
+            if getattr(fault, "channel", None) == "angle" and carts[fault.agent].pendulum == "none":
+                raise ValueError(f"{where}: {fault.agent!r} has no pendulum, so no angle encoder; use channel: position")
+            if hasattr(fault, "sender"):
+                if fault.receiver not in carts:
+                    raise ValueError(f"{where}: unknown receiver {fault.receiver!r}; the carts are {names}")
+                if fault.sender == "leader":
+                    if not graph.leader_gain(fault.receiver):
+                        raise ValueError(f"{where}: {fault.receiver!r} does not receive the leader; no such link")
+                elif fault.sender not in graph.in_neighbours(fault.receiver):
+                    raise ValueError(
+                        f"{where}: there is no link {fault.sender} -> {fault.receiver} in the graph; "
+                        f"{fault.receiver!r} receives from {list(graph.in_neighbours(fault.receiver))}"
+                        + (" and the leader" if graph.leader_gain(fault.receiver) else "")
+                    )
+            if fault.end_s is not None and fault.start_s >= self.duration:
+                raise ValueError(f"{where}: starts at {fault.start_s} s, after the run ends ({self.duration} s)")
 
     @property
     def analysis_window_s(self) -> tuple[float, float]:

@@ -54,6 +54,7 @@ class TickRecord:
     command_m: float = 0.0
     voltages_v: np.ndarray | None = None
     adaptation_on: bool = False
+    commanded_voltages_v: np.ndarray | None = None
 
 
 class NetworkDispatcher:
@@ -65,6 +66,7 @@ class NetworkDispatcher:
         graph: the communication graph (in-neighbours, weights, leader gains).
         agents: one controller per agent name, in ``graph.names`` order.
         adaptation: when the adaptive part is on.
+        faults: the scenario's faults, or None (see :mod:`mjbench.adverse.faults`).
     """
 
     def __init__(
@@ -74,6 +76,7 @@ class NetworkDispatcher:
         graph: CommunicationGraph,
         agents: dict[str, DistributedAdaptiveAgent],
         adaptation: AdaptationSchedule,
+        faults=None,
     ):
         self.plant = plant
         self.graph = graph
@@ -86,6 +89,13 @@ class NetworkDispatcher:
         cart_order = [plant.cart(name) for name in self.names]
         self.sensors = CartSensors(cart_order, scenario.sensors, self.period_s)
         self.leader = Leader(scenario.leader, self.period_s)
+        self.faults = faults
+        if faults is None and scenario.faults:
+            from mjbench.adverse.faults import FaultInjector
+
+            self.faults = FaultInjector(
+                scenario.faults, self.names, self.sensors.channel_index(self.names), self.period_s, scenario.seed
+            )
         index = {name: k for k, name in enumerate(self.names)}
         self.in_neighbours = [tuple(index[j] for j in graph.in_neighbours(name)) for name in self.names]
         self.in_weights = [tuple(graph.in_weights(name)) for name in self.names]
@@ -112,21 +122,33 @@ class NetworkDispatcher:
 
     def tick(self, data, t: float) -> None:
         """One control period starting at ``t`` (see the module docstring)."""
-        measurements = self.sensors.measure(data)
+        faults = self.faults
+        if faults is not None:
+            faults.begin_tick(t)
+            measurements = self.sensors.measure(data, corrupt=lambda readings: faults.corrupt_readings(t, readings))
+        else:
+            measurements = self.sensors.measure(data)
         messages = [agent.y_ref for agent in self.agents]
         y0 = self.leader.output_m
+        sent = messages if faults is None else faults.sent_messages(t, messages, y0)
         adaptation_on = self.adaptation.is_on(t)
-        voltages = np.empty(len(self.agents))
+        commanded = np.empty(len(self.agents))
         for k, agent in enumerate(self.agents):
-            neighbour_messages = [messages[j] for j in self.in_neighbours[k]]
-            leader_message = y0 if self.leader_gains[k] else None
+            if faults is None:
+                neighbour_messages = [sent[j] for j in self.in_neighbours[k]]
+                leader_message = y0 if self.leader_gains[k] else None
+            else:
+                receiver = self.names[k]
+                neighbour_messages = [faults.deliver(t, self.names[j], receiver, sent[j]) for j in self.in_neighbours[k]]
+                leader_message = faults.deliver(t, "leader", receiver, y0) if self.leader_gains[k] else None
             args = (measurements[k], neighbour_messages, leader_message, self.in_weights[k], self.leader_gains[k], adaptation_on)
-            voltages[k] = agent.control(*args)
+            commanded[k] = agent.control(*args)
             agent.advance(self.period_s, *args)
-        np.clip(voltages, -self.voltage_limit_v, self.voltage_limit_v, out=voltages)
-        data.ctrl[self.actuators] = voltages
+        applied = commanded.copy() if faults is None else faults.actuate(t, commanded.copy())
+        np.clip(applied, -self.voltage_limit_v, self.voltage_limit_v, out=applied)
+        data.ctrl[self.actuators] = applied
         command = self.leader.command(t)
-        self.latest = TickRecord(t, tuple(measurements), np.array(messages), y0, command, voltages, adaptation_on)
+        self.latest = TickRecord(t, tuple(measurements), np.array(messages), y0, command, applied, adaptation_on, commanded)
         self.leader.advance(t)
         if self.on_tick is not None:
             self.on_tick(self)

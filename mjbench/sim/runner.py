@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from mjbench.adverse.monitors import Event, RunMonitor
 from mjbench.control.from_scenario import communication_graph, design_report, make_agents
 from mjbench.errors import MjbenchInputError
 from mjbench.platform.builder import build_plant
@@ -22,10 +23,6 @@ from mjbench.sim.callbacks import control_callback
 from mjbench.sim.dispatcher import AdaptationSchedule, NetworkDispatcher
 from mjbench.sim.metrics import TimeSeries, compute_metrics
 from mjbench.sim.recorder import Recorder
-
-
-class SimulationDiverged(RuntimeError):
-    """The plant state became non-finite (MuJoCo instability or a controller blow-up)."""
 
 
 @dataclass(frozen=True)
@@ -47,7 +44,8 @@ class RunResult:
     design: dict
     wall_time_s: float
     steps: int
-    warnings: list = field(default_factory=list)
+    events: tuple = ()
+    ended: dict = field(default_factory=dict)
 
 
 def with_adaptation(scenario: Scenario, mode: str) -> Scenario:
@@ -137,20 +135,36 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
 
     dispatcher.on_tick = on_tick
     bar = _progress_bar(n_steps, scenario.name, progress)
-    check_every = max(1, int(round(0.1 / scenario.physics.timestep_s)))
+    safety = scenario.safety
+    monitor = RunMonitor(plant, dispatcher.names, safety, scenario.platform.motor.voltage_limit_v)
+    check_every = max(1, int(round(safety.check_period_s / scenario.physics.timestep_s)))
+    events: list[Event] = []
     model = plant.model
     status = RunStatus("failed", 0.0, "did not start")
     start = time.perf_counter()
+    steps_taken = 0
     try:
         with control_callback(dispatcher):
+            stop_reason = ""
             for step in range(n_steps):
                 mujoco.mj_step(model, data)
-                if step % check_every == 0:
-                    if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
-                        raise SimulationDiverged(f"non-finite plant state at t = {data.time:.3f} s")
+                steps_taken = step + 1
+                if steps_taken % check_every == 0:
+                    new = monitor.check(float(data.time), data)
+                    if new:
+                        events.extend(new)
+                        for sink in sinks:
+                            for event in new:
+                                getattr(sink, "event", lambda e: None)(event)
+                        stop_reason = _failure(new, safety)
+                        if stop_reason:
+                            break
                     if bar is not None:
                         bar.update(check_every)
-        status = RunStatus("completed", float(data.time))
+        if stop_reason:
+            status = RunStatus("stopped", float(data.time), stop_reason)
+        else:
+            status = RunStatus("completed", float(data.time))
     except KeyboardInterrupt:
         status = RunStatus("interrupted", float(data.time), "interrupted (Ctrl-C or a termination signal)")
         raise RunInterrupted(status) from None
@@ -164,8 +178,29 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
             sink.finish(status)
     wall = time.perf_counter() - start
     series = recorder.series()
-    metrics = compute_metrics(series, scenario.analysis_window_s)
-    return RunResult(scenario, series, metrics, design, wall, n_steps)
+    if dispatcher.faults is not None:
+        events.extend(Event(e.time_s, e.kind, e.target, e.fault) for e in dispatcher.faults.events)
+    if scenario.adaptation.mode == "switch" and scenario.adaptation.switch_time_s < float(data.time):
+        events.append(Event(scenario.adaptation.switch_time_s, "adaptation_on", "", "adaptive augmentation switched on"))
+    events.sort(key=lambda e: e.time_s)
+    t0, t1 = scenario.analysis_window_s
+    t1 = min(t1, float(series.time_s[-1]) if len(series.time_s) else 0.0)
+    window = (t0, t1) if t1 > t0 else (0.0, t1)
+    metrics = compute_metrics(series, window)
+    ended = {"state": status.state, "time_s": status.time_s, "reason": status.reason}
+    metrics["events"] = [e.to_dict() for e in events]
+    metrics["ended"] = ended
+    return RunResult(scenario, series, metrics, design, wall, steps_taken, tuple(events), ended)
+
+
+def _failure(events: list[Event], safety) -> str:
+    """The reason to stop now, or "" (a non-finite state always stops; others by ``safety``)."""
+    for event in events:
+        if event.kind == "nonfinite":
+            return f"non-finite plant state at t = {event.time_s:.3f} s"
+        if safety.on_failure == "stop" and event.kind in safety.failures:
+            return f"{event.kind} {event.agent} at t = {event.time_s:.3f} s ({event.detail})".replace("  ", " ")
+    return ""
 
 
 def _progress_bar(total: int, name: str, progress: bool | None):

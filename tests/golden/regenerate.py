@@ -22,7 +22,7 @@ REPO = HERE.parents[1]
 GOLDEN = HERE / "paper_rms.json"
 HORIZONS = {"short": ["duration=150"], "full": []}
 KEYS = ("rms_tracking_error_m", "rms_reference_error_m", "rms_pendulum_angle_rad")
-RELATIVE_TOLERANCE = 0.02
+RELATIVE_TOLERANCE = 0.05
 
 
 def horizon_scenarios(horizon: str):
@@ -52,6 +52,7 @@ def main() -> None:
         "about": "RMS metrics of scenarios/paper.yaml, both arms; regenerate with python tests/golden/regenerate.py [--full]",
         "mujoco_version": mujoco.__version__,
         "relative_tolerance": RELATIVE_TOLERANCE,
+    "tolerance_note": "a 1e-12 rad change of one initial angle moves these RMS values by ~2 % (stick-slip + quantization are chaotic); 5 % allows for floating-point differences between machines",
         "overrides": HORIZONS,
         "values": values,
     }

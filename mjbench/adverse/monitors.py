@@ -1,0 +1,97 @@
+"""Watch a run for what makes its numbers untrustworthy, and say so as events.
+
+Checked every ``safety.check_period_s`` of simulation time (default 10 ms):
+
+* ``pendulum_limit``: |theta_i| beyond ``safety.pendulum_limit_rad`` (default 20 deg, Quanser's
+  safety limit); an event when it first happens and ``pendulum_limit_cleared`` when it returns;
+* ``stop_contact`` / ``cart_contact``: a cart touching an end stop or another cart (first
+  contact, and ``..._cleared`` when it ends; not every step);
+* ``voltage_saturation``: |u_i| at the DAC limit for longer than ``safety.saturation_duration_s``;
+* ``nonfinite``: NaN or inf in the state (always stops the run);
+* ``mujoco_warning``: a MuJoCo warning counter (``data.warning``) that increased, e.g. an
+  unstable simulation (``mjWARN_BADQACC``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, asdict
+
+import mujoco
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened at ``time_s`` to ``agent`` (or ``""`` for the whole plant)."""
+
+    time_s: float
+    kind: str
+    agent: str = ""
+    detail: str = ""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class RunMonitor:
+    """Detects the events above; ``check`` returns the new ones."""
+
+    def __init__(self, plant, names, safety, voltage_limit_v: float):
+        self.safety = safety
+        self.names = tuple(names)
+        carts = [plant.cart(n) for n in self.names]
+        self.hinges = [(n, c.hinge_qpos) for n, c in zip(self.names, carts) if c.hinge_qpos is not None]
+        self.actuators = np.array([c.actuator for c in carts])
+        self.cart_of_geom = {c.cart_geom: n for n, c in zip(self.names, carts)}
+        self.stop_geoms = set(plant.stop_geoms)
+        self.voltage_limit_v = voltage_limit_v
+        self.past_limit: set[str] = set()
+        self.contacts: set[tuple[str, str]] = set()
+        self.saturated_since: dict[str, float] = {}
+        self.saturation_reported: set[str] = set()
+        self.warnings_seen: np.ndarray | None = None
+
+    def check(self, t: float, data) -> list[Event]:
+        events: list[Event] = []
+        if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all() and np.isfinite(data.act).all()):
+            return [Event(t, "nonfinite", "", "non-finite plant state (NaN or inf)")]
+        for name, qpos in self.hinges:
+            angle = float(data.qpos[qpos])
+            if abs(angle) > self.safety.pendulum_limit_rad and name not in self.past_limit:
+                self.past_limit.add(name)
+                events.append(Event(t, "pendulum_limit", name, f"|theta| = {abs(angle):.3f} rad > {self.safety.pendulum_limit_rad:.3f}"))
+            elif abs(angle) <= self.safety.pendulum_limit_rad and name in self.past_limit:
+                self.past_limit.discard(name)
+                events.append(Event(t, "pendulum_limit_cleared", name))
+        events.extend(self._contacts(t, data))
+        for name, u in zip(self.names, data.ctrl[self.actuators]):
+            if abs(u) >= self.voltage_limit_v * (1 - 1e-9):
+                since = self.saturated_since.setdefault(name, t)
+                if t - since >= self.safety.saturation_duration_s and name not in self.saturation_reported:
+                    self.saturation_reported.add(name)
+                    events.append(Event(t, "voltage_saturation", name, f"at the {self.voltage_limit_v:g} V limit since t = {since:.3f} s"))
+            else:
+                self.saturated_since.pop(name, None)
+                self.saturation_reported.discard(name)
+        if self.warnings_seen is None:
+            self.warnings_seen = np.zeros(len(data.warning), dtype=int)
+        for k in range(len(self.warnings_seen)):
+            count = int(data.warning[k].number)
+            if count > self.warnings_seen[k]:
+                self.warnings_seen[k] = count
+                events.append(Event(t, "mujoco_warning", "", f"{mujoco.mjtWarning(k).name} (count {count})"))
+        return events
+
+    def _contacts(self, t: float, data) -> list[Event]:
+        now: set[tuple[str, str]] = set()
+        for contact in data.contact[: data.ncon]:
+            g1, g2 = int(contact.geom1), int(contact.geom2)
+            a, b = self.cart_of_geom.get(g1), self.cart_of_geom.get(g2)
+            if a and b:
+                now.add(("cart_contact", "+".join(sorted((a, b)))))
+            elif a and g2 in self.stop_geoms or b and g1 in self.stop_geoms:
+                now.add(("stop_contact", a or b))
+        events = [Event(t, kind, who) for kind, who in sorted(now - self.contacts)]
+        events += [Event(t, f"{kind}_cleared", who) for kind, who in sorted(self.contacts - now)]
+        self.contacts = now
+        return events
