@@ -80,6 +80,8 @@ def resolve_base(document: dict, path: Path, *, chain: tuple) -> dict:
     root = scenario_root(path)
     if root not in target.parents:
         raise MjbenchInputError(f"{path}: base: {base!r} points outside {root}; a base scenario must live under it")
+    if not target.is_file():
+        raise MjbenchInputError(f"{path}: base: {base!r}: scenario file not found (looked for {target})")
     if target in chain or len(chain) >= MAX_BASE_DEPTH:
         raise MjbenchInputError(f"{path}: base: {base!r} makes a cycle or a chain deeper than {MAX_BASE_DEPTH}")
     parent = resolve_base(read_document(target), target, chain=chain + (target,))

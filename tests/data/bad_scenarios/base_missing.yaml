@@ -1,0 +1,2 @@
+# expect: scenario file not found
+base: no_such_base.yaml

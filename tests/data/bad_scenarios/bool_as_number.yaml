@@ -1,0 +1,2 @@
+# expect: seed: Input should be a valid integer
+seed: true

@@ -1,0 +1,2 @@
+# expect: must be a whole multiple of physics.timestep_s
+control: {period_s: 0.0025}

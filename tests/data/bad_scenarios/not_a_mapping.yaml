@@ -1,0 +1,3 @@
+# expect: a scenario must be a mapping
+- duration
+- 5

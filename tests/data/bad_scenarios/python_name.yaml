@@ -1,0 +1,2 @@
+# expect: malformed YAML
+seed: !!python/name:os.system

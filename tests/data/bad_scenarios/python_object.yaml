@@ -1,0 +1,2 @@
+# expect: malformed YAML
+duration: !!python/object/apply:os.system ["echo pwned"]

@@ -1,0 +1,3 @@
+# expect: analysis window
+duration: 5.0
+analysis: {window_start_s: 10.0}

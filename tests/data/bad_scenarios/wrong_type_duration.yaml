@@ -1,0 +1,2 @@
+# expect: duration: Input should be a valid number
+duration: ten seconds
