@@ -446,14 +446,21 @@ def test_default_scenario_is_bit_deterministic():
 # --------------------------------------------------------------------------------------
 # 8. shipped scenario files load and build
 
-SCENARIO_FILES = sorted((REPO / "scenarios").glob("*.yaml"))
+def _is_platform_scenario(path):
+    from mjbench.scenario.yaml_io import parse_yaml
+
+    document = parse_yaml(path.read_text())
+    return isinstance(document, dict) and document.get("kind") is None and "axes" not in document
 
 
-@pytest.mark.parametrize(
-    "path",
-    SCENARIO_FILES or [pytest.param(None, marks=pytest.mark.skip(reason="no scenarios/*.yaml yet"))],
-    ids=[p.name for p in SCENARIO_FILES] or ["none"],
-)
+SCENARIO_FILES = sorted(p for p in (REPO / "scenarios").rglob("*.yaml") if _is_platform_scenario(p))
+
+
+def test_every_shipped_scenario_is_found():
+    assert len(SCENARIO_FILES) >= 17  # paper, ring, misbehaving cart, 14 adverse
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=[str(p.relative_to(REPO / "scenarios")) for p in SCENARIO_FILES])
 def test_scenario_file_loads_and_builds(path):
     scenario = load_scenario(path)
     plant = build_plant(scenario)
