@@ -77,32 +77,127 @@ def command_design(args: argparse.Namespace) -> int:
 
 
 def command_run(args: argparse.Namespace) -> int:
-    """Run one scenario headless and write metrics.json, design.json, timeseries.npz, scenario.yaml."""
+    """Run one scenario headless; write metrics.json, design.json, timeseries.npz, scenario.yaml,
+    the log run.mcap (as the run goes) and figures/; with --video also clip.mp4."""
+    from mjbench.io.logged import LOG_NAME, run_logged
     from mjbench.sim.report import format_metrics_table, write_run
-    from mjbench.sim.runner import run_scenario
+    from mjbench.sim.runner import RunInterrupted
 
     scenario = _load(args)
     out = _prepare_out_dir(Path(args.out or f"runs/{scenario.name}"))
-    result = run_scenario(scenario, progress=None)
-    write_run(out, result)
+    size = _video_size(args) if args.video else None
+    log = out / LOG_NAME
+    try:
+        result = run_logged(scenario, log, progress=None)
+    except RunInterrupted as error:
+        print(
+            f"mjbench run: the log up to t = {error.status.time_s:.3f} s is in {log} (read it with: mjbench replay {log})",
+            file=sys.stderr,
+        )
+        raise
+    figures = write_run(out, result)
     print(format_metrics_table({"run": result.metrics}))
-    print(f"{result.steps} steps in {result.wall_time_s:.1f} s; wrote {out}/metrics.json, timeseries.npz, design.json")
+    ended = getattr(result, "ended", None) or {}
+    if ended.get("state") not in (None, "completed"):
+        print(f"run {ended['state']} at t = {ended['time_s']:.3f} s: {ended.get('reason', '')}")
+    print(
+        f"{result.steps} steps in {result.wall_time_s:.1f} s; wrote {out}/metrics.json, timeseries.npz, design.json, "
+        f"{LOG_NAME} and {len(figures)} figures in {out}/figures"
+    )
+    if args.video:
+        from mjbench.io.video import default_window, render_clip
+
+        start, end = default_window(scenario, float(result.series.time_s[-1]))
+        info = render_clip(log, out / "clip.mp4", start=start, end=end, fps=args.fps, size=size)
+        print(_clip_line(info))
     return 0
 
 
 def command_compare(args: argparse.Namespace) -> int:
-    """Run adaptation off and on from one scenario; print the table; write comparison.json."""
+    """Run adaptation off and on from one scenario; print the table; write comparison.json,
+    one run folder per arm (each with its run.mcap and figures) and figures/ side by side."""
+    from mjbench.io.logged import compare_logged
     from mjbench.sim.report import format_metrics_table, write_comparison
-    from mjbench.sim.runner import compare
 
     scenario = _load(args)
     out = _prepare_out_dir(Path(args.out or f"runs/{scenario.name}"))
     print(f"running {scenario.name!r}: {scenario.duration:g} s, adaptation off and on ({args.jobs} processes) ...", flush=True)
-    results = compare(scenario, jobs=args.jobs, progress=None)
+    results = compare_logged(scenario, out, jobs=args.jobs, progress=None)
     write_comparison(out, results)
     print(format_metrics_table({arm: r.metrics for arm, r in results.items()}))
-    print(f"wrote {out}/comparison.json and one folder per arm")
+    print(f"wrote {out}/comparison.json, {out}/figures/ (with rms_bars.png) and one folder per arm (run.mcap, figures/)")
     return 0
+
+
+def command_replay(args: argparse.Namespace) -> int:
+    """Rebuild metrics, time series and figures from a run log alone."""
+    import json
+
+    from mjbench.io.atomic import write_text_atomic
+    from mjbench.io.replay import read_log
+    from mjbench.sim.report import format_metrics_table, scenario_yaml
+
+    log = read_log(args.log)
+    out = Path(args.out) if args.out else log.path.parent / "replay"
+    _prepare_out_dir(out)
+    print(f"{log.path}: {log.metadata.get('scenario_name', '?')}, seed {log.metadata.get('seed')}, "
+          f"MuJoCo {log.metadata.get('mujoco_version')}, mjbench {log.metadata.get('mjbench_version')}")
+    print(f"run {log.ended()}; {log.series.time_s.size} records, {len(log.events)} events")
+    if not log.series.time_s.size:
+        raise MjbenchInputError(f"{log.path}: the log holds no record yet; nothing to rebuild")
+    metrics = log.metrics()
+    metrics["events"] = [e for e in log.events if e.get("kind") != "run_end"]
+    metrics["ended"] = log.end if log.end is not None else {"state": "killed", "time_s": log.last_time_s, "reason": "log not finalized"}
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2, default=float) + "\n")
+    write_text_atomic(out / "events.json", json.dumps(log.events, indent=2) + "\n")
+    write_text_atomic(out / "plant.xml", log.mjcf)
+    write_text_atomic(out / "scenario.yaml", log.scenario_yaml)
+    temporary = out / ".timeseries.npz.tmp.npz"
+    log.series.save(temporary)
+    temporary.replace(out / "timeseries.npz")
+    from mjbench.io.figures import write_figures
+
+    try:
+        voltage_limit = log.scenario().platform.motor.voltage_limit_v
+    except Exception:  # a log from another mjbench version: the figures do not need the scenario
+        voltage_limit = 10.0
+    figures = write_figures({"run": log.series}, out / "figures", title=log.metadata.get("scenario_name", "run"),
+                            w_max=log.w_max(), voltage_limit_v=voltage_limit)
+    print(format_metrics_table({"replay": metrics}))
+    print(f"wrote {out}/metrics.json, events.json, timeseries.npz, scenario.yaml, plant.xml and {len(figures)} figures in {out}/figures")
+    return 0
+
+
+def _video_size(args: argparse.Namespace) -> tuple[int, int]:
+    from mjbench.io.video import parse_size
+
+    return parse_size(args.size)
+
+
+def _clip_line(info) -> str:
+    return (
+        f"wrote {info.path}: {info.frames} frames, t = {info.start_s:g} .. {info.end_s:g} s at {info.fps} fps, "
+        f"{info.size[0]}x{info.size[1]}, MUJOCO_GL={info.backend}, {info.ms_per_frame:.0f} ms per frame"
+    )
+
+
+def command_render(args: argparse.Namespace) -> int:
+    """Render an MP4 clip off-screen from a run log's states (no re-simulation)."""
+    from mjbench.io.video import render_clip
+
+    size = _video_size(args)
+    source = Path(args.source)
+    folder = source if source.is_dir() else source.parent
+    out = Path(args.out) if args.out else folder / "clip.mp4"
+    info = render_clip(source, out, start=args.start, end=args.end, fps=args.fps, size=size)
+    print(_clip_line(info))
+    return 0
+
+
+def _add_video_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--fps", type=int, default=30, help="frames per second of the clip (default 30)")
+    parser.add_argument("--size", default="640x480", metavar="WxH", help="frame size, even numbers (default 640x480)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -128,6 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scenario headless; write metrics.json and the time series")
     _add_scenario_arguments(run)
     run.add_argument("--out", help="output folder (default runs/NAME)")
+    run.add_argument("--video", action="store_true", help="also render DIR/clip.mp4 (10 s from just before the leader's first step)")
+    _add_video_arguments(run)
     run.set_defaults(handler=command_run)
 
     comp = sub.add_parser("compare", help="run adaptation off and on; write comparison.json")
@@ -135,6 +232,22 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--out", help="output folder (default runs/NAME)")
     comp.add_argument("--jobs", type=int, default=2, help="processes to run the two arms in (default 2)")
     comp.set_defaults(handler=command_compare)
+
+    replay = sub.add_parser("replay", help="rebuild metrics and figures from a run log (run.mcap) alone")
+    replay.add_argument("log", help="a run.mcap, or the run folder holding it")
+    replay.add_argument("--out", help="output folder (default: LOG's folder/replay)")
+    replay.set_defaults(handler=command_replay)
+
+    render = sub.add_parser("render", help="render an MP4 clip off-screen from a run log's states")
+    render.add_argument("source", metavar="RUN_DIR_OR_LOG", help="a run folder or its run.mcap")
+    render.add_argument("--start", type=float, help="clip start, simulation time in s (default: the log's start)")
+    render.add_argument("--end", type=float, help="clip end in s (default: start + 10 s, or the log's end)")
+    render.add_argument("--out", help="output .mp4 (default RUN_DIR/clip.mp4)")
+    _add_video_arguments(render)
+    render.set_defaults(handler=command_render)
+    from mjbench.network.cli import register_network_command
+
+    register_network_command(sub)
     return parser
 
 
@@ -161,9 +274,14 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as error:  # a run that stopped early says where; anything else is a bug and shows its traceback
         from mjbench.sim.runner import RunInterrupted
 
+        from mjbench.io.video import RenderUnavailable
+
         if isinstance(error, RunInterrupted):
             print(f"mjbench {args.command}: {error}", file=sys.stderr)
             return 130
+        if isinstance(error, RenderUnavailable):
+            print(f"mjbench {args.command}: error: {error}", file=sys.stderr)
+            return 1
         raise
     finally:
         signal.signal(signal.SIGTERM, previous)

@@ -21,8 +21,9 @@ def scenario_yaml(scenario) -> str:
     return yaml.safe_dump(scenario.model_dump(mode="json"), sort_keys=False)
 
 
-def write_run(out: Path, result) -> None:
-    """DIR/metrics.json, design.json, timeseries.npz, scenario.yaml (each written atomically)."""
+def write_run(out: Path, result, *, figures: bool = True) -> list[Path]:
+    """DIR/metrics.json, design.json, timeseries.npz, scenario.yaml (each written atomically),
+    and DIR/figures/*.png (thesis Figs. 2.4-2.10, :mod:`mjbench.io.figures`). Returns the figures."""
     import mujoco
 
     out.mkdir(parents=True, exist_ok=True)
@@ -42,14 +43,39 @@ def write_run(out: Path, result) -> None:
     }
     write_text_atomic(out / "run.json", _json(run_info))
     write_text_atomic(out / "metrics.json", _json(result.metrics))
+    if not figures:
+        return []
+    return write_run_figures(out / "figures", {"run": result.series}, result.scenario)
 
 
-def write_comparison(out: Path, results: dict) -> None:
-    """DIR/comparison.json as {"arms": {arm: metrics}} plus one run folder per arm."""
+def write_run_figures(folder: Path, arms: dict, scenario) -> list[Path]:
+    """The Figs. 2.4-2.10 set for ``arms`` ({arm: TimeSeries}) of one scenario."""
+    from mjbench.io.figures import write_figures
+
+    return write_figures(
+        arms,
+        folder,
+        title=scenario.name,
+        w_max=scenario.controller.w_max,
+        voltage_limit_v=scenario.platform.motor.voltage_limit_v,
+    )
+
+
+def write_comparison(out: Path, results: dict, *, figures: bool = True) -> list[Path]:
+    """DIR/comparison.json as {"arms": {arm: metrics}} plus one run folder per arm; DIR/figures/
+    with both arms side by side and rms_bars.png (RMS off vs on per agent). Returns the figures."""
     out.mkdir(parents=True, exist_ok=True)
+    files = []
     for arm, result in results.items():
-        write_run(out / arm, result)
+        files += write_run(out / arm, result, figures=figures)
     write_text_atomic(out / "comparison.json", _json({"arms": {arm: r.metrics for arm, r in results.items()}}))
+    if figures:
+        from mjbench.io.figures import write_rms_bars
+
+        scenario = next(iter(results.values())).scenario
+        files += write_run_figures(out / "figures", {arm: r.series for arm, r in results.items()}, scenario)
+        files.append(write_rms_bars({arm: r.metrics for arm, r in results.items()}, out / "figures" / "rms_bars.png", title=scenario.name))
+    return files
 
 
 METRIC_COLUMNS = (

@@ -92,6 +92,9 @@ class RunInterrupted(RuntimeError):
         super().__init__(f"run stopped at t = {status.time_s:.3f} s: {status.reason}")
         self.status = status
 
+    def __reduce__(self):  # so that it travels back from a worker process intact
+        return (RunInterrupted, (self.status,))
+
 
 def make_dispatcher(scenario: Scenario, plant, graph, agents, schedule):
     """The controller implementation the scenario asks for (``controller.implementation``)."""
@@ -143,6 +146,7 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     status = RunStatus("failed", 0.0, "did not start")
     start = time.perf_counter()
     steps_taken = 0
+    faults_forwarded = 0
     try:
         with control_callback(dispatcher):
             stop_reason = ""
@@ -150,7 +154,13 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
                 mujoco.mj_step(model, data)
                 steps_taken = step + 1
                 if steps_taken % check_every == 0:
-                    new = monitor.check(float(data.time), data)
+                    new = monitor.check(round(float(data.time), 9), data)
+                    if dispatcher.faults is not None and len(dispatcher.faults.events) > faults_forwarded:
+                        fresh = dispatcher.faults.events[faults_forwarded:]
+                        faults_forwarded = len(dispatcher.faults.events)
+                        for sink in sinks:
+                            for e in fresh:
+                                getattr(sink, "event", lambda _: None)(Event(e.time_s, e.kind, e.target, e.fault))
                     if new:
                         events.extend(new)
                         for sink in sinks:
@@ -162,9 +172,9 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
                     if bar is not None:
                         bar.update(check_every)
         if stop_reason:
-            status = RunStatus("stopped", float(data.time), stop_reason)
+            status = RunStatus("stopped", round(float(data.time), 9), stop_reason)
         else:
-            status = RunStatus("completed", float(data.time))
+            status = RunStatus("completed", round(float(data.time), 9))
     except KeyboardInterrupt:
         status = RunStatus("interrupted", float(data.time), "interrupted (Ctrl-C or a termination signal)")
         raise RunInterrupted(status) from None
@@ -184,7 +194,8 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
         events.append(Event(scenario.adaptation.switch_time_s, "adaptation_on", "", "adaptive augmentation switched on"))
     events.sort(key=lambda e: e.time_s)
     t0, t1 = scenario.analysis_window_s
-    t1 = min(t1, float(series.time_s[-1]) if len(series.time_s) else 0.0)
+    if status.state != "completed":  # metrics over what was simulated
+        t1 = min(t1, float(series.time_s[-1]) if len(series.time_s) else 0.0)
     window = (t0, t1) if t1 > t0 else (0.0, t1)
     metrics = compute_metrics(series, window)
     ended = {"state": status.state, "time_s": status.time_s, "reason": status.reason}

@@ -1,0 +1,328 @@
+"""PNG figures of a run or a comparison, mirroring the thesis' Figs. 2.4-2.10 (matplotlib, Agg).
+
+Every figure has one column per arm (a single run: one column; ``mjbench compare``:
+adaptation off | on) and one row per agent; positions in cm, angles in degrees, time in s.
+Where the adaptive augmentation is on the axes are shaded green and the instant it was
+switched on is a dotted green line (the thesis shaded its manual activation interval).
+
+==========================  =========================================================
+file                         content (thesis figure)
+==========================  =========================================================
+``tracking.png``             y_i against the leader's y0 (Fig. 2.4)
+``reference_NAME.png``       y_i against its reference model y_ri, and y~_i = y_i - y_ri
+                             (Figs. 2.5, 2.6, 2.7 for agents 1, 2, 3)
+``angles.png``               pendulum angles theta_i (Fig. 2.8)
+``voltages.png``             motor voltages u_i with the +/-10 V limit (Fig. 2.9)
+``weight_norms.png``         ||What_i|| with the W_max line (Fig. 2.10)
+``rms_bars.png``             (comparison only) RMS values per agent, off vs on
+==========================  =========================================================
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from mjbench.sim.metrics import TimeSeries
+
+ARM_TITLES = {"adaptive_off": "adaptation off", "adaptive_on": "adaptation on"}
+ON_COLOR = "#2ca02c"
+OFF_COLOR = "#7f7f7f"
+AGENT_COLORS = ("#1f77b4", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+DPI = 100
+CM = 100.0
+DEG = 180.0 / math.pi
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update(
+        {
+            "font.size": 9,
+            "axes.titlesize": 9,
+            "axes.labelsize": 9,
+            "legend.fontsize": 8,
+            "xtick.labelsize": 8,
+            "ytick.labelsize": 8,
+            "axes.grid": True,
+            "grid.alpha": 0.3,
+            "path.simplify": True,
+            "agg.path.chunksize": 20000,
+        }
+    )
+    return plt
+
+
+def _on_intervals(series: TimeSeries) -> tuple[list[tuple[float, float]], list[float]]:
+    """Intervals where adaptation is on, and the instants it was switched on (after t = 0)."""
+    on = np.asarray(series.adaptation_on, dtype=bool)
+    t = series.time_s
+    intervals, switches = [], []
+    if not on.size:
+        return intervals, switches
+    edges = np.flatnonzero(np.diff(on.astype(int)))
+    starts = [0] if on[0] else []
+    starts += [k + 1 for k in edges if on[k + 1]]
+    for start in starts:
+        later = [k for k in edges if k >= start and not on[k + 1]]
+        stop = later[0] + 1 if later else on.size - 1
+        intervals.append((float(t[start]), float(t[stop])))
+        if start > 0:
+            switches.append(float(t[start]))
+    return intervals, switches
+
+
+def _shade(ax, series: TimeSeries) -> None:
+    intervals, switches = _on_intervals(series)
+    for a, b in intervals:
+        ax.axvspan(a, b, color=ON_COLOR, alpha=0.08, lw=0, zorder=0)
+    for s in switches:
+        ax.axvline(s, color=ON_COLOR, ls=":", lw=1.2, zorder=1)
+
+
+def _shading_handles(arms: dict) -> list:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = []
+    on_any = any(np.any(s.adaptation_on) for s in arms.values())
+    switched = any(_on_intervals(s)[1] for s in arms.values())
+    if on_any:
+        handles.append(Patch(color=ON_COLOR, alpha=0.2, label="adaptation on"))
+    if switched:
+        times = sorted({round(t, 3) for s in arms.values() for t in _on_intervals(s)[1]})
+        handles.append(Line2D([], [], color=ON_COLOR, ls=":", lw=1.2, label="switched on at t = " + ", ".join(f"{t:g}" for t in times) + " s"))
+    return handles
+
+
+def _column_titles(arms: dict) -> list[str]:
+    titles = []
+    for arm, series in arms.items():
+        intervals, switches = _on_intervals(series)
+        if arm in ARM_TITLES:
+            titles.append(ARM_TITLES[arm] + (f" (switched on at t = {switches[0]:g} s)" if switches else ""))
+            continue
+        if not intervals:
+            titles.append("adaptation off")
+        elif switches:
+            titles.append(f"adaptation switched on at t = {switches[0]:g} s")
+        else:
+            titles.append("adaptation on")
+    return titles
+
+
+def _grid(plt, rows: int, columns: int, title: str, row_height: float = 1.9):
+    figure, axes = plt.subplots(
+        rows,
+        columns,
+        figsize=(4.0 * columns + 1.6, row_height * rows + 1.4),
+        sharex=True,
+        sharey="row",
+        squeeze=False,
+        layout="constrained",
+        dpi=DPI,
+    )
+    figure.suptitle(title, fontsize=10)
+    return figure, axes
+
+
+def _finish(plt, figure, axes, arms: dict, handles: list, path: Path) -> Path:
+    for column, text in enumerate(_column_titles(arms)):
+        axes[0, column].set_title(text)
+    for ax in axes[-1, :]:
+        ax.set_xlabel("time t [s]")
+    handles = handles + _shading_handles(arms)
+    if handles:
+        per_row = 3 if len(arms) == 1 else 4 * len(arms) - 2
+        figure.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), per_row), frameon=False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.stem}.tmp.png")
+    figure.savefig(temporary, dpi=DPI)
+    plt.close(figure)
+    temporary.replace(path)
+    return path
+
+
+def _line(color, label, **kw):
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], color=color, label=label, **kw)
+
+
+def tracking_figure(plt, arms: dict, path: Path, title: str) -> Path:
+    """Fig. 2.4: every agent's output against the leader."""
+    first = next(iter(arms.values()))
+    names = first.agents
+    figure, axes = _grid(plt, len(names), len(arms), f"{title}: agent outputs and the leader (cf. thesis Fig. 2.4)")
+    for column, series in enumerate(arms.values()):
+        for row, name in enumerate(names):
+            ax = axes[row, column]
+            _shade(ax, series)
+            ax.plot(series.time_s, CM * series.leader_output_m, color="black", ls="--", lw=1.0)
+            ax.plot(series.time_s, CM * series.output_m[:, row], color=AGENT_COLORS[row % len(AGENT_COLORS)], lw=0.9)
+            if column == 0:
+                ax.set_ylabel(f"{name}\n$y$ [cm]")
+    handles = [_line("black", r"leader $y_0$", ls="--")] + [
+        _line(AGENT_COLORS[k % len(AGENT_COLORS)], f"{name} output $y$") for k, name in enumerate(names)
+    ]
+    return _finish(plt, figure, axes, arms, handles, path)
+
+
+def reference_figure(plt, arms: dict, agent: str, path: Path, title: str, number: str) -> Path:
+    """Figs. 2.5-2.7: one agent against its reference model, and the error y - y_r."""
+    first = next(iter(arms.values()))
+    k = first.agents.index(agent)
+    color = AGENT_COLORS[k % len(AGENT_COLORS)]
+    figure, axes = _grid(plt, 2, len(arms), f"{title}: {agent} and its reference model (cf. thesis Fig. {number})", 2.2)
+    for column, series in enumerate(arms.values()):
+        top, bottom = axes[0, column], axes[1, column]
+        for ax in (top, bottom):
+            _shade(ax, series)
+        top.plot(series.time_s, CM * series.reference_output_m[:, k], color="#ff7f0e", ls="--", lw=1.0)
+        top.plot(series.time_s, CM * series.output_m[:, k], color=color, lw=0.9)
+        bottom.plot(series.time_s, CM * (series.output_m[:, k] - series.reference_output_m[:, k]), color=color, lw=0.8)
+        bottom.axhline(0.0, color="black", lw=0.6)
+    axes[0, 0].set_ylabel(r"$y$, $y_r$ [cm]")
+    axes[1, 0].set_ylabel(r"$\tilde y = y - y_r$ [cm]")
+    handles = [_line("#ff7f0e", r"reference model $y_r$", ls="--"), _line(color, f"{agent} output $y$")]
+    return _finish(plt, figure, axes, arms, handles, path)
+
+
+def angles_figure(plt, arms: dict, path: Path, title: str) -> Path | None:
+    """Fig. 2.8: the pendulum angles (agents with a pendulum only)."""
+    first = next(iter(arms.values()))
+    rows = [k for k in range(len(first.agents)) if not np.all(np.isnan(first.angle_rad[:, k]))]
+    if not rows:
+        return None
+    figure, axes = _grid(plt, len(rows), len(arms), f"{title}: pendulum angles (cf. thesis Fig. 2.8)")
+    for column, series in enumerate(arms.values()):
+        for row, k in enumerate(rows):
+            ax = axes[row, column]
+            _shade(ax, series)
+            ax.axhline(0.0, color="black", lw=0.6)
+            ax.plot(series.time_s, DEG * series.angle_rad[:, k], color=AGENT_COLORS[k % len(AGENT_COLORS)], lw=0.8)
+            if column == 0:
+                ax.set_ylabel(f"{first.agents[k]}\n$\\theta$ [deg]")
+    handles = [_line(AGENT_COLORS[k % len(AGENT_COLORS)], f"{first.agents[k]} angle $\\theta$") for k in rows]
+    return _finish(plt, figure, axes, arms, handles, path)
+
+
+def voltages_figure(plt, arms: dict, path: Path, title: str, limit_v: float | None) -> Path:
+    """Fig. 2.9: the motor voltages."""
+    first = next(iter(arms.values()))
+    names = first.agents
+    figure, axes = _grid(plt, len(names), len(arms), f"{title}: control inputs (cf. thesis Fig. 2.9)")
+    for column, series in enumerate(arms.values()):
+        for row, name in enumerate(names):
+            ax = axes[row, column]
+            _shade(ax, series)
+            if limit_v:
+                for sign in (-1, 1):
+                    ax.axhline(sign * limit_v, color="black", ls=":", lw=0.8)
+            ax.plot(series.time_s, series.voltage_v[:, row], color=AGENT_COLORS[row % len(AGENT_COLORS)], lw=0.6)
+            if column == 0:
+                ax.set_ylabel(f"{name}\n$u$ [V]")
+    handles = [_line(AGENT_COLORS[k % len(AGENT_COLORS)], f"{name} voltage $u$") for k, name in enumerate(names)]
+    if limit_v:
+        handles.append(_line("black", f"$\\pm${limit_v:g} V limit", ls=":"))
+    return _finish(plt, figure, axes, arms, handles, path)
+
+
+def weight_norms_figure(plt, arms: dict, path: Path, title: str, w_max: dict) -> Path:
+    """Fig. 2.10: ||What_i|| with the projection bound W_max."""
+    first = next(iter(arms.values()))
+    names = first.agents
+    figure, axes = _grid(plt, len(names), len(arms), f"{title}: norm of the estimated weights (cf. thesis Fig. 2.10)")
+    for column, series in enumerate(arms.values()):
+        for row, name in enumerate(names):
+            ax = axes[row, column]
+            _shade(ax, series)
+            bound = w_max.get(name)
+            if bound is not None and math.isfinite(bound):
+                ax.axhline(bound, color="#d62728", ls="--", lw=1.0)
+            ax.plot(series.time_s, series.weight_norm[:, row], color=AGENT_COLORS[row % len(AGENT_COLORS)], lw=0.9)
+            ax.set_ylim(bottom=-0.05 * max(bound or 1.0, 1e-3), top=1.15 * max(bound or 0.0, float(np.nanmax(series.weight_norm[:, row], initial=0.0)), 1e-3))
+            if column == 0:
+                ax.set_ylabel(f"{name}\n" + r"$\|\hat W\|$")
+    handles = [_line(AGENT_COLORS[k % len(AGENT_COLORS)], f"{name} " + r"$\|\hat W\|$") for k, name in enumerate(names)]
+    handles.append(_line("#d62728", r"$W_{max}$", ls="--"))
+    return _finish(plt, figure, axes, arms, handles, path)
+
+
+def write_figures(
+    arms: dict[str, TimeSeries],
+    out_dir,
+    *,
+    title: str,
+    w_max: dict | float | None = None,
+    voltage_limit_v: float | None = 10.0,
+) -> list[Path]:
+    """Write the Figs. 2.4-2.10 set into ``out_dir``; one column per arm. Returns the files."""
+    plt = _pyplot()
+    out = Path(out_dir)
+    first = next(iter(arms.values()))
+    if not isinstance(w_max, dict):
+        w_max = {name: w_max for name in first.agents} if w_max is not None else {}
+    files = [tracking_figure(plt, arms, out / "tracking.png", title)]
+    for k, name in enumerate(first.agents):
+        number = f"2.{5 + k}" if k < 3 else "2.5-2.7"
+        files.append(reference_figure(plt, arms, name, out / f"reference_{name}.png", title, number))
+    angles = angles_figure(plt, arms, out / "angles.png", title)
+    if angles is not None:
+        files.append(angles)
+    files.append(voltages_figure(plt, arms, out / "voltages.png", title, voltage_limit_v))
+    files.append(weight_norms_figure(plt, arms, out / "weight_norms.png", title, w_max))
+    return files
+
+
+RMS_PANELS = (
+    ("rms_tracking_error_m", r"RMS($y - y_0$) [cm]", CM),
+    ("rms_reference_error_m", r"RMS($y - y_r$) [cm]", CM),
+    ("rms_pendulum_angle_rad", r"RMS($\theta$) [deg]", DEG),
+)
+
+
+def write_rms_bars(metrics_by_arm: dict, path, *, title: str) -> Path:
+    """A per-agent bar chart of the RMS values, one bar per arm (off grey, on green)."""
+    plt = _pyplot()
+    arms = list(metrics_by_arm)
+    names = list(metrics_by_arm[arms[0]]["agents"])
+    colors = {arm: (OFF_COLOR if "off" in arm else ON_COLOR) for arm in arms}
+    if len(set(colors.values())) < len(arms):
+        colors = {arm: AGENT_COLORS[k % len(AGENT_COLORS)] for k, arm in enumerate(arms)}
+    t0, t1 = metrics_by_arm[arms[0]]["window_s"]
+    figure, axes = plt.subplots(1, len(RMS_PANELS), figsize=(10.0, 3.5), layout="constrained", dpi=DPI)
+    figure.suptitle(f"{title}: RMS over t = {t0:g} .. {t1:g} s, adaptation off vs on", fontsize=10)
+    width = 0.8 / len(arms)
+    x = np.arange(len(names))
+    for ax, (key, label, scale) in zip(axes, RMS_PANELS):
+        for k, arm in enumerate(arms):
+            values = [metrics_by_arm[arm]["agents"][name][key] for name in names]
+            heights = [scale * v if v is not None else 0.0 for v in values]
+            bars = ax.bar(x + (k - (len(arms) - 1) / 2) * width, heights, width, color=colors[arm], label=ARM_TITLES.get(arm, arm))
+            for bar, value in zip(bars, values):
+                text = "n/a" if value is None else f"{scale * value:.3g}"
+                ax.annotate(text, (bar.get_x() + bar.get_width() / 2, bar.get_height()), ha="center", va="bottom", fontsize=7,
+                            xytext=(0, 1), textcoords="offset points")
+        ax.set_xticks(x, names)
+        ax.set_ylabel(label)
+        ax.grid(axis="x", visible=False)
+        ax.margins(y=0.15)
+    handles, labels = axes[0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="outside lower center", ncol=len(arms), frameon=False)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.stem}.tmp.png")
+    figure.savefig(temporary, dpi=DPI)
+    plt.close(figure)
+    temporary.replace(path)
+    return path
+
+
+__all__ = ["write_figures", "write_rms_bars", "ARM_TITLES"]

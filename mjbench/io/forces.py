@@ -1,0 +1,128 @@
+"""The friction and cable forces the plant actually applies to each cart, from its MuJoCo state.
+
+Both are forces on the cart along the track (N, positive towards +x), evaluated for the
+physics step that starts at ``data.time`` with the voltages in ``data.ctrl``.
+
+Friction (LuGre, unmodeled). The dcmotor actuator's force holds the motor's electrical
+torque and the LuGre friction torque together. The electrical part is known in closed form
+(no inductance, cogging or thermal model is used, see :mod:`mjbench.platform.builder`):
+tau_e = K (V - K omega) / R with omega = gear xdot, K = sqrt(K_t K_e) and R the dcmotor
+constants of :func:`mjbench.platform.builder.dcmotor_constants`. So, on the cart side,
+
+    F_friction = gear * actuator_force - gear * K (V - K gear xdot) / R.
+
+In steady sliding it equals -sign(xdot) [F_c + (F_s - F_c) exp(-(xdot/v_s)^2)] (tested).
+The viscous B_eq (joint damping) is part of the nominal model and is not included.
+
+Cable (unmodeled). A fixed tendon whose length is the cart's displacement (coefficient c,
+1 in the builder): its passive spring and damper F = -k (L - L_s) - b Ldot (L_s the
+spring length; MuJoCo's dead band [L_lo, L_hi] is honoured) plus its dry drag, the force
+of the tendon's frictionloss constraint row (``efc_force`` of the ``mjCNSTR_FRICTION_TENDON``
+row with that tendon's id), all times c.
+
+Where the values come from. A sink is called inside ``mjcb_control``, i.e. inside
+``mj_forward`` after the position and velocity stages and before the actuation, acceleration
+and constraint stages, so ``data.actuator_force`` and ``data.efc_force`` are not yet those
+of this step. :class:`AppliedForces` therefore copies ``data`` into a scratch ``MjData``
+and runs the remaining stages there (``mj_fwdPosition``, ``mj_fwdVelocity``,
+``mj_fwdActuation``, ``mj_fwdAcceleration``, ``mj_fwdConstraint``; none of them calls the
+control callback): the same inputs give bit-for-bit the forces the real step computes.
+The real ``data`` is never touched.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from mjbench.platform.builder import dcmotor_constants
+
+
+class AppliedForces:
+    """Friction and cable force on every cart (N), for a plant and its scenario.
+
+    Args:
+        plant: the compiled plant (:class:`mjbench.platform.builder.Plant`).
+        scenario: the scenario it was built from (motor constants).
+        names: the carts to report, in order (default: the plant's order).
+    """
+
+    def __init__(self, plant, scenario, names=None):
+        self.model = plant.model
+        names = tuple(names) if names is not None else tuple(c.name for c in plant.carts)
+        self.carts = [plant.cart(name) for name in names]
+        motor = scenario.platform.motor.parameters()
+        (k_t, k_e), resistance = dcmotor_constants(motor)
+        self.k = math.sqrt(k_t * k_e) if k_t > 0 and k_e > 0 else max(k_t, k_e)
+        self.resistance = resistance
+        self.actuators = np.array([c.actuator for c in self.carts])
+        self.gears = self.model.actuator_gear[self.actuators, 0].copy()
+        self.dofs = np.array([c.slide_dof for c in self.carts])
+        self.has_friction = np.array([c.friction_act is not None for c in self.carts])
+        self.tendons = [c.cable_tendon for c in self.carts]
+        self.coefficients = []
+        for tendon in self.tendons:
+            if tendon is None:
+                self.coefficients.append(0.0)
+                continue
+            adr, num = int(self.model.tendon_adr[tendon]), int(self.model.tendon_num[tendon])
+            self.coefficients.append(float(sum(self.model.wrap_prm[adr : adr + num])))
+        self._cabled = np.array([k for k, t in enumerate(self.tendons) if t is not None], dtype=int)
+        self._cable_tendons = np.array([t for t in self.tendons if t is not None], dtype=int)
+        self._slot_of_tendon = {int(t): slot for slot, t in enumerate(self._cable_tendons)}
+        self._coefficients = np.array([self.coefficients[k] for k in self._cabled])
+        springs = self.model.tendon_lengthspring[self._cable_tendons]
+        self._spring_low, self._spring_high = springs[:, 0].copy(), springs[:, 1].copy()
+        self._stiffness = self.model.tendon_stiffness[self._cable_tendons].copy()
+        self._damping = self.model.tendon_damping[self._cable_tendons].copy()
+        self.scratch = mujoco.MjData(self.model)
+
+    def evaluate(self, data) -> tuple[np.ndarray, np.ndarray]:
+        """(friction (N,), cable (N,)) on the carts for the step starting at ``data.time``."""
+        model, scratch = self.model, self.scratch
+        mujoco.mj_copyData(scratch, model, data)
+        mujoco.mj_fwdPosition(model, scratch)
+        mujoco.mj_fwdVelocity(model, scratch)
+        mujoco.mj_fwdActuation(model, scratch)
+        mujoco.mj_fwdAcceleration(model, scratch)
+        mujoco.mj_fwdConstraint(model, scratch)
+        return self.friction(scratch), self.cable(scratch)
+
+    def friction(self, data) -> np.ndarray:
+        """LuGre friction on each cart from a fully forwarded ``data`` (0 where the cart has none)."""
+        model = self.model
+        low, high = model.actuator_ctrlrange[self.actuators].T
+        voltage = data.ctrl[self.actuators]
+        limited = model.actuator_ctrllimited[self.actuators].astype(bool)
+        voltage = np.where(limited, np.clip(voltage, low, high), voltage)
+        speed = data.qvel[self.dofs]
+        electrical = self.gears * self.k * (voltage - self.k * self.gears * speed) / self.resistance
+        total = self.gears * data.actuator_force[self.actuators]
+        return np.where(self.has_friction, total - electrical, 0.0)
+
+    def cable(self, data) -> np.ndarray:
+        """Cable force (spring + damper + dry drag) on each cart from a fully forwarded ``data``."""
+        out = np.zeros(len(self.carts))
+        if not self._cabled.size:
+            return out
+        tendons = self._cable_tendons
+        length = data.ten_length[tendons]
+        low, high = self._spring_low, self._spring_high
+        spring = -self._stiffness * (np.maximum(length - high, 0.0) + np.minimum(length - low, 0.0))
+        damper = -self._damping * data.ten_velocity[tendons]
+        nefc = data.nefc
+        dry = np.zeros(tendons.size)
+        if nefc:
+            efc_type, efc_id, efc_force = data.efc_type[:nefc], data.efc_id[:nefc], data.efc_force[:nefc]
+            rows = np.flatnonzero(efc_type == int(mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON))
+            for row in rows.tolist():
+                slot = self._slot_of_tendon.get(int(efc_id[row]))
+                if slot is not None:
+                    dry[slot] += efc_force[row]
+        out[self._cabled] = self._coefficients * (spring + damper + dry)
+        return out
+
+
+__all__ = ["AppliedForces"]

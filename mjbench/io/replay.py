@@ -1,0 +1,264 @@
+"""Read a run log (``run.mcap``, :mod:`mjbench.io.mcap_log`) back: time series, scenario, MJCF, states.
+
+The log alone is enough: nothing is re-simulated. The file is read record by record with
+MCAP's streaming reader, so a log whose writer was killed (no summary, no footer, maybe a
+cut last record) still gives everything up to its last complete chunk; ``finalized`` says
+whether the summary and footer are there, ``end`` how the run ended (None when it never
+got to say, i.e. it was killed).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mjbench.errors import MjbenchInputError
+from mjbench.io.mcap_log import (
+    ATTACHMENT_MJCF,
+    ATTACHMENT_SCENARIO,
+    METADATA_END,
+    METADATA_RUN,
+    TOPIC_EVENTS,
+    TOPIC_LEADER,
+    TOPIC_STATE,
+    agent_topic,
+)
+from mjbench.sim.metrics import TimeSeries, compute_metrics
+
+
+@dataclass(frozen=True)
+class PlantStates:
+    """MuJoCo states at the record instants: time (T,), qpos (T, nq), qvel (T, nv), act (T, na), ctrl (T, nu)."""
+
+    time_s: np.ndarray
+    qpos: np.ndarray
+    qvel: np.ndarray
+    act: np.ndarray
+    ctrl: np.ndarray
+
+    def index_at(self, t: float) -> int:
+        """The record instant nearest to ``t``."""
+        k = int(np.searchsorted(self.time_s, t))
+        if k <= 0:
+            return 0
+        if k >= self.time_s.size:
+            return self.time_s.size - 1
+        return k if self.time_s[k] - t < t - self.time_s[k - 1] else k - 1
+
+
+@dataclass
+class LoggedRun:
+    """Everything a run log holds.
+
+    Attributes:
+        path: the log file.
+        metadata: the ``mjbench.run`` metadata (scenario YAML, seed, versions, agents, ...).
+        end: the ``mjbench.end`` metadata ({state, time_s, reason, ...}) or None (killed).
+        finalized: whether the summary and footer were written.
+        truncated: whether the file ends in the middle of a record (the writer was killed).
+        mjcf: the compiled plant (``plant.xml`` attachment).
+        scenario_yaml: the scenario as run.
+        series: the recorded signals, as the in-memory recorder keeps them.
+        states: the plant states (qpos, qvel, act, ctrl) at the record instants.
+        leader: {"time_s", "y0_m", "c_m"} arrays.
+        agent_signals: per agent, every field of its messages as an array (``friction_n``, ``W_hat``, ...).
+        events: the ``/events`` messages, in order.
+    """
+
+    path: Path
+    metadata: dict
+    end: dict | None
+    finalized: bool
+    truncated: bool
+    mjcf: str
+    scenario_yaml: str
+    series: TimeSeries
+    states: PlantStates
+    leader: dict
+    agent_signals: dict
+    events: list = field(default_factory=list)
+
+    @property
+    def agents(self) -> list[dict]:
+        return json.loads(self.metadata["agents"])
+
+    @property
+    def last_time_s(self) -> float:
+        return float(self.series.time_s[-1]) if self.series.time_s.size else 0.0
+
+    def scenario(self):
+        """The scenario as run (validated again, so it is the very object ``mjbench run`` built)."""
+        from mjbench.scenario import load_scenario_text
+
+        return load_scenario_text(self.scenario_yaml, source=f"{self.path} (scenario metadata)")
+
+    def w_max(self) -> dict:
+        return {name: float(values["W_max"][0]) if len(values["W_max"]) else math.nan for name, values in self.agent_signals.items()}
+
+    def analysis_window(self) -> tuple[float, float]:
+        """The scenario's analysis window, cut at the last record when the run did not complete
+        (as the runner does)."""
+        import yaml
+
+        document = yaml.safe_load(self.scenario_yaml)
+        analysis = document.get("analysis", {}) or {}
+        t0 = float(analysis.get("window_start_s", 10.0))
+        t1 = analysis.get("window_end_s")
+        t1 = float(document.get("duration")) if t1 is None else float(t1)
+        completed = isinstance(self.end, dict) and self.end.get("state") == "completed"
+        if not completed:
+            t1 = min(t1, self.last_time_s)
+        return (t0, t1) if t1 > t0 else (0.0, t1)
+
+    def metrics(self) -> dict:
+        return compute_metrics(self.series, self.analysis_window())
+
+    def ended(self) -> str:
+        """How the run ended, in words."""
+        if self.end is not None:
+            text = f"{self.end.get('state', '?')} at t = {float(self.end.get('time_s', 'nan')):.3f} s"
+            reason = self.end.get("reason")
+            return text + (f" ({reason})" if reason else "")
+        return (
+            f"not finalized (the writer was killed): readable up to t = {self.last_time_s:.3f} s"
+            + (", last record cut" if self.truncated else "")
+        )
+
+
+def _read_records(path: Path):
+    """(records, truncated): every complete record, chunk contents expanded, in file order."""
+    from mcap.exceptions import McapError
+    from mcap.stream_reader import StreamReader
+
+    records = []
+    truncated = False
+    with open(path, "rb") as stream:
+        reader = StreamReader(stream, skip_magic=False)
+        try:
+            for record in reader.records:
+                records.append(record)
+        except (McapError, struct.error, EOFError, ValueError) as error:
+            if not records:
+                raise MjbenchInputError(f"{path}: not an MCAP file ({type(error).__name__}: {error})") from None
+            truncated = True
+        except Exception as error:  # a cut zstd chunk and the like
+            if not records:
+                raise MjbenchInputError(f"{path}: not an MCAP file ({type(error).__name__}: {error})") from None
+            truncated = True
+    return records, truncated
+
+
+def _nan_if_none(value):
+    return math.nan if value is None else value
+
+
+def read_log(path) -> LoggedRun:
+    """Read ``run.mcap`` (see the module docstring); raises MjbenchInputError if it is not a run log."""
+    from mcap.records import Attachment, Channel, Footer, Message, Metadata
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / "run.mcap"
+    if not path.is_file():
+        raise MjbenchInputError(f"{path}: no such log (give a run folder or its run.mcap)")
+    records, truncated = _read_records(path)
+    topics: dict[int, str] = {}
+    messages: dict[str, list] = {}
+    metadata: dict[str, dict] = {}
+    attachments: dict[str, bytes] = {}
+    finalized = False
+    for record in records:
+        if isinstance(record, Channel):
+            topics[record.id] = record.topic
+        elif isinstance(record, Message):
+            topic = topics.get(record.channel_id)
+            if topic is not None:
+                messages.setdefault(topic, []).append(record.data)
+        elif isinstance(record, Metadata):
+            metadata[record.name] = dict(record.metadata)
+        elif isinstance(record, Attachment):
+            attachments[record.name] = bytes(record.data)
+        elif isinstance(record, Footer):
+            finalized = True
+    if METADATA_RUN not in metadata:
+        raise MjbenchInputError(f"{path}: an MCAP file, but not an mjbench run log (no {METADATA_RUN} metadata)")
+    run = metadata[METADATA_RUN]
+    layout = json.loads(run["agents"])
+    names = tuple(entry["name"] for entry in layout)
+
+    wanted = {agent_topic(n) for n in names} | {TOPIC_LEADER, TOPIC_STATE, TOPIC_EVENTS}  # not /scene, /log
+    decoded = {topic: [json.loads(data) for data in items] for topic, items in messages.items() if topic in wanted}
+    # one message per channel per record instant; keep the instants every channel reached
+    times = [np.array([m["time_s"] for m in decoded.get(agent_topic(n), [])]) for n in names]
+    leader = decoded.get(TOPIC_LEADER, [])
+    states = decoded.get(TOPIC_STATE, [])
+    count = min([len(t) for t in times] + [len(leader), len(states)])
+    agent_signals = {}
+    for name in names:
+        items = decoded.get(agent_topic(name), [])[:count]
+        fields = items[0].keys() if items else ()
+        agent_signals[name] = {
+            key: np.array([_nan_if_none(m[key]) if not isinstance(m[key], list) else m[key] for m in items], dtype=float)
+            for key in fields
+            if key != "timestamp"
+        }
+    leader = leader[:count]
+    states = states[:count]
+    time_s = np.array([m["time_s"] for m in leader], dtype=float)
+    n = len(names)
+
+    def column(key: str) -> np.ndarray:
+        if not count:
+            return np.zeros((0, n))
+        return np.stack([agent_signals[name][key] for name in names], axis=1)
+
+    series = TimeSeries(
+        time_s=time_s,
+        agents=names,
+        output_m=column("y_m"),
+        reference_output_m=column("y_ref_m"),
+        leader_output_m=np.array([m["y0_m"] for m in leader], dtype=float),
+        command_m=np.array([m["c_m"] for m in leader], dtype=float),
+        angle_rad=column("theta_rad"),
+        voltage_v=column("u_v"),
+        weight_norm=column("W_hat_norm"),
+        adaptation_on=np.array([bool(agent_signals[names[0]]["adaptation_on"][k]) for k in range(count)], dtype=bool)
+        if count
+        else np.zeros(0, dtype=bool),
+    )
+
+    def state_array(key: str) -> np.ndarray:
+        return np.array([[_nan_if_none(v) for v in m[key]] for m in states], dtype=float).reshape(count, -1)
+
+    plant_states = PlantStates(
+        time_s=np.array([m["time_s"] for m in states], dtype=float),
+        qpos=state_array("qpos"),
+        qvel=state_array("qvel"),
+        act=state_array("act"),
+        ctrl=state_array("ctrl"),
+    )
+    events = [{k: v for k, v in m.items() if k != "timestamp"} for m in decoded.get(TOPIC_EVENTS, [])]
+    if ATTACHMENT_MJCF not in attachments:
+        raise MjbenchInputError(f"{path}: the log has no {ATTACHMENT_MJCF} attachment")
+    return LoggedRun(
+        path=path,
+        metadata=run,
+        end=metadata.get(METADATA_END),
+        finalized=finalized,
+        truncated=truncated,
+        mjcf=attachments[ATTACHMENT_MJCF].decode(),
+        scenario_yaml=attachments[ATTACHMENT_SCENARIO].decode() if ATTACHMENT_SCENARIO in attachments else run["scenario_yaml"],
+        series=series,
+        states=plant_states,
+        leader={"time_s": time_s, "y0_m": series.leader_output_m, "c_m": series.command_m},
+        agent_signals=agent_signals,
+        events=events,
+    )
+
+
+__all__ = ["LoggedRun", "PlantStates", "read_log"]

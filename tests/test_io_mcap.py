@@ -1,0 +1,259 @@
+"""The run log (run.mcap): contents, reading it back alone, and surviving Ctrl-C, SIGTERM and SIGKILL.
+
+The interruption tests send real signals to a real ``python -m mjbench.cli run`` process on
+the full 500 s paper scenario and read what it left on disk.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+
+from mjbench.io.mcap_log import TOPIC_EVENTS, TOPIC_LEADER, TOPIC_SCENE, TOPIC_STATE, agent_topic
+from mjbench.io.replay import read_log
+from mjbench.platform.builder import build_plant
+from mjbench.scenario import load_scenario, load_scenario_text
+
+SHORT = ["--set", "duration=5", "--set", "analysis.window_start_s=1"]
+NAMES = ("agent1", "agent2", "agent3")
+
+
+def _cli(*args, cwd, **kw):
+    return subprocess.run([sys.executable, "-m", "mjbench.cli", *args], cwd=cwd, capture_output=True, text=True, **kw)
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    repo = Path(__file__).resolve().parents[1]
+    out = tmp_path_factory.mktemp("log") / "run"
+    result = _cli("run", "scenarios/paper.yaml", "--out", str(out), *SHORT, cwd=repo)
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+def test_run_writes_a_complete_log_with_every_signal(short_run):
+    with open(short_run / "run.mcap", "rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count > 0
+        topics = {channel.topic: channel for channel in summary.channels.values()}
+        expected = {agent_topic(n) for n in NAMES} | {TOPIC_LEADER, TOPIC_STATE, TOPIC_EVENTS, "/log", TOPIC_SCENE}
+        assert expected <= set(topics)
+        for channel in topics.values():
+            schema = summary.schemas[channel.schema_id]
+            assert channel.message_encoding == "json" and schema.encoding == "jsonschema"
+            json.loads(schema.data)  # a valid JSON schema document
+        assert summary.schemas[topics[TOPIC_SCENE].schema_id].name == "foxglove.SceneUpdate"
+        assert summary.schemas[topics["/log"].schema_id].name == "foxglove.Log"
+        counts = {ch.topic: summary.statistics.channel_message_counts[ch.id] for ch in summary.channels.values()}
+        assert counts[agent_topic("agent1")] == counts[TOPIC_LEADER] == counts[TOPIC_STATE] == 500  # 5 s at 10 ms
+        assert 90 <= counts[TOPIC_SCENE] <= 110  # 20 Hz
+
+        # log_time is simulation time in ns (never the wall clock)
+        times = []
+        for _, channel, message in reader.iter_messages(topics=[agent_topic("agent3")]):
+            body = json.loads(message.data)
+            assert message.log_time == round(body["time_s"] * 1e9) == message.publish_time
+            assert body["timestamp"]["sec"] * 10**9 + body["timestamp"]["nsec"] == message.log_time
+            times.append(body["time_s"])
+        assert times[0] == 0.0 and times[-1] == pytest.approx(4.99) and np.all(np.diff(times) > 0)
+        fields = set(body)
+        assert {"y_m", "y_ref_m", "e_m", "y_tilde_m", "theta_rad", "u_v", "W_hat", "W_hat_norm", "W_max", "z", "x_r",
+                "z_r", "friction_n", "cable_n", "adaptation_on"} <= fields
+        assert body["e_m"] == pytest.approx(body["y_m"] - _leader_at(reader, message.log_time), abs=1e-15)
+        assert body["y_tilde_m"] == body["y_m"] - body["y_ref_m"]
+        assert len(body["W_hat"]) == 5 and len(body["x_r"]) == 4
+
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        run = metadata["mjbench.run"]
+        assert run["mujoco_version"] == mujoco.__version__ and run["seed"] == "0" and "mjbench_version" in run
+        assert metadata["mjbench.end"]["state"] == "completed"
+        attachments = {a.name: a for a in reader.iter_attachments()}
+        assert attachments["plant.xml"].media_type == "application/xml"
+
+    # the scenario in the log is the scenario that ran; the MJCF is its plant
+    scenario = load_scenario_text(run["scenario_yaml"])
+    assert scenario == load_scenario(Path(__file__).resolve().parents[1] / "scenarios/paper.yaml", ["duration=5", "analysis.window_start_s=1"])
+    assert yaml.safe_load(run["scenario_yaml"]) == yaml.safe_load((short_run / "scenario.yaml").read_text())
+    logged = mujoco.MjModel.from_xml_string(attachments["plant.xml"].data.decode())
+    built = build_plant(scenario).model
+    assert (logged.nq, logged.nv, logged.na, logged.nu) == (built.nq, built.nv, built.na, built.nu)
+    np.testing.assert_array_equal(logged.key_qpos, built.key_qpos)
+    np.testing.assert_array_equal(logged.actuator_gear, built.actuator_gear)
+
+
+def test_every_message_follows_its_channel_schema(short_run):
+    jsonschema = pytest.importorskip("jsonschema")
+    with open(short_run / "run.mcap", "rb") as stream:
+        reader = make_reader(stream)
+        seen = {}
+        for schema, channel, message in reader.iter_messages():
+            if channel.topic in seen and seen[channel.topic] > 3:
+                continue
+            seen[channel.topic] = seen.get(channel.topic, 0) + 1
+            jsonschema.validate(json.loads(message.data), json.loads(schema.data))
+    assert {agent_topic("agent2"), TOPIC_SCENE, "/log", TOPIC_EVENTS} <= set(seen)
+
+
+def _leader_at(reader, log_time):
+    for _, _, message in reader.iter_messages(topics=[TOPIC_LEADER]):
+        if message.log_time == log_time:
+            return json.loads(message.data)["y0_m"]
+    raise AssertionError("no leader message at that time")
+
+
+def test_replay_rebuilds_metrics_and_series_from_the_log_alone(short_run, tmp_path):
+    log = read_log(short_run / "run.mcap")
+    assert log.finalized and not log.truncated and log.end["state"] == "completed"
+    stored = json.loads((short_run / "metrics.json").read_text())
+    rebuilt = log.metrics()
+    assert rebuilt["agents"] == stored["agents"] and rebuilt["window_s"] == stored["window_s"]  # exact: JSON floats round-trip
+    with np.load(short_run / "timeseries.npz") as series:
+        for name in ("time_s", "output_m", "reference_output_m", "leader_output_m", "voltage_v", "weight_norm", "adaptation_on"):
+            np.testing.assert_array_equal(getattr(log.series, name), series[name], err_msg=name)
+        np.testing.assert_array_equal(log.series.angle_rad, series["angle_rad"])
+    assert log.states.qpos.shape == (500, 5) and log.states.act.shape == (500, 3)
+    np.testing.assert_array_equal(log.states.qpos[:, 0], log.series.output_m[:, 0])  # agent1's slide is qpos[0]
+
+    out = tmp_path / "replayed"
+    result = _cli("replay", str(short_run / "run.mcap"), "--out", str(out), cwd=short_run)
+    assert result.returncode == 0, result.stderr
+    assert "completed" in result.stdout and "agent3" in result.stdout
+    assert json.loads((out / "metrics.json").read_text())["agents"] == stored["agents"]
+    for name in ("tracking", "reference_agent1", "reference_agent2", "reference_agent3", "angles", "voltages", "weight_norms"):
+        assert (out / "figures" / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert mujoco.MjModel.from_xml_string((out / "plant.xml").read_text()).nq == 5
+
+
+def test_replay_refuses_what_is_not_a_run_log(tmp_path, repo_root):
+    bad = tmp_path / "not.mcap"
+    bad.write_bytes(b"hello, I am not an MCAP file")
+    result = _cli("replay", str(bad), cwd=repo_root)
+    assert result.returncode == 2 and "not an MCAP file" in result.stderr and "Traceback" not in result.stderr
+    result = _cli("replay", str(tmp_path / "missing.mcap"), cwd=repo_root)
+    assert result.returncode == 2 and "no such log" in result.stderr
+
+
+# --------------------------------------------------------------------------------------
+# interruptions: real signals to a real process
+
+
+def _count_messages(path: Path) -> tuple[int, float]:
+    """(messages, last agent time) readable so far with a streaming reader (tolerates a cut tail)."""
+    count, last = 0, -1.0
+    try:
+        with open(path, "rb") as stream:
+            for record in StreamReader(stream).records:
+                if type(record).__name__ == "Message":
+                    count += 1
+                    last = max(last, record.log_time / 1e9)
+    except Exception:
+        pass
+    return count, last
+
+
+def _start_run(out: Path, repo: str) -> subprocess.Popen:
+    def default_sigint():  # a shell's background job inherits SIGINT ignored; Ctrl-C in a terminal is not
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    return subprocess.Popen(
+        [sys.executable, "-m", "mjbench.cli", "run", "scenarios/paper.yaml", "--out", str(out)],
+        cwd=repo,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=default_sigint,
+    )
+
+
+def _wait_for_data(process: subprocess.Popen, log: Path, min_time_s: float, timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert process.poll() is None, process.communicate()
+        if log.exists() and _count_messages(log)[1] >= min_time_s:
+            return
+        time.sleep(0.2)
+    process.kill()
+    raise AssertionError(f"no data up to t = {min_time_s} s in {log} after {timeout_s} s")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupted_run_leaves_a_finalized_log_and_says_where_it_stopped(tmp_path, repo_root, signum):
+    out = tmp_path / "run"
+    process = _start_run(out, repo_root)
+    _wait_for_data(process, out / "run.mcap", 1.0)
+    process.send_signal(signum)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    match = re.search(r"run stopped at t = ([0-9.]+) s", stderr)
+    assert match, stderr
+    stopped_at = float(match.group(1))
+    assert "Traceback" not in stderr and str(out / "run.mcap") in stderr
+    with open(out / "run.mcap", "rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()  # the summary and footer were written
+        assert summary is not None and summary.statistics.message_count > 0
+        last = max(m.log_time for _, _, m in reader.iter_messages(topics=[agent_topic("agent1")])) / 1e9
+        end = {m.name: m.metadata for m in reader.iter_metadata()}["mjbench.end"]
+    assert stopped_at - 0.011 <= last <= stopped_at  # everything up to the moment it stopped
+    assert end["state"] == "interrupted" and float(end["time_s"]) == pytest.approx(stopped_at, abs=1e-3)
+    log = read_log(out / "run.mcap")
+    assert log.finalized and log.series.time_s[-1] == pytest.approx(last)
+    assert log.events[-1]["kind"] == "run_end" and "interrupted" in log.events[-1]["detail"]
+
+
+def test_a_killed_run_leaves_every_flushed_chunk_readable(tmp_path, repo_root):
+    out = tmp_path / "run"
+    log_path = out / "run.mcap"
+    process = _start_run(out, repo_root)
+    _wait_for_data(process, log_path, 2.0)  # at least two 1 s chunks on disk
+    process.send_signal(signal.SIGKILL)
+    process.communicate(timeout=30)
+    assert process.returncode == -signal.SIGKILL
+    with open(log_path, "rb") as stream:  # no footer: the seeking reader finds no summary
+        try:
+            summary = make_reader(stream).get_summary()
+        except Exception:
+            summary = None
+        assert summary is None
+    count, last = _count_messages(log_path)  # the streaming reader gets every complete chunk
+    assert count > 5 * 200 and last >= 2.0
+    log = read_log(log_path)
+    assert not log.finalized and log.end is None and "not finalized" in log.ended()
+    assert log.series.time_s[0] == 0.0 and log.last_time_s >= 1.99
+    assert np.all(np.diff(log.series.time_s) > 0) and log.series.output_m.shape[1] == 3
+    metrics = read_log(log_path).metrics()  # and the run's numbers up to there
+    assert set(metrics["agents"]) == set(NAMES)
+    assert log.metadata["scenario_name"] == "paper" and "<mujoco" in log.mjcf
+
+
+def test_an_interrupted_compare_closes_both_arms_logs(tmp_path, repo_root):
+    out = tmp_path / "cmp"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "mjbench.cli", "compare", "scenarios/paper.yaml", "--out", str(out)],
+        cwd=repo_root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    for arm in ("adaptive_off", "adaptive_on"):
+        _wait_for_data(process, out / arm / "run.mcap", 1.0)
+    process.send_signal(signal.SIGTERM)  # to the parent only: it passes the stop on to the arms' processes
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    for arm in ("adaptive_off", "adaptive_on"):
+        match = re.search(rf"{arm} at t = ([0-9.]+) s \(log ([^)]+)\)", stderr)
+        assert match and Path(match.group(2)) == out / arm / "run.mcap", stderr
+        log = read_log(out / arm / "run.mcap")
+        assert log.finalized and log.end["state"] == "interrupted"
+        assert float(log.end["time_s"]) == pytest.approx(float(match.group(1)), abs=1e-3)
