@@ -13,6 +13,7 @@ from pathlib import Path
 from mjbench.errors import MjbenchInputError
 
 EXIT_BAD_INPUT = 2
+EXIT_STOPPED_ON_FAILURE = 3  # the scenario's safety.on_failure: stop ended the run early
 
 
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -98,6 +99,7 @@ def command_run(args: argparse.Namespace) -> int:
     figures = write_run(out, result)
     print(format_metrics_table({"run": result.metrics}))
     ended = getattr(result, "ended", None) or {}
+    _print_events(result.metrics.get("events", []))
     if ended.get("state") not in (None, "completed"):
         print(f"run {ended['state']} at t = {ended['time_s']:.3f} s: {ended.get('reason', '')}")
     print(
@@ -110,7 +112,22 @@ def command_run(args: argparse.Namespace) -> int:
         start, end = default_window(scenario, float(result.series.time_s[-1]))
         info = render_clip(log, out / "clip.mp4", start=start, end=end, fps=args.fps, size=size)
         print(_clip_line(info))
-    return 0
+    return EXIT_STOPPED_ON_FAILURE if ended.get("state") == "stopped" else 0
+
+
+def _print_events(events: list) -> None:
+    """One line per kind of event: how many, the first time and who."""
+    if not events:
+        return
+    kinds: dict[str, list] = {}
+    for event in events:
+        kinds.setdefault(event["kind"], []).append(event)
+    parts = []
+    for kind, items in kinds.items():
+        first = items[0]
+        who = f" {first['agent']}" if first.get("agent") else ""
+        parts.append(f"{kind} x{len(items)} (first at {first['time_s']:.2f} s{who})")
+    print("events: " + "; ".join(parts))
 
 
 def command_compare(args: argparse.Namespace) -> int:

@@ -106,3 +106,21 @@ def test_same_seed_same_bits_other_seed_other_noise():
     for field in ("output_m", "voltage_v", "weight_norm", "reference_output_m"):
         assert np.array_equal(getattr(a.series, field), getattr(b.series, field))
     assert not np.array_equal(a.series.voltage_v, c.series.voltage_v)
+
+
+def test_cli_reports_a_stopped_run_with_exit_code_3(tmp_path):
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, "-m", "mjbench.cli", "run", "scenarios/paper.yaml", "--out", str(tmp_path / "run"),
+         "--set", "duration=14", "--set", "faults=[{kind: actuator_gain, agent: agent3, gain: 0.0, start_s: 12}]",
+         "--set", "safety.on_failure=stop"],
+        cwd=REPO, capture_output=True, text=True,
+    )
+    assert result.returncode == 3, result.stderr
+    assert "run stopped at t = 12.7" in result.stdout and "pendulum_limit" in result.stdout
+    import json
+
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["ended"]["state"] == "stopped"
