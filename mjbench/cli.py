@@ -265,6 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
     from mjbench.network.cli import register_network_command
 
     register_network_command(sub)
+    from mjbench.sweep.cli import register_sweep_command
+
+    register_sweep_command(sub)
     return parser
 
 

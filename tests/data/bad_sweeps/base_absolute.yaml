@@ -1,0 +1,2 @@
+# expect: is absolute
+base: /etc/hostname

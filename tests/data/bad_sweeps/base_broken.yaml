@@ -1,0 +1,2 @@
+# expect: base scenario
+base: base/../python_object.yaml

@@ -1,0 +1,2 @@
+# expect: scenario file not found
+base: base/nope.yaml

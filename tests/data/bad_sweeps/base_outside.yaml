@@ -1,0 +1,2 @@
+# expect: points outside
+base: ../../../scenarios/paper.yaml

@@ -1,0 +1,3 @@
+# expect: repeats a seed
+base: base/short.yaml
+seeds: [3, 3]

@@ -1,0 +1,4 @@
+# expect: malformed YAML at line
+base: base/short.yaml
+axes: [
+

@@ -1,0 +1,3 @@
+# expect: duration: Input should be greater than 0
+base: base/short.yaml
+duration: -5

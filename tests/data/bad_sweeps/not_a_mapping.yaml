@@ -1,0 +1,2 @@
+# expect: a sweep must be a mapping
+- base/short.yaml

@@ -1,0 +1,2 @@
+# expect: malformed YAML
+base: !!python/name:os.system

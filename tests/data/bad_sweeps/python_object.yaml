@@ -1,0 +1,3 @@
+# expect: malformed YAML
+base: base/short.yaml
+duration: !!python/object/apply:os.system ["echo pwned"]

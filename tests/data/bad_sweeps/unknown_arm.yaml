@@ -1,0 +1,3 @@
+# expect: arms.0: Input should be
+base: base/short.yaml
+arms: [adaptive_maybe]

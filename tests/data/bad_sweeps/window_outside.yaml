@@ -1,0 +1,3 @@
+# expect: analysis window
+base: base/short.yaml
+duration: 0.5
