@@ -14,7 +14,8 @@ Conventions (thesis Sec. 2.2):
 * The agent-wise condition (2.15) needs ``rho(F A)``, the spectral radius of ``F A``.
 
 The thesis does not list the edges of its Fig. 2.3; :func:`chain` is the project default
-and :func:`ring` a cyclic alternative (``shared/REFERENCE.md`` Sec. 2).
+and :func:`ring` a cyclic alternative (``shared/REFERENCE.md`` Sec. 2). For networks of
+N carts there are also :func:`star` and :func:`random_spanning_tree`.
 """
 
 from __future__ import annotations
@@ -225,3 +226,49 @@ def ring(names: Sequence[str]) -> CommunicationGraph:
         raise ValueError(f"a ring needs at least 2 agents, got {names}")
     edges = tuple((names[p], names[(p + 1) % len(names)]) for p in range(len(names)))
     return CommunicationGraph.from_edges(names, edges, {names[0]})
+
+
+def star(names: Sequence[str]) -> CommunicationGraph:
+    """leader -> names[0] (the hub) -> every other agent.
+
+    A tree, so F A is nilpotent (rho(F A) = 0), and every agent is at most two hops from
+    the leader whatever N is. Needs N >= 1.
+    """
+    names = tuple(names)
+    if not names:
+        raise ValueError("a star needs at least 1 agent")
+    edges = tuple((names[0], leaf) for leaf in names[1:])
+    return CommunicationGraph.from_edges(names, edges, {names[0]})
+
+
+def random_spanning_tree(
+    names: Sequence[str], seed: int = 0, *, extra_edges: int = 0, leader_links: int = 1
+) -> CommunicationGraph:
+    """A random directed graph that contains a spanning tree rooted at the leader.
+
+    The tree: the agents are visited in a random order; the first ``leader_links`` hear the
+    leader, every later one hears one agent visited before it, drawn uniformly (a random
+    recursive tree, so Assumption 4 holds by construction). Then ``extra_edges`` further
+    edges j -> i (no self loops or repeats; they may close cycles) are added at random.
+    With every agent reachable from the leader, F A is substochastic with rho(F A) < 1.
+    Deterministic in ``seed``.
+    """
+    names = tuple(names)
+    if not names:
+        raise ValueError("a random spanning tree needs at least 1 agent")
+    if not 1 <= leader_links <= len(names):
+        raise ValueError(f"leader_links must be in 1..{len(names)}, got {leader_links}")
+    rng = np.random.default_rng(int(seed))
+    order = [names[k] for k in rng.permutation(len(names))]
+    leaders = set(order[:leader_links])
+    edges: list[tuple[str, str]] = []
+    for position in range(leader_links, len(order)):
+        parent = order[int(rng.integers(0, position))]
+        edges.append((parent, order[position]))
+    present = set(edges)
+    candidates = [(j, i) for j in names for i in names if j != i and (j, i) not in present]
+    if extra_edges > len(candidates):
+        raise ValueError(f"only {len(candidates)} more edges are possible, asked for {extra_edges}")
+    for k in rng.choice(len(candidates), size=int(extra_edges), replace=False) if extra_edges else ():
+        edges.append(candidates[int(k)])
+    return CommunicationGraph.from_edges(names, edges, leaders)

@@ -1,0 +1,271 @@
+"""Monte Carlo: many runs of one scenario, stepped together with ``mujoco.batch``.
+
+Each run is a full :class:`~mjbench.scenario.schema.Scenario` (friction, cable, masses,
+gains, graph, seeds may all differ; see :mod:`mjbench.batch.variations`). The runs are the
+rows of one ``mujoco.batch.Batch``; the controller is the compiled kernel of
+:mod:`mjbench.fast` installed as a C ``mjcb_control``, which ``mujoco.batch`` calls inside
+every simulation's ``mj_step`` on its worker threads, without the GIL:
+
+* the controller state of run k lives in its ``userdata`` (the batch's state rows carry
+  it: mjSTATE_USERDATA is part of mjSTATE_INTEGRATION); ``userdata[1]`` = k names run k's
+  parameters in the kernel's registry;
+* the recorder's signals are written by the kernel into run k's own log rows, so nothing
+  runs in Python between the batch's steps but a divergence check every ``check_period_s``.
+
+Plants that differ (friction, cable, masses, initial angles) are compiled per run and set
+with ``Batch.set_models``; they must have the same sizes (same carts and pendulums, and the
+same effects switched on). Runs sharing a plant share its model.
+
+A batched run gives the same trajectory as ``run_scenario`` of its scenario (bit for bit:
+the batch is bit-identical to stepping one MjData per run, and the kernel matches the
+reference controller; tests/test_batch_montecarlo.py).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import time
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from mjbench.control.from_scenario import communication_graph, make_agents
+from mjbench.errors import MjbenchInputError
+from mjbench.fast.build import function_address, load_kernel
+from mjbench.fast.dispatcher import plant_with_userdata, record_interval, series_from_log
+from mjbench.fast.layout import InstanceStruct, NetworkParams, log_columns
+from mjbench.platform.builder import build_plant
+from mjbench.scenario.schema import Scenario
+from mjbench.sim.callbacks import control_callback
+from mjbench.sim.dispatcher import AdaptationSchedule
+from mjbench.sim.metrics import TimeSeries, compute_metrics
+
+_BatchCallback = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+
+
+@dataclass(frozen=True)
+class BatchRunResult:
+    """One run of a Monte Carlo batch.
+
+    Attributes:
+        scenario: the run's scenario.
+        series: its recorded signals (as :class:`~mjbench.sim.recorder.Recorder` records them).
+        metrics: :func:`~mjbench.sim.metrics.compute_metrics` over the analysis window.
+        status: ``completed``, ``diverged`` (non-finite state or MuJoCo's bad-acceleration
+            reset) or ``failed`` (MuJoCo raised; ``reason`` says what).
+        time_s: simulation time reached.
+    """
+
+    scenario: Scenario
+    series: TimeSeries
+    metrics: dict
+    status: str
+    time_s: float
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """All runs, plus how long the stepping took."""
+
+    runs: tuple[BatchRunResult, ...]
+    wall_time_s: float
+    steps: int
+    nthread: int
+    cpu_time_s: float = 0.0
+
+    @property
+    def sim_steps_per_s(self) -> float:
+        return len(self.runs) * self.steps / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+
+def _plant_key(scenario: Scenario) -> str:
+    """What the compiled plant depends on (runs with equal keys share one model)."""
+    doc = scenario.model_dump(mode="json")
+    return json.dumps({k: doc[k] for k in ("physics", "platform", "uncertainty")}, sort_keys=True)
+
+
+class MonteCarlo:
+    """Prepare a batch of runs (plants, controllers, logs); :meth:`run` steps them.
+
+    Args:
+        scenarios: the runs; they must agree on duration, physics timestep, control period
+            and record period, and compile to plants of equal sizes.
+        nthread: batch threads including the caller's (default: all CPUs).
+        check_period_s: simulation time between divergence checks (and Ctrl-C points).
+        check_design: refuse runs whose design checks fail (as run_scenario does).
+
+    Raises:
+        MjbenchInputError: runs that cannot share a batch, a failing design check, faults.
+    """
+
+    def __init__(
+        self,
+        scenarios,
+        *,
+        nthread: int | None = None,
+        check_period_s: float = 1.0,
+        check_design: bool = True,
+    ):
+        scenarios = tuple(scenarios)
+        if not scenarios:
+            raise MjbenchInputError("a Monte Carlo batch needs at least one scenario")
+        first = scenarios[0]
+        for k, s in enumerate(scenarios):
+            for what, a, b in (
+                ("duration", s.duration, first.duration),
+                ("physics.timestep_s", s.physics.timestep_s, first.physics.timestep_s),
+                ("control.period_s", s.control.period_s, first.control.period_s),
+                ("outputs.record_period_s", s.outputs.record_period_s, first.outputs.record_period_s),
+            ):
+                if a != b:
+                    raise MjbenchInputError(f"run {k} ({s.name}): {what} = {a}, but run 0 has {b}; a batch steps them together")
+            if getattr(s, "faults", ()):
+                raise MjbenchInputError(f"run {k} ({s.name}): faults are not implemented in the batched (fast) controller")
+        if check_design:
+            from mjbench.sim.runner import check_design as _check
+
+            seen = set()
+            for s in scenarios:
+                doc = s.model_dump(mode="json")
+                key = json.dumps({k: doc[k] for k in ("platform", "physics", "controller", "graph", "design")}, sort_keys=True)
+                if key not in seen:
+                    seen.add(key)
+                    _check(s)
+        self.scenarios = scenarios
+        self.lib = load_kernel()
+        self.magic = self.lib.mjb_magic()
+        # plants (shared where equal), controllers, state sizes
+        plants: dict[str, object] = {}
+        run_plants = []
+        for s in scenarios:
+            key = _plant_key(s)
+            if key not in plants:
+                plants[key] = build_plant(s)
+            run_plants.append(plants[key])
+        self.params: list[NetworkParams] = []
+        self.agents = []
+        for s, plant in zip(scenarios, run_plants):
+            graph = communication_graph(s)
+            agents = make_agents(s)
+            ordered = [agents[name] for name in graph.names]
+            schedule = AdaptationSchedule(s.adaptation.mode, s.adaptation.switch_time_s)
+            self.params.append(NetworkParams(s, plant, graph, ordered, schedule, self.lib.mjb_maxq()))
+            self.agents.append(ordered)
+        self.state_size = max(p.layout.size for p in self.params)
+        compiled = {}
+        for key, plant in plants.items():
+            compiled[key] = plant_with_userdata(plant, self.state_size)
+        self.plants = [compiled[_plant_key(s)] for s in scenarios]
+        sizes = {(p.model.nq, p.model.nv, p.model.nu, p.model.na, p.model.nbody, p.model.ngeom) for p in self.plants}
+        if len(sizes) > 1:
+            raise MjbenchInputError(
+                "the runs compile to plants of different sizes (carts, pendulums, or friction/cable switched "
+                "on in some runs and off in others); a batch needs equal sizes: split the runs"
+            )
+        self.nsim = len(scenarios)
+        self.nthread = int(nthread) if nthread else (os.cpu_count() or 1)
+        self.n_steps = int(round(first.duration / first.physics.timestep_s))
+        n_ticks = self.n_steps // first.control_substeps
+        self.record_every = record_interval(first)
+        self.log_rows = n_ticks // self.record_every + 1
+        self.names = [p.names for p in self.params]
+        columns = max(log_columns(len(n)) for n in self.names)
+        self.logs = np.full((self.nsim, self.log_rows, columns), np.nan)
+        self._instances = (InstanceStruct * self.nsim)()
+        for k, p in enumerate(self.params):
+            inst = self._instances[k]
+            inst.net = p.address
+            inst.log = self.logs[k].ctypes.data
+            inst.log_rows = self.log_rows
+            inst.log_every = self.record_every
+            inst.log_cols = columns
+        self.check_steps = max(1, int(round(check_period_s / first.physics.timestep_s)))
+        self._callback = _BatchCallback(function_address(self.lib, "mjb_control_batch"))
+
+    def make_batch(self) -> mjbatch.Batch:
+        """A fresh Batch at every run's initial state, controller states in userdata."""
+        models = [p.model for p in self.plants]
+        b = mjbatch.Batch(models[0], nsim=self.nsim, nthread=self.nthread)
+        if any(m is not models[0] for m in models):
+            b.set_models(models)
+        b.reset(keyframe=0)
+        qpos = b.bind("qpos")
+        userdata = b.bind("userdata")
+        for k, (p, agents) in enumerate(zip(self.params, self.agents)):
+            state = p.initial_state(agents, SimpleNamespace(qpos=qpos[k]), self.magic, k)
+            userdata[k, : state.size] = state
+        return b
+
+    def run(self, *, progress: bool | None = None) -> BatchResult:
+        """Step every run to the end; return their results."""
+        b = self.make_batch()
+        self.logs[...] = np.nan
+        qpos, qvel = b.bind("qpos"), b.bind("qvel")
+        status = ["completed"] * self.nsim
+        reasons = [""] * self.nsim
+        alive = np.ones(self.nsim, dtype=bool)
+        bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        bar = None
+        if progress or (progress is None and _isatty()):
+            from tqdm import tqdm
+
+            bar = tqdm(total=self.n_steps, desc=f"{self.nsim} runs", unit="step", unit_scale=True, leave=False)
+        self.lib.mjb_set_batch(ctypes.addressof(self._instances), self.nsim)
+        done = 0
+        start, start_cpu = time.perf_counter(), time.process_time()
+        try:
+            with control_callback(self._callback):
+                while done < self.n_steps and alive.any():
+                    chunk = min(self.check_steps, self.n_steps - done)
+                    ids = None if alive.all() else np.nonzero(alive)[0]
+                    try:
+                        b.step(ids, nstep=chunk)
+                    except mjbatch.SimulationError as error:
+                        for sim in error.ids:
+                            alive[sim] = False
+                            status[sim] = "failed"
+                            reasons[sim] = b.error(int(sim))
+                    done += chunk
+                    finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
+                    reset = b.warning[:, bad_qacc, 1] > 0
+                    for sim in np.nonzero(alive & (~finite | reset))[0]:
+                        alive[sim] = False
+                        status[sim] = "diverged"
+                        reasons[sim] = "non-finite state" if not finite[sim] else "MuJoCo reset a bad acceleration"
+                    if bar is not None:
+                        bar.update(chunk)
+        finally:
+            self.lib.mjb_set_batch(None, 0)
+            if bar is not None:
+                bar.close()
+        wall, cpu = time.perf_counter() - start, time.process_time() - start_cpu
+        userdata = b.bind("userdata")
+        time_s = b.bind("time")
+        runs = []
+        for k, (s, p) in enumerate(zip(self.scenarios, self.params)):
+            tick = int(userdata[k, p.layout.tick])
+            count = 0 if tick < 0 else min(self.log_rows, tick // self.record_every + 1)
+            names = self.names[k]
+            series = series_from_log(self.logs[k, :count, : log_columns(len(names))], names)
+            t0, t1 = s.analysis_window_s
+            t1 = min(t1, float(series.time_s[-1]) if count else 0.0)
+            metrics = compute_metrics(series, (t0, t1) if t1 > t0 else (0.0, t1)) if count else {}
+            runs.append(BatchRunResult(s, series, metrics, status[k], float(time_s[k]), reasons[k]))
+        return BatchResult(tuple(runs), wall, self.n_steps, self.nthread, cpu)
+
+
+def run_batch(scenarios, *, nthread: int | None = None, progress: bool | None = None, **options) -> BatchResult:
+    """Run the scenarios together in one ``mujoco.batch`` (see :class:`MonteCarlo`)."""
+    return MonteCarlo(scenarios, nthread=nthread, **options).run(progress=progress)
+
+
+def _isatty() -> bool:
+    import sys
+
+    return sys.stderr.isatty()

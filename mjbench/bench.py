@@ -1,0 +1,608 @@
+"""``mjbench bench``: what a physics step costs, with and without the controller.
+
+Everything is measured in one process on the plant compiled from one scenario (default
+``scenarios/paper.yaml``, with the adaptation on and the leader moving from t = 0 so the
+timed steps exercise the whole law):
+
+* ``raw_rollout``: ``mujoco.rollout`` with zero control (the yardstick: every ratio is to it);
+* ``raw_mj_step``: ``mujoco.mj_step(m, d, nstep)``, zero control, no callback;
+* ``replay_rollout``: ``mujoco.rollout`` replaying the closed loop's voltages (the same
+  physics work as the closed loop, without the controller);
+* ``python_loop``: a plain per-step Python loop (``d.ctrl[:] = 0; mj_step``);
+* ``dm_control_env``: ``dm_control`` Environment of the same plant, ``env.step(zeros)``;
+* ``reference_*``: the readable reference controller (Python ``mjcb_control``);
+* ``fast_*``: the compiled controller (C ``mjcb_control``): logging off, logging into C
+  buffers, and the runner's own loop shape (one ``mj_step`` per Python iteration with the
+  Python :class:`~mjbench.sim.recorder.Recorder` on the ``on_tick`` hook);
+* ``batch``: ``mujoco.batch`` of ``--nsim`` runs, raw (zero control) against the controlled
+  Monte Carlo batch (:mod:`mjbench.batch`);
+* scaling with the number of carts (``--carts``) and of simulations (``--sims``).
+
+Each measurement is repeated ``--repeat`` times; the JSON keeps every repeat and reports the
+minimum (the least disturbed by other processes) and the median. No test asserts on these
+numbers: they are a measurement, written to ``--out`` (JSON) and optionally plotted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+BENCH_OVERRIDES = ("adaptation.mode=on", "leader.command.start_s=0.0", "analysis.window_start_s=0.0")
+
+
+def limit_blas_threads(n: int = 1) -> list[str]:
+    """Limit every loaded OpenBLAS to ``n`` threads; return the libraries limited (best effort).
+
+    The controller's set-up (scipy ``expm``, the Lyapunov solve) wakes OpenBLAS's worker
+    threads, which then spin for a while: on a 2-CPU machine they take a CPU from the
+    simulation and doubled the measured cost of a step right after each set-up. The
+    agents' matrices are 5 x 5; one BLAS thread is all they use anyway. (Same effect as
+    ``OPENBLAS_NUM_THREADS=1`` before numpy is imported.)
+    """
+    import ctypes
+
+    limited = []
+    try:
+        paths = sorted({line.split()[-1] for line in open("/proc/self/maps") if "openblas" in line.lower()})
+    except OSError:
+        return limited
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
+            function = getattr(lib, name, None)
+            if function is not None:
+                function.argtypes = [ctypes.c_int]
+                function.restype = None
+                function(int(n))
+                limited.append(f"{Path(path).name}:{name}")
+                break
+    return limited
+
+
+class _Clock:
+    """Wall-clock and process CPU time of a block (``with _Clock() as c: ...; c.wall, c.cpu``)."""
+
+    def __enter__(self):
+        self._wall, self._cpu = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall = time.perf_counter() - self._wall
+        self.cpu = time.process_time() - self._cpu
+        return False
+
+
+def _round_robin(measurements: dict, repeat: int) -> dict:
+    """Time ``{name: (function, steps)}`` in ``repeat`` rounds, each round running every function once.
+
+    Each function does its set-up, times its stepping with a :class:`_Clock` and returns it.
+    Interleaving spreads a burst of load from other processes over all measurements alike;
+    the minimum over the rounds is the least disturbed value. Both wall-clock and CPU time
+    (``time.process_time``, all threads of this process) are kept: on a shared machine the
+    CPU time is the steadier measure of what a step costs.
+    """
+    wall: dict[str, list[float]] = {name: [] for name in measurements}
+    cpu: dict[str, list[float]] = {name: [] for name in measurements}
+    for _ in range(repeat):
+        for name, (function, per) in measurements.items():
+            clock = function()
+            wall[name].append(clock.wall / per * 1e6)
+            cpu[name].append(clock.cpu / per * 1e6)
+    return {
+        name: {
+            "us_per_step": min(wall[name]),
+            "us_per_step_median": statistics.median(wall[name]),
+            "cpu_us_per_step": min(cpu[name]),
+            "cpu_us_per_step_median": statistics.median(cpu[name]),
+            "repeats_us": wall[name],
+            "repeats_cpu_us": cpu[name],
+        }
+        for name in measurements
+    }
+
+
+def _prepare(scenario):
+    from mjbench.control.from_scenario import communication_graph
+    from mjbench.platform.builder import build_plant
+    from mjbench.sim.dispatcher import AdaptationSchedule
+
+    plant = build_plant(scenario)
+    graph = communication_graph(scenario)
+    schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
+    return plant, graph, schedule
+
+
+def _dispatcher(kind, scenario, plant, graph, schedule):
+    from mjbench.control.from_scenario import make_agents
+    from mjbench.fast.dispatcher import FastNetworkDispatcher
+    from mjbench.sim.dispatcher import NetworkDispatcher
+
+    cls = FastNetworkDispatcher if kind == "fast" else NetworkDispatcher
+    return cls(scenario, plant, graph, make_agents(scenario), schedule)
+
+
+def bench_single(scenario, steps: int, repeat: int, reference_steps: int, *, dm_control: bool = True) -> dict:
+    """Per-step costs of one simulation (see the module docstring), in microseconds."""
+    from mujoco import rollout
+
+    from mjbench.sim.callbacks import control_callback
+    from mjbench.sim.recorder import Recorder
+
+    plant, graph, schedule = _prepare(scenario)
+    model = plant.model
+    record_every = max(1, int(round(scenario.outputs.record_period_s / scenario.control.period_s)))
+    chunk = max(1, int(round(0.1 / scenario.physics.timestep_s)))
+    results: dict = {}
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    data0 = plant.make_data()
+    initial = np.zeros((1, mujoco.mj_stateSize(model, spec)))
+    mujoco.mj_getState(model, data0, initial[0], spec)
+    zeros = np.zeros((1, steps, model.nu))
+
+    def raw_rollout():
+        d = plant.make_data()
+        with _Clock() as clock:
+            rollout.rollout(model, d, initial, zeros)
+        return clock
+
+    def raw_mj_step():
+        d = plant.make_data()
+        with _Clock() as clock:
+            mujoco.mj_step(model, d, nstep=steps)
+        return clock
+
+    def python_loop():
+        d = plant.make_data()
+        step = mujoco.mj_step
+        with _Clock() as clock:
+            for _ in range(steps):
+                d.ctrl[:] = 0.0
+                step(model, d)
+        return clock
+
+    plan = {"raw_rollout": (raw_rollout, steps), "raw_mj_step": (raw_mj_step, steps), "python_loop": (python_loop, steps)}
+
+    if dm_control:
+        try:
+            from mjbench.envs.dm_env_platform import load
+
+            env = load(scenario)
+            action = np.zeros(env.action_spec().shape)
+            env_steps = max(1, min(steps, 5000) // scenario.control_substeps)
+
+            def dm_env_loop():
+                env.reset()
+                with _Clock() as clock:
+                    for _ in range(env_steps):
+                        env.step(action)
+                return clock
+
+            plan["dm_control_env"] = (dm_env_loop, env_steps * scenario.control_substeps)
+        except Exception as error:  # noqa: BLE001 - optional reference point
+            results["dm_control_env"] = {"error": f"{type(error).__name__}: {error}"}
+
+    def closed_loop(kind, n, *, log, python_loop_shape, keep_ctrl=None):
+        dispatcher = _dispatcher(kind, scenario, plant, graph, schedule)
+        d = plant.make_data()
+        dispatcher.start(d)
+        n_ticks = n // scenario.control_substeps
+        if log == "python":
+            recorder = Recorder(plant, dispatcher.names, n_ticks, record_every, d)
+            dispatcher.on_tick = recorder
+        elif log == "c":
+            dispatcher.attach_log(n_ticks // record_every + 1, record_every)
+        step = mujoco.mj_step
+        with control_callback(dispatcher), _Clock() as clock:
+            if python_loop_shape:
+                if keep_ctrl is None:
+                    for i in range(n):
+                        step(model, d)
+                        if (i + 1) % chunk == 0 and not np.isfinite(d.qpos).all():
+                            break
+                else:
+                    for i in range(n):
+                        step(model, d)
+                        keep_ctrl[i] = d.ctrl
+            else:
+                done = 0
+                while done < n:
+                    k = min(chunk, n - done)
+                    step(model, d, nstep=k)
+                    done += k
+                    if not np.isfinite(d.qpos).all():
+                        break
+        return clock
+
+    # the closed loop's own voltages, replayed without the controller: the same physics work
+    # (rollout sets control k before step k; the callback sets it inside step k: the same inputs)
+    ctrl = np.zeros((steps, model.nu))
+    closed_loop("fast", steps, log=None, python_loop_shape=True, keep_ctrl=ctrl)
+    replay = ctrl[None, :, :]
+
+    def replay_rollout():
+        d = plant.make_data()
+        with _Clock() as clock:
+            rollout.rollout(model, d, initial, replay)
+        return clock
+
+    plan["replay_rollout"] = (replay_rollout, steps)
+    plan["reference_logging_off"] = (
+        lambda: closed_loop("reference", reference_steps, log=None, python_loop_shape=True), reference_steps
+    )
+    plan["reference_logging_on"] = (
+        lambda: closed_loop("reference", reference_steps, log="python", python_loop_shape=True), reference_steps
+    )
+    plan["fast_logging_off"] = (lambda: closed_loop("fast", steps, log=None, python_loop_shape=False), steps)
+    plan["fast_logging_on"] = (lambda: closed_loop("fast", steps, log="c", python_loop_shape=False), steps)
+    plan["fast_runner_loop_python_recorder"] = (
+        lambda: closed_loop("fast", steps, log="python", python_loop_shape=True), steps
+    )
+    results.update(_round_robin(plan, repeat))
+    for entry in results.values():
+        if "us_per_step" in entry:
+            for key, prefix in (("us_per_step", ""), ("cpu_us_per_step", "cpu_")):
+                entry[f"{prefix}ratio_to_raw"] = entry[key] / results["raw_rollout"][key]
+                entry[f"{prefix}ratio_to_replay"] = entry[key] / results["replay_rollout"][key]
+    return results
+
+
+def bench_batch(scenario, nsim: int, nthread: int, steps: int, repeat: int) -> dict:
+    """Per simulation-step cost of ``mujoco.batch``: raw (zero control) and with the controller."""
+    from mujoco import batch as mjbatch
+
+    from mjbench.batch import MonteCarlo, with_overrides
+
+    dt = scenario.physics.timestep_s
+    run = with_overrides(scenario, {"duration": steps * dt})
+    mc = MonteCarlo([run] * nsim, nthread=nthread, check_period_s=max(dt, steps * dt / 5))
+    model = mc.plants[0].model
+
+    def raw():
+        b = mjbatch.Batch(model, nsim=nsim, nthread=nthread)
+        b.reset(keyframe=0)
+        with _Clock() as clock:
+            b.step(nstep=steps)
+        return clock
+
+    def controlled():
+        result = mc.run(progress=False)
+        bad = [r.status for r in result.runs if r.status != "completed"]
+        if bad:
+            raise RuntimeError(f"benchmark batch: {len(bad)} runs did not complete ({bad[0]})")
+        clock = _Clock()
+        clock.wall, clock.cpu = result.wall_time_s, result.cpu_time_s
+        return clock
+
+    timed = _round_robin({"raw": (raw, steps * nsim), "controlled": (controlled, steps * nsim)}, repeat)
+    out = {"nsim": nsim, "nthread": nthread, "steps": steps, **timed}
+    out["ratio"] = out["controlled"]["us_per_step"] / out["raw"]["us_per_step"]
+    out["throughput_fraction"] = 1.0 / out["ratio"]
+    out["cpu_ratio"] = out["controlled"]["cpu_us_per_step"] / out["raw"]["cpu_us_per_step"]
+    return out
+
+
+def bench_carts(base, carts: list[int], graph: str, steps: int, repeat: int, reference_steps: int) -> list[dict]:
+    """Per-step cost against the number of carts (raw, replay, fast with and without logging, reference)."""
+    from mjbench.scenario.generators import n_cart_scenario
+    from mjbench.batch import with_overrides
+
+    keys = ("raw_rollout", "replay_rollout", "fast_logging_off", "fast_logging_on", "reference_logging_on")
+    rows = []
+    for n in carts:
+        scenario = with_overrides(n_cart_scenario(n, graph=graph, base=base), list(BENCH_OVERRIDES))
+        r = bench_single(scenario, steps, repeat, reference_steps, dm_control=False)
+        row = {"carts": n, "graph": graph}
+        for key in keys:
+            row[f"{key}_us"] = r[key]["us_per_step"]
+            row[f"{key}_cpu_us"] = r[key]["cpu_us_per_step"]
+        for key in ("fast_logging_on", "reference_logging_on"):
+            row[f"{key}_cpu_ratio_to_raw"] = r[key]["cpu_ratio_to_raw"]
+            row[f"{key}_cpu_ratio_to_replay"] = r[key]["cpu_ratio_to_replay"]
+        rows.append(row)
+    return rows
+
+
+def bench_sims(scenario, sims: list[int], nthread: int, steps: int, repeat: int) -> list[dict]:
+    """Per simulation-step cost against the number of simulations in one batch."""
+    rows = []
+    for nsim in sims:
+        r = bench_batch(scenario, nsim, nthread, steps, repeat)
+        rows.append({
+            "nsim": nsim,
+            "nthread": nthread,
+            "raw_us_per_sim_step": r["raw"]["us_per_step"],
+            "controlled_us_per_sim_step": r["controlled"]["us_per_step"],
+            "raw_cpu_us_per_sim_step": r["raw"]["cpu_us_per_step"],
+            "controlled_cpu_us_per_sim_step": r["controlled"]["cpu_us_per_step"],
+            "ratio": r["ratio"],
+            "cpu_ratio": r["cpu_ratio"],
+            "controlled_sim_steps_per_s": 1e6 / r["controlled"]["us_per_step"],
+        })
+    return rows
+
+
+def machine() -> dict:
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cpu": cpu,
+        "cpus": os.cpu_count(),
+        "python": sys.version.split()[0],
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        "platform": platform.platform(),
+        "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+    }
+
+
+def run_benchmarks(
+    scenario_path: str = "scenarios/paper.yaml",
+    *,
+    overrides: tuple[str, ...] = (),
+    steps: int = 3000,
+    reference_steps: int = 1000,
+    repeat: int = 15,
+    nsim: int = 64,
+    nthread: int | None = None,
+    carts: tuple[int, ...] = (3, 6, 12, 24),
+    sims: tuple[int, ...] = (1, 8, 64, 256),
+    scaling_steps: int = 2000,
+    graph: str = "chain",
+    progress=print,
+) -> dict:
+    """Every measurement of the module docstring; returns the JSON-ready results."""
+    from mjbench.scenario import load_scenario
+
+    nthread = nthread or os.cpu_count() or 1
+    import scipy.linalg  # noqa: F401  (loaded first, so that its OpenBLAS is limited too)
+
+    blas = limit_blas_threads(1)
+    all_overrides = list(BENCH_OVERRIDES) + list(overrides)
+    scenario = load_scenario(scenario_path, all_overrides)
+    report = {
+        "machine": machine(),
+        "scenario": str(scenario_path),
+        "overrides": all_overrides,
+        "steps": steps,
+        "reference_steps": reference_steps,
+        "repeat": repeat,
+        "timestep_s": scenario.physics.timestep_s,
+        "control_period_s": scenario.control.period_s,
+        "blas_threads_limited_to_1": blas,
+    }
+    progress(f"single run: {steps} steps x {repeat} repeats ...")
+    report["single"] = bench_single(scenario, steps, repeat, reference_steps)
+    progress(f"batch: {nsim} simulations on {nthread} threads ...")
+    report["batch"] = bench_batch(scenario, nsim, nthread, max(500, steps // 3), repeat)
+    if carts:
+        progress(f"scaling with carts {list(carts)} ...")
+        base = load_scenario(scenario_path, list(overrides))
+        report["scaling_carts"] = bench_carts(base, list(carts), graph, scaling_steps, max(1, repeat // 2),
+                                              max(100, reference_steps // 5))
+    if sims:
+        progress(f"scaling with simulations {list(sims)} ...")
+        report["scaling_sims"] = bench_sims(scenario, list(sims), nthread, max(200, scaling_steps // 4),
+                                            max(1, repeat // 2))
+    return report
+
+
+def format_report(report: dict) -> str:
+    """The tables printed by ``mjbench bench`` (us per 1 ms physics step; minimum over the rounds)."""
+    lines = []
+    m = report["machine"]
+    lines.append(f"{m['cpu']} ({m['cpus']} CPUs), MuJoCo {m['mujoco']}, Python {m['python']}, load {m.get('load_average')}")
+    lines.append(f"scenario {report['scenario']} with {' '.join(report['overrides'])}")
+    lines.append("")
+    lines.append(f"{'single run':34s} {'wall us':>8s} {'x raw':>6s} {'x replay':>8s} {'cpu us':>8s} {'x raw':>6s} {'x replay':>8s}")
+    for name, e in report["single"].items():
+        if "us_per_step" not in e:
+            lines.append(f"{name:34s} {e.get('error', '')}")
+            continue
+        lines.append(
+            f"{name:34s} {e['us_per_step']:8.2f} {e['ratio_to_raw']:6.2f} {e['ratio_to_replay']:8.2f} "
+            f"{e['cpu_us_per_step']:8.2f} {e['cpu_ratio_to_raw']:6.2f} {e['cpu_ratio_to_replay']:8.2f}"
+        )
+    b = report.get("batch")
+    if b:
+        lines.append("")
+        lines.append(
+            f"mujoco.batch, {b['nsim']} sims, {b['nthread']} threads, per sim-step: raw {b['raw']['us_per_step']:.2f} us, "
+            f"controlled {b['controlled']['us_per_step']:.2f} us (x{b['ratio']:.2f} wall, x{b['cpu_ratio']:.2f} cpu; "
+            f"throughput {100 * b['throughput_fraction']:.0f} % of raw)"
+        )
+    rows = report.get("scaling_carts")
+    if rows:
+        lines.append("")
+        lines.append("cpu us per step     raw   replay  fast off  fast on  x raw  x replay  reference  x raw")
+        for r in rows:
+            lines.append(
+                f"{r['carts']:5d} carts   {r['raw_rollout_cpu_us']:8.2f} {r['replay_rollout_cpu_us']:8.2f} "
+                f"{r['fast_logging_off_cpu_us']:9.2f} {r['fast_logging_on_cpu_us']:8.2f} "
+                f"{r['fast_logging_on_cpu_ratio_to_raw']:6.2f} {r['fast_logging_on_cpu_ratio_to_replay']:9.2f} "
+                f"{r['reference_logging_on_cpu_us']:10.1f} {r['reference_logging_on_cpu_ratio_to_raw']:6.1f}"
+            )
+    rows = report.get("scaling_sims")
+    if rows:
+        lines.append("")
+        lines.append(f"{'batch':>10s} {'raw us':>8s} {'ctrl us':>8s} {'x wall':>7s} {'x cpu':>6s} {'sim-steps/s':>12s}   (wall us per sim-step)")
+        for r in rows:
+            lines.append(
+                f"{r['nsim']:5d} sims {r['raw_us_per_sim_step']:8.2f} {r['controlled_us_per_sim_step']:8.2f} "
+                f"{r['ratio']:7.2f} {r['cpu_ratio']:6.2f} {r['controlled_sim_steps_per_s']:12.0f}"
+            )
+    return "\n".join(lines)
+
+
+def write_plot(report: dict, path: Path) -> None:
+    """Two panels: CPU cost per step against carts, and per sim-step against simulations."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    rows = report.get("scaling_carts") or []
+    if rows:
+        n = [r["carts"] for r in rows]
+        ax = axes[0]
+        ax.plot(n, [r["raw_rollout_cpu_us"] for r in rows], "o-", label="physics only: rollout, zero control")
+        ax.plot(n, [r["replay_rollout_cpu_us"] for r in rows], "o--", label="physics only: rollout, closed-loop voltages")
+        ax.plot(n, [r["fast_logging_on_cpu_us"] for r in rows], "s-", label="closed loop, fast (C), logging on")
+        ax.plot(n, [r["reference_logging_on_cpu_us"] for r in rows], "^-", label="closed loop, reference (Python)")
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log")
+        ax.set_xticks(n, [str(v) for v in n])
+        ax.set_xlabel("carts")
+        ax.set_ylabel("CPU us per 1 ms step")
+        ax.set_title(f"one simulation ({rows[0]['graph']} graph)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    rows = report.get("scaling_sims") or []
+    if rows:
+        n = [r["nsim"] for r in rows]
+        ax = axes[1]
+        ax.plot(n, [r["raw_us_per_sim_step"] for r in rows], "o-", label="mujoco.batch, zero control")
+        ax.plot(n, [r["controlled_us_per_sim_step"] for r in rows], "s-", label="mujoco.batch + C controller, logging on")
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(n, [str(v) for v in n])
+        ax.set_xlabel("simulations in the batch")
+        ax.set_ylabel("wall us per simulation-step")
+        ax.set_title(f"Monte Carlo, 3 carts, {rows[0]['nthread']} threads")
+        ax.set_ylim(bottom=0)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _int_list(text: str) -> tuple[int, ...]:
+    if text.strip().lower() in ("", "none"):
+        return ()
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got {text!r}") from None
+    if any(v < 1 for v in values):
+        raise argparse.ArgumentTypeError(f"every number must be >= 1, got {text!r}")
+    return values
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def command_bench(args: argparse.Namespace) -> int:
+    """Run the benchmarks, print the tables, write the JSON (and the plot)."""
+    from mjbench.io.atomic import write_text_atomic
+
+    if args.quick:
+        args.steps, args.reference_steps, args.repeat = min(args.steps, 2000), min(args.reference_steps, 300), min(args.repeat, 3)
+        args.carts = args.carts if args.carts_given else (3, 6)
+        args.sims = args.sims if args.sims_given else (8, 64)
+        args.scaling_steps = min(args.scaling_steps, 1000)
+    report = run_benchmarks(
+        args.scenario,
+        overrides=tuple(args.overrides),
+        steps=args.steps,
+        reference_steps=args.reference_steps,
+        repeat=args.repeat,
+        nsim=args.nsim,
+        nthread=args.threads,
+        carts=args.carts,
+        sims=args.sims,
+        scaling_steps=args.scaling_steps,
+        graph=args.graph,
+        progress=lambda text: print(text, file=sys.stderr, flush=True),
+    )
+    print(format_report(report))
+    out = Path(args.out)
+    write_text_atomic(out, json.dumps(report, indent=2) + "\n")
+    print(f"wrote {out}")
+    if args.plot:
+        write_plot(report, Path(args.plot))
+        print(f"wrote {args.plot}")
+    return 0
+
+
+class _Given(argparse.Action):
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        setattr(namespace, self.dest + "_given", True)
+
+
+def register_bench_command(subparsers) -> argparse.ArgumentParser:
+    """Add ``mjbench bench`` to the CLI's subparsers."""
+    parser = subparsers.add_parser(
+        "bench",
+        help="measure the cost per physics step: raw, reference and fast controller, batch, scaling",
+        description=__doc__.split("\n\n")[0],
+    )
+    parser.add_argument("scenario", nargs="?", default="scenarios/paper.yaml", help="scenario YAML (default scenarios/paper.yaml)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                        help="override a scenario key (repeatable)")
+    parser.add_argument("--out", default="runs/bench/bench.json", help="JSON file to write (default runs/bench/bench.json)")
+    parser.add_argument("--plot", help="also write the scaling plot (PNG)")
+    parser.add_argument("--steps", type=_positive, default=3000, help="steps per timed single-run measurement (default 3000)")
+    parser.add_argument("--reference-steps", type=_positive, default=1000,
+                        help="steps per timed run of the slow reference controller (default 1000)")
+    parser.add_argument("--repeat", type=_positive, default=15,
+                        help="rounds of every measurement; the minimum is reported (default 15)")
+    parser.add_argument("--nsim", type=_positive, default=64, help="simulations in the batch measurement (default 64)")
+    parser.add_argument("--threads", type=_positive, default=None, help="batch threads (default: all CPUs)")
+    parser.add_argument("--carts", type=_int_list, default=(3, 6, 12, 24), action=_Given,
+                        help="cart counts for the scaling table (default 3,6,12,24; 'none' to skip)")
+    parser.add_argument("--sims", type=_int_list, default=(1, 8, 64, 256), action=_Given,
+                        help="batch sizes for the scaling table (default 1,8,64,256; 'none' to skip)")
+    parser.add_argument("--scaling-steps", type=_positive, default=2000, help="steps per scaling measurement (default 2000)")
+    parser.add_argument("--graph", default="chain", choices=("chain", "ring", "star", "random"),
+                        help="graph of the N-cart scenarios (default chain)")
+    parser.add_argument("--quick", action="store_true", help="a short run (fewer steps, repeats and sizes)")
+    parser.set_defaults(handler=command_bench, carts_given=False, sims_given=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Stand-alone entry point (``python -m mjbench.bench``), same options as ``mjbench bench``."""
+    from mjbench.errors import MjbenchInputError
+
+    parser = argparse.ArgumentParser(prog="mjbench")
+    sub = parser.add_subparsers(dest="command", required=True)
+    register_bench_command(sub)
+    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return args.handler(args)
+    except MjbenchInputError as error:
+        print(f"mjbench bench: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

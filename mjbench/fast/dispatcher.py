@@ -1,0 +1,402 @@
+"""FastNetworkDispatcher: the network controller as a compiled C ``mjcb_control``.
+
+Same interface as :class:`mjbench.sim.dispatcher.NetworkDispatcher` (the readable reference,
+which it is tested against: same trajectory to round-off), but each control tick runs in C
+(``kernel.c``) inside MuJoCo's ``mj_forward``, without the Python interpreter or the GIL.
+
+The dispatcher object *is* a ctypes function pointer to its C callback, so the runner's
+``with control_callback(dispatcher):`` (``mujoco.set_mjcb_control(dispatcher)``) installs
+the C function directly; the bindings then never enter Python for it. Calling
+``dispatcher(model, data)`` from Python runs the same tick through ctypes.
+
+* ``start(data)``: a fresh run from ``data`` (sensors at rest on the present positions,
+  agents' states as their objects hold them, leader y0 = 0). If ``data``'s model reserves
+  ``nuserdata >= state_size`` (see :func:`mjbench.fast.plant_with_userdata`), the controller
+  state is kept in ``data.userdata``: ``mj_getState``/``mj_setState`` with
+  ``mjSTATE_USERDATA`` (part of ``mjSTATE_INTEGRATION``) then save and restore the controller
+  with the plant. Otherwise it lives in a buffer of the dispatcher.
+* ``last_tick``, ``latest`` (a :class:`~mjbench.sim.dispatcher.TickRecord`), ``weight_norms()``,
+  ``agents`` (views with ``xr``, ``zr``, ``z``, ``W_hat``, ``y_ref``), ``names``: as the reference.
+* ``on_tick``: a Python hook called from the C callback after a tick (through a ctypes
+  callback, ~1-2 us). To keep the loop fast it runs only on ticks ``k`` with
+  ``k % on_tick_every == 0``; ``on_tick_every`` defaults to the scenario's record interval
+  (``outputs.record_period_s / control.period_s``), the only ticks at which the runner's
+  recorder and sinks act. Set it to 1 for every tick. An exception in the hook stops
+  ``mj_step`` with ``mujoco.FatalError`` naming it (the exception is kept in ``hook_error``);
+  Ctrl-C (KeyboardInterrupt) inside the hook is re-raised once ``mj_step`` returns.
+* ``attach_log(n_rows, every)``: the C callback also writes the recorder's signals every
+  ``every`` ticks into a preallocated array (no Python per tick); ``log_series()`` returns
+  them as a :class:`~mjbench.sim.metrics.TimeSeries` equal to what
+  :class:`~mjbench.sim.recorder.Recorder` records.
+
+MuJoCo has one ``mjcb_control`` per process; up to 16 FastNetworkDispatchers may exist at
+once (each owns a slot of the kernel), one of them installed at a time.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import gc
+import math
+import threading
+import weakref
+
+import numpy as np
+
+from mjbench.errors import MjbenchInputError
+from mjbench.fast.build import function_address, load_kernel
+from mjbench.fast.layout import InstanceStruct, NetworkParams, log_columns
+from mjbench.sim.dispatcher import AdaptationSchedule, TickRecord
+from mjbench.sim.metrics import TimeSeries
+
+# Build (or load the cached) kernel at import: without a compiler the import raises
+# FastPathUnavailable, an ImportError, which the runner reports as "fast is not available".
+load_kernel()
+
+_HAS_COMMANDED = "commanded_voltages_v" in getattr(TickRecord, "__dataclass_fields__", {})
+_CallbackProto = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+_HookProto = ctypes.CFUNCTYPE(ctypes.c_int)
+_slots_lock = threading.Lock()
+_slots_in_use: set[int] = set()
+
+
+def _acquire_slot(lib) -> int:
+    for attempt in range(2):
+        with _slots_lock:
+            for k in range(lib.mjb_nslots()):
+                if k not in _slots_in_use:
+                    _slots_in_use.add(k)
+                    return k
+        # installing a ctypes function as mjcb_control makes a reference cycle (ctypes.cast keeps
+        # the source and the result alive together): dropped dispatchers wait for the collector
+        gc.collect()
+    raise RuntimeError(
+        f"more than {lib.mjb_nslots()} FastNetworkDispatchers alive at once; drop the ones you no longer use"
+    )
+
+
+def _release_slot(lib, k: int) -> None:
+    lib.mjb_slot_clear(k)
+    with _slots_lock:
+        _slots_in_use.discard(k)
+
+
+def _interrupt_address() -> int:
+    return ctypes.cast(ctypes.pythonapi.PyErr_SetInterrupt, ctypes.c_void_p).value
+
+
+def record_interval(scenario) -> int:
+    """Ticks between records, as the runner computes it."""
+    return max(1, int(round(scenario.outputs.record_period_s / scenario.control.period_s)))
+
+
+class AgentStateView:
+    """One agent's controller state inside the dispatcher's state vector (read and write)."""
+
+    def __init__(self, dispatcher: "FastNetworkDispatcher", k: int):
+        self._dispatcher = weakref.proxy(dispatcher)
+        self._k = k
+        self._layout = dispatcher.params.layout.agents[k]
+        self._C = dispatcher._reference_agents[k].C[0]
+
+    def _s(self) -> np.ndarray:
+        return self._dispatcher.state
+
+    def __getattr__(self, name):
+        # constants (W_max, eps, Gamma, K1, P, n_states, ...) are the reference agent's
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._dispatcher._reference_agents[self._k], name)
+
+    @property
+    def xr(self) -> np.ndarray:
+        L = self._layout
+        return self._s()[L.xr : L.xr + L.n].copy()
+
+    @xr.setter
+    def xr(self, value) -> None:
+        L = self._layout
+        self._s()[L.xr : L.xr + L.n] = np.asarray(value, dtype=float).reshape(L.n)
+
+    @property
+    def zr(self) -> float:
+        return float(self._s()[self._layout.zr])
+
+    @zr.setter
+    def zr(self, value: float) -> None:
+        self._s()[self._layout.zr] = float(value)
+
+    @property
+    def z(self) -> float:
+        return float(self._s()[self._layout.z])
+
+    @z.setter
+    def z(self, value: float) -> None:
+        self._s()[self._layout.z] = float(value)
+
+    @property
+    def W_hat(self) -> np.ndarray:
+        L = self._layout
+        return self._s()[L.w : L.w + L.s].reshape(L.s, 1).copy()
+
+    @W_hat.setter
+    def W_hat(self, value) -> None:
+        L = self._layout
+        self._s()[L.w : L.w + L.s] = np.asarray(value, dtype=float).reshape(L.s)
+
+    @property
+    def y_ref(self) -> float:
+        return float(self._C @ self.xr)
+
+
+class FastNetworkDispatcher(_CallbackProto):
+    """The compiled ``mjcb_control`` driving every agent (see the module docstring).
+
+    Args:
+        scenario, plant, graph, agents, adaptation: as for
+            :class:`~mjbench.sim.dispatcher.NetworkDispatcher`. The agents' matrices and
+            present states are copied; the agent objects are not advanced.
+        on_tick_every: ticks between ``on_tick`` calls (default: the record interval).
+
+    Raises:
+        MjbenchInputError: a scenario with faults (not implemented here; use the reference).
+        ValueError: a controller the kernel does not implement (a custom basis, > 7 states).
+        RuntimeError: more than 16 dispatchers alive at once.
+
+    (Without a C compiler, importing this module already raises
+    :class:`~mjbench.fast.build.FastPathUnavailable`.)
+    """
+
+    _flags_ = _CallbackProto._flags_
+    _restype_ = _CallbackProto._restype_
+    _argtypes_ = _CallbackProto._argtypes_
+
+    def __new__(cls, scenario, plant, graph, agents, adaptation, *, on_tick_every: int | None = None):
+        lib = load_kernel()
+        slot = _acquire_slot(lib)
+        try:
+            self = super().__new__(cls, function_address(lib, f"mjb_control_{slot}"))
+        except BaseException:
+            _release_slot(lib, slot)
+            raise
+        self._slot = slot
+        self._lib = lib
+        weakref.finalize(self, _release_slot, lib, slot)
+        return self
+
+    def __init__(self, scenario, plant, graph, agents, adaptation, *, on_tick_every: int | None = None):
+        if getattr(scenario, "faults", ()):
+            raise MjbenchInputError(
+                "controller.implementation: fast does not implement faults (the scenario has "
+                f"{len(scenario.faults)}); use controller.implementation: reference for scenarios with faults"
+            )
+        self.faults = None  # the reference's fault injector; never set here (refused above)
+        self.plant = plant
+        self.graph = graph
+        self.names = tuple(graph.names)
+        self._reference_agents = [agents[name] for name in self.names]
+        self.adaptation = adaptation if adaptation is not None else AdaptationSchedule("off")
+        self.period_s = scenario.control.period_s
+        self.voltage_limit_v = scenario.platform.motor.voltage_limit_v
+        self.actuators = np.array([plant.cart(name).actuator for name in self.names])
+        index = {name: k for k, name in enumerate(self.names)}
+        self.in_neighbours = [tuple(index[j] for j in graph.in_neighbours(name)) for name in self.names]
+        self.in_weights = [tuple(graph.in_weights(name)) for name in self.names]
+        self.leader_gains = [graph.leader_gain(name) for name in self.names]
+        self.params = NetworkParams(scenario, plant, graph, self._reference_agents, self.adaptation, self._lib.mjb_maxq())
+        self.state_size = self.params.layout.size
+        self._weight_slices = tuple((a.w, a.w + a.s) for a in self.params.layout.agents)
+        self._magic = self._lib.mjb_magic()
+        self._instance = InstanceStruct()
+        self._instance.net = self.params.address
+        self._instance.log = None
+        self._instance.log_rows = 0
+        self._instance.log_every = 1
+        self._external = np.zeros(self.state_size)
+        self._external[self.params.layout.tick] = -1.0
+        self._data = None  # the MjData whose userdata holds the state, if any
+        self._log: np.ndarray | None = None
+        self._log_every = 1
+        self.on_tick_every = record_interval(scenario) if on_tick_every is None else max(1, int(on_tick_every))
+        self._on_tick = None
+        self._hook = None
+        self.hook_error: BaseException | None = None
+        self.agents = [AgentStateView(self, k) for k in range(len(self.names))]
+        self._bind(None)
+
+    # --- where the state lives -----------------------------------------------------
+
+    def _bind(self, data) -> None:
+        if data is not None and data.userdata.size >= self.state_size:
+            self._data = data
+            self._lib.mjb_slot_set(self._slot, ctypes.addressof(self._instance), None)
+        else:
+            self._data = None
+            self._lib.mjb_slot_set(self._slot, ctypes.addressof(self._instance), self._external.ctypes.data)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The live controller state vector (a view; layout: :mod:`mjbench.fast.layout`)."""
+        if self._data is not None:
+            return self._data.userdata[: self.state_size]
+        return self._external
+
+    @property
+    def state_in_userdata(self) -> bool:
+        return self._data is not None
+
+    def start(self, data) -> None:
+        """A fresh run from ``data``; call after the plant's reset, before stepping."""
+        fresh = self.params.initial_state(self._reference_agents, data, self._magic, self._slot)
+        self._bind(data)
+        self.state[:] = fresh
+        self.hook_error = None
+
+    # --- the reference dispatcher's interface --------------------------------------
+
+    def __call__(self, model, data) -> None:
+        """Tick from Python (``mujoco.set_mjcb_control(lambda m, d: dispatcher(m, d))``)."""
+        ticked = self._lib.mjb_slot_call(self._slot, model._address, data._address)
+        if ticked and self._on_tick is not None and self.last_tick % self.on_tick_every == 0:
+            self._on_tick(self)
+
+    @contextlib.contextmanager
+    def installed(self):
+        """Install this dispatcher's C callback as ``mjcb_control`` for the block."""
+        from mjbench.sim.callbacks import control_callback
+
+        with control_callback(self):
+            yield self
+
+    @property
+    def last_tick(self) -> int:
+        return int(self.state[self.params.layout.tick])
+
+    @property
+    def leader_output_m(self) -> float:
+        """The leader's y0 now (after the latest tick's advance)."""
+        return float(self.state[self.params.layout.y0])
+
+    @property
+    def latest(self) -> TickRecord:
+        """What the latest tick saw and did (built from the state on each access)."""
+        L = self.params.layout
+        s = self.state
+        if s[L.tick] < 0:
+            return TickRecord()
+        N = len(self.names)
+        record = s[L.rec_time : L.ucmd + N].copy()  # rec_time, rec_y0, rec_cmd, rec_adapt, msg, volt, ucmd
+        measurements = tuple(s[a.meas : a.meas + a.n].copy() for a in L.agents)
+        extra = {"commanded_voltages_v": record[4 + 2 * N : 4 + 3 * N]} if _HAS_COMMANDED else {}
+        return TickRecord(
+            float(record[0]), measurements, record[4 : 4 + N], float(record[1]), float(record[2]),
+            record[4 + N : 4 + 2 * N], bool(record[3]), **extra,
+        )
+
+    def weight_norms(self) -> np.ndarray:
+        """||What_i|| (Frobenius) of every agent, shape (N,): sqrt(w . w), as np.linalg.norm computes it."""
+        s = self.state
+        return np.array([math.sqrt(w.dot(w)) for w in (s[i:j] for i, j in self._weight_slices)])
+
+    # --- the Python hook -----------------------------------------------------------
+
+    @property
+    def on_tick(self):
+        return self._on_tick
+
+    @on_tick.setter
+    def on_tick(self, hook) -> None:
+        self._on_tick = hook
+        if hook is None:
+            self._hook = None
+            self._lib.mjb_slot_set_hook(self._slot, None, 1, None)
+            return
+        ref = weakref.ref(self)
+        lib, slot = self._lib, self._slot
+
+        def trampoline() -> int:
+            me = ref()
+            if me is None or me._on_tick is None:
+                return 0
+            try:
+                me._on_tick(me)
+                return 0
+            except KeyboardInterrupt:
+                # the kernel calls PyErr_SetInterrupt, which goes through the SIGINT handler and so
+                # is lost where SIGINT is ignored (worker processes): the runner also checks this flag
+                me.interrupted = True
+                return 2
+            except BaseException as error:  # noqa: BLE001 - reported through mujoco.FatalError
+                me.hook_error = error
+                message = f"mjbench: on_tick hook raised {type(error).__name__}: {error}"
+                lib.mjb_slot_set_error(slot, message.encode("utf-8", "replace")[:500])
+                return 1
+
+        self._hook = _HookProto(trampoline)
+        self._lib.mjb_slot_set_hook(
+            self._slot, ctypes.cast(self._hook, ctypes.c_void_p).value, self.on_tick_every, _interrupt_address()
+        )
+
+    def __setattr__(self, name, value):
+        super().__setattr__(name, value)
+        if name == "on_tick_every" and getattr(self, "_hook", None) is not None:
+            self.on_tick = self._on_tick  # re-register with the new interval
+
+    # --- C-side logging ------------------------------------------------------------
+
+    def attach_log(self, n_rows: int, every: int) -> np.ndarray:
+        """Log the recorder's signals every ``every`` ticks into ``n_rows`` rows (row = tick // every)."""
+        every = max(1, int(every))
+        self._log = np.full((max(0, int(n_rows)), log_columns(len(self.names))), np.nan)
+        self._log_every = every
+        self._instance.log = self._log.ctypes.data if self._log.size else None
+        self._instance.log_rows = self._log.shape[0]
+        self._instance.log_every = every
+        self._instance.log_cols = self._log.shape[1]
+        return self._log
+
+    def detach_log(self) -> None:
+        self._instance.log = None
+        self._instance.log_rows = 0
+        self._log = None
+
+    def log_series(self) -> TimeSeries:
+        """The logged rows so far as a TimeSeries (the fields of :class:`~mjbench.sim.recorder.Recorder`)."""
+        if self._log is None:
+            raise RuntimeError("no log attached: call attach_log(n_rows, every) before stepping")
+        tick = self.last_tick
+        count = 0 if tick < 0 else min(self._log.shape[0], tick // self._log_every + 1)
+        return series_from_log(self._log[:count], self.names)
+
+
+def series_from_log(rows: np.ndarray, names: tuple[str, ...]) -> TimeSeries:
+    """A TimeSeries from log rows (layout: :func:`mjbench.fast.layout.log_columns`)."""
+    N = len(names)
+    block = lambda b: rows[:, 4 + b * N : 4 + (b + 1) * N].copy()  # noqa: E731
+    return TimeSeries(
+        time_s=rows[:, 0].copy(),
+        agents=tuple(names),
+        output_m=block(0),
+        reference_output_m=block(1),
+        leader_output_m=rows[:, 1].copy(),
+        command_m=rows[:, 2].copy(),
+        angle_rad=block(2),
+        voltage_v=block(3),
+        weight_norm=block(4),
+        adaptation_on=rows[:, 3].astype(bool),
+    )
+
+
+def plant_with_userdata(plant, size: int):
+    """The same plant recompiled with ``nuserdata = size`` (room for the controller state).
+
+    Physics, indices and the ``initial`` keyframe are unchanged: userdata is never read by
+    MuJoCo. The plant's spec is copied, not modified.
+    """
+    from mjbench.platform.builder import Plant
+
+    spec = plant.spec.copy() if hasattr(plant.spec, "copy") else plant.spec
+    spec.nuserdata = int(size)
+    model = spec.compile()
+    return Plant(model=model, spec=spec, carts=plant.carts, stop_geoms=plant.stop_geoms)

@@ -1,0 +1,267 @@
+"""The kernel's parameter structs (mirrors of ``kernel.c``) and the controller-state layout.
+
+:class:`NetworkParams` turns what the reference dispatcher is built from (scenario, plant,
+graph, the :class:`~mjbench.control.agent_law.DistributedAdaptiveAgent` objects, the
+adaptation schedule) into the read-only C structs of one network. The matrices are taken
+from the agents themselves (``Phi``, ``Gam`` from ``agent._reference_step(T)``, ``P``,
+``Gamma``, ...), and the filter and leader constants from the reference classes, so both
+paths use the very same numbers.
+
+State vector of one network (doubles; :class:`StateLayout`)::
+
+    [0] magic   [1] slot / instance   [2] last tick   [3] leader y0
+    prev[nchan]  vel[nchan]                      derivative-filter states
+    per agent: xr[n]  zr  z  W[s]  meas[n]       controller states, latest measurement
+    rec_time rec_y0 rec_cmd rec_adapt msg[N] volt[N] ucmd[N]   the latest tick (TickRecord;
+                                                 volt applied = clipped, ucmd commanded)
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+
+import numpy as np
+
+from mjbench.fast.build import ABI
+from mjbench.control.agent_law import DistributedAdaptiveAgent, bias_and_state
+from mjbench.platform.sensors import DerivativeFilter
+from mjbench.sim.leader import Leader
+
+_i, _d, _p, _ll = ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_longlong
+
+COMMAND_KINDS = {"square": 0, "step": 1, "sine": 2, "ramp": 3, "constant": 4}
+ADAPTATION_MODES = {"off": 0, "on": 1, "switch": 2}
+HEADER = 4
+LOG_FIXED_COLUMNS = 4  # time, y0, command, adaptation_on; then 5 blocks of N
+
+
+class AgentStruct(ctypes.Structure):
+    _fields_ = [
+        ("n", _i), ("q", _i), ("s", _i), ("chan0", _i), ("nchan", _i), ("actuator", _i),
+        ("nin", _i), ("in_idx", _p), ("in_w", _p), ("k_leader", _i),
+        ("K1", _p), ("K2", _d), ("C", _p), ("Phi", _p), ("Gam", _p), ("P", _p), ("Bbar", _p), ("Gamma", _p),
+        ("eps", _d), ("w_max", _d), ("substep_fraction", _d), ("max_substeps", _i),
+        ("off_xr", _i), ("off_zr", _i), ("off_z", _i), ("off_w", _i), ("off_meas", _i),
+    ]
+
+
+class NetStruct(ctypes.Structure):
+    _fields_ = [
+        ("abi", _i), ("nagent", _i), ("agents", _p), ("nq", _i), ("nv", _i), ("nu", _i),
+        ("nchan", _i), ("qpos_adr", _p), ("dof_adr", _p), ("resolution", _p), ("ideal", _i),
+        ("filt_a", _d), ("filt_b", _d), ("period", _d), ("voltage_limit", _d),
+        ("leader_decay", _d), ("cmd_kind", _i), ("cmd_amp", _d), ("cmd_half", _d), ("cmd_start", _d),
+        ("cmd_slope", _d), ("adapt_mode", _i), ("switch_time", _d), ("slide_qpos", _p), ("hinge_qpos", _p),
+        ("state_size", _i), ("off_tick", _i), ("off_y0", _i), ("off_prev", _i), ("off_vel", _i),
+        ("off_rec_time", _i), ("off_rec_y0", _i), ("off_rec_cmd", _i), ("off_rec_adapt", _i),
+        ("off_rec_msg", _i), ("off_rec_volt", _i), ("off_rec_ucmd", _i),
+    ]
+
+
+class InstanceStruct(ctypes.Structure):
+    _fields_ = [("net", _p), ("log", _p), ("log_rows", _ll), ("log_every", _ll), ("log_cols", _ll)]
+
+
+@dataclass(frozen=True)
+class AgentLayout:
+    n: int
+    s: int
+    xr: int
+    zr: int
+    z: int
+    w: int
+    meas: int
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Offsets into the state vector (see the module docstring)."""
+
+    size: int
+    nchan: int
+    prev: int
+    vel: int
+    agents: tuple[AgentLayout, ...]
+    rec_time: int
+    rec_y0: int
+    rec_cmd: int
+    rec_adapt: int
+    msg: int
+    volt: int
+    ucmd: int
+    magic: int = 0
+    owner: int = 1
+    tick: int = 2
+    y0: int = 3
+
+
+def state_layout(sizes: list[tuple[int, int]], nchan: int) -> StateLayout:
+    """Layout for agents of (n, s) and ``nchan`` sensor channels."""
+    offset = HEADER
+    prev, offset = offset, offset + nchan
+    vel, offset = offset, offset + nchan
+    agents = []
+    for n, s in sizes:
+        xr = offset
+        zr = xr + n
+        z = zr + 1
+        w = z + 1
+        meas = w + s
+        offset = meas + n
+        agents.append(AgentLayout(n, s, xr, zr, z, w, meas))
+    N = len(sizes)
+    rec_time, rec_y0, rec_cmd, rec_adapt = offset, offset + 1, offset + 2, offset + 3
+    msg = offset + 4
+    volt = msg + N
+    ucmd = volt + N
+    size = ucmd + N
+    return StateLayout(size, nchan, prev, vel, tuple(agents), rec_time, rec_y0, rec_cmd, rec_adapt, msg, volt, ucmd)
+
+
+def log_columns(n_agents: int) -> int:
+    """Columns of a log row: time, y0, command, adaptation_on, then y, y_r, theta, u, ||W|| per agent."""
+    return LOG_FIXED_COLUMNS + 5 * n_agents
+
+
+class NetworkParams:
+    """The read-only C parameters of one network, with the numpy arrays they point into.
+
+    Args:
+        scenario, plant, graph, agents, adaptation: as for
+            :class:`~mjbench.sim.dispatcher.NetworkDispatcher` (``agents`` in graph order).
+        maxq: the kernel's largest n + 1.
+
+    Raises:
+        ValueError: something the kernel does not implement (a custom basis, too many states).
+    """
+
+    def __init__(self, scenario, plant, graph, agents: list[DistributedAdaptiveAgent], adaptation, maxq: int):
+        names = tuple(graph.names)
+        period = scenario.control.period_s
+        self.names = names
+        self.period_s = period
+        self._keep: list[np.ndarray] = []
+        carts = [plant.cart(name) for name in names]
+        # sensor channels exactly as CartSensors orders them
+        qpos_adr, dof_adr, resolution, chan0 = [], [], [], []
+        cfg = scenario.sensors
+        for cart in carts:
+            chan0.append(len(qpos_adr))
+            qpos_adr.append(cart.slide_qpos)
+            dof_adr.append(cart.slide_dof)
+            resolution.append(cfg.cart_encoder_m_per_count)
+            if cart.has_pendulum:
+                qpos_adr.append(cart.hinge_qpos)
+                dof_adr.append(cart.hinge_dof)
+                resolution.append(cfg.pendulum_encoder_rad_per_count)
+        nchan = len(qpos_adr)
+        sizes = []
+        for name, agent, cart in zip(names, agents, carts):
+            if agent.basis is not bias_and_state:
+                raise ValueError(f"agent {name!r}: the fast controller implements only sigma = [1, x] (bias_and_state)")
+            if agent.n_states + 1 > maxq:
+                raise ValueError(f"agent {name!r}: {agent.n_states} states, the fast kernel handles at most {maxq - 1}")
+            channels = 2 if cart.has_pendulum else 1
+            if agent.n_states != 2 * channels:
+                raise ValueError(
+                    f"agent {name!r}: {agent.n_states} controller states but the cart has {channels} encoder(s)"
+                )
+            sizes.append((agent.n_states, agent.n_basis))
+        self.layout = state_layout(sizes, nchan)
+        index = {name: k for k, name in enumerate(names)}
+
+        self._agent_structs = (AgentStruct * len(names))()
+        for k, (name, agent, cart, lay) in enumerate(zip(names, agents, carts, self.layout.agents)):
+            a = self._agent_structs[k]
+            n, s = agent.n_states, agent.n_basis
+            Phi, Gam = agent._reference_step(float(period))
+            a.n, a.q, a.s = n, n + 1, s
+            a.chan0, a.nchan = chan0[k], n // 2
+            a.actuator = cart.actuator
+            neighbours = [index[j] for j in graph.in_neighbours(name)]
+            a.nin = len(neighbours)
+            a.in_idx = self._ints(neighbours)
+            a.in_w = self._doubles(graph.in_weights(name))
+            a.k_leader = int(graph.leader_gain(name))
+            a.K1 = self._doubles(agent.K1[0])
+            a.K2 = float(agent.K2[0, 0])
+            a.C = self._doubles(agent.C[0])
+            a.Phi = self._doubles(Phi)
+            a.Gam = self._doubles(Gam[:, 0])
+            a.P = self._doubles(agent.P)
+            a.Bbar = self._doubles(agent.Bbar[:, 0])
+            a.Gamma = self._doubles(agent.Gamma)
+            a.eps, a.w_max = agent.eps, agent.W_max
+            a.substep_fraction, a.max_substeps = agent.weight_substep_fraction, agent.max_weight_substeps
+            a.off_xr, a.off_zr, a.off_z, a.off_w, a.off_meas = lay.xr, lay.zr, lay.z, lay.w, lay.meas
+
+        net = NetStruct()
+        net.abi = ABI
+        net.nagent = len(names)
+        net.agents = ctypes.addressof(self._agent_structs)
+        model = plant.model
+        net.nq, net.nv, net.nu = model.nq, model.nv, model.nu
+        net.nchan = nchan
+        net.qpos_adr = self._ints(qpos_adr)
+        net.dof_adr = self._ints(dof_adr)
+        net.resolution = self._doubles(resolution)
+        net.ideal = int(cfg.ideal)
+        filt = DerivativeFilter(cfg.velocity_filter_cutoff_hz, period, nchan)
+        net.filt_a, net.filt_b = filt.a, filt.b
+        net.period = period
+        net.voltage_limit = scenario.platform.motor.voltage_limit_v
+        leader = Leader(scenario.leader, period)
+        command = scenario.leader.command
+        net.leader_decay = leader.decay
+        net.cmd_kind = COMMAND_KINDS[command.kind]
+        net.cmd_amp, net.cmd_half, net.cmd_start, net.cmd_slope = (
+            command.amplitude_m, command.half_period_s, command.start_s, command.slope_m_per_s,
+        )
+        net.adapt_mode = ADAPTATION_MODES[adaptation.mode]
+        net.switch_time = adaptation.switch_time_s
+        net.slide_qpos = self._ints([c.slide_qpos for c in carts])
+        net.hinge_qpos = self._ints([c.hinge_qpos if c.has_pendulum else -1 for c in carts])
+        L = self.layout
+        net.state_size = L.size
+        net.off_tick, net.off_y0, net.off_prev, net.off_vel = L.tick, L.y0, L.prev, L.vel
+        net.off_rec_time, net.off_rec_y0, net.off_rec_cmd, net.off_rec_adapt = L.rec_time, L.rec_y0, L.rec_cmd, L.rec_adapt
+        net.off_rec_msg, net.off_rec_volt, net.off_rec_ucmd = L.msg, L.volt, L.ucmd
+        self.net = net
+        self.qpos_adr = np.array(qpos_adr)
+        self.resolution = np.array(resolution)
+        self.ideal = bool(cfg.ideal)
+
+    def _doubles(self, values) -> int:
+        array = np.ascontiguousarray(np.array(values, dtype=np.float64).reshape(-1))
+        self._keep.append(array)
+        return array.ctypes.data
+
+    def _ints(self, values) -> int:
+        array = np.ascontiguousarray(np.array(list(values) or [0], dtype=np.intc).reshape(-1))
+        self._keep.append(array)
+        return array.ctypes.data
+
+    @property
+    def address(self) -> int:
+        return ctypes.addressof(self.net)
+
+    def initial_state(self, agents: list[DistributedAdaptiveAgent], data, magic: float, owner: int) -> np.ndarray:
+        """A fresh state vector: the agents' present states, leader y0 = 0, filters at rest on ``data``."""
+        L = self.layout
+        state = np.zeros(L.size)
+        state[L.magic] = magic
+        state[L.owner] = owner
+        state[L.tick] = -1.0
+        state[L.y0] = 0.0
+        exact = data.qpos[self.qpos_adr]
+        # CartSensors.reset: the filters start at rest on the (quantized) positions
+        positions = exact.copy() if self.ideal else np.floor(exact / self.resolution + 0.5) * self.resolution
+        state[L.prev : L.prev + L.nchan] = positions
+        state[L.vel : L.vel + L.nchan] = 0.0
+        for agent, lay in zip(agents, L.agents):
+            state[lay.xr : lay.xr + lay.n] = agent.xr
+            state[lay.zr] = agent.zr
+            state[lay.z] = agent.z
+            state[lay.w : lay.w + lay.s] = agent.W_hat[:, 0]
+        return state

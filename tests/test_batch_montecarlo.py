@@ -1,0 +1,117 @@
+"""Monte Carlo with mujoco.batch: every batched run equals the single run of its scenario."""
+
+import numpy as np
+import pytest
+
+from mjbench.errors import MjbenchInputError
+from mjbench.scenario import load_scenario
+
+pytest.importorskip("mjbench.fast.dispatcher", reason="the batched controller needs a C compiler")
+
+from mjbench.batch import MonteCarlo, grid, random_variations, run_batch, with_overrides, with_seed  # noqa: E402
+from mjbench.sim.runner import run_scenario  # noqa: E402
+
+SERIES = ("time_s", "output_m", "reference_output_m", "leader_output_m", "command_m", "angle_rad", "voltage_v",
+          "weight_norm", "adaptation_on")
+BASE = [
+    "duration=1.2",
+    "analysis.window_start_s=0.2",
+    "leader.command.start_s=0.1",
+    "leader.command.half_period_s=0.5",
+    "adaptation.mode=switch",
+    "adaptation.switch_time_s=0.4",
+]
+
+
+def _base(extra=()):
+    return load_scenario("scenarios/paper.yaml", BASE + list(extra))
+
+
+def _same_series(a, b):
+    for name in SERIES:
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.shape == y.shape, name
+        assert np.array_equal(np.isnan(x), np.isnan(y)) if x.dtype.kind == "f" else True
+        if x.dtype.kind == "f":
+            assert np.nanmax(np.abs(x - y)) <= 1e-12 if x.size else True, name
+        else:
+            assert np.array_equal(x, y), name
+
+
+def _as(scenario, implementation):
+    return scenario.model_copy(update={"controller": scenario.controller.model_copy(update={"implementation": implementation})})
+
+
+@pytest.fixture(scope="module")
+def varied():
+    """Four runs differing in friction, cable, masses, gains and seeds, and their batch result."""
+    runs = random_variations(_base(), 4, seed=11)
+    runs[2] = with_overrides(
+        runs[2],
+        {"controller.agents.agent3.K1": [-35.5580, 61.6055, -27.9752, 8.7089], "controller.agents.agent3.K2": -12.5,
+         "controller.agents.agent3.gamma_w": [400, 300, 200, 150, 20]},
+    )
+    return runs, run_batch(runs, nthread=2, progress=False)
+
+
+def test_each_batched_run_equals_its_single_run(varied):
+    runs, result = varied
+    assert [r.status for r in result.runs] == ["completed"] * 4
+    masses = {s.platform.carts[0].mass_kg for s in runs}
+    frictions = {s.uncertainty.friction.coulomb_n for s in runs}
+    assert len(masses) == 4 and len(frictions) == 4  # the runs really differ
+    for k, scenario in enumerate(runs):
+        single = run_scenario(_as(scenario, "fast"), progress=False)
+        _same_series(single.series, result.runs[k].series)
+    reference = run_scenario(_as(runs[2], "reference"), progress=False)
+    _same_series(reference.series, result.runs[2].series)
+    assert result.runs[2].series.time_s.size == 120
+
+
+def test_metrics_and_runs_differ_between_parameters(varied):
+    runs, result = varied
+    rms = [r.metrics["agents"]["agent1"]["rms_tracking_error_m"] for r in result.runs]
+    assert all(np.isfinite(rms)) and len(set(rms)) == 4
+    assert result.runs[0].metrics["window_s"] == [0.2, pytest.approx(1.19)]
+
+
+def test_thread_count_does_not_change_the_result(varied):
+    runs, result = varied
+    one = run_batch(runs[:2], nthread=1, progress=False)
+    for a, b in zip(one.runs, result.runs[:2]):
+        _same_series(a.series, b.series)
+
+
+def test_runs_must_share_timing_and_sizes():
+    base = _base()
+    with pytest.raises(MjbenchInputError, match="duration"):
+        MonteCarlo([base, with_overrides(base, {"duration": 2.0})])
+    with pytest.raises(MjbenchInputError, match="different sizes"):
+        MonteCarlo([base, with_overrides(base, {"uncertainty.enabled": False})])
+
+
+def test_seeds_set_the_initial_angles_deterministically():
+    base = _base()
+    a, b, c = with_seed(base, 3), with_seed(base, 3), with_seed(base, 4)
+    angles = lambda s: [cart.initial_angle_rad for cart in s.platform.carts]  # noqa: E731
+    assert angles(a) == angles(b) != angles(c)
+    assert angles(a)[1] == 0.0 and all(abs(x) <= 0.01 for x in angles(a))
+    assert a.seed == 3
+    first = random_variations(base, 3, seed=5)
+    again = random_variations(base, 3, seed=5)
+    assert [s.model_dump() for s in first] == [s.model_dump() for s in again]
+    assert all(s.uncertainty.friction.static_n >= s.uncertainty.friction.coulomb_n for s in first)
+
+
+def test_grid_makes_every_combination():
+    runs = grid(_base(), {"uncertainty.friction.coulomb_n": [0.5, 1.0], "controller.w_max": [1.0, 2.0, 3.0]})
+    assert len(runs) == 6
+    assert [(s.uncertainty.friction.coulomb_n, s.controller.w_max) for s in runs][:3] == [(0.5, 1.0), (0.5, 2.0), (0.5, 3.0)]
+
+
+def test_a_batch_of_one_shared_model_runs_every_simulation_alike():
+    base = _base()
+    result = run_batch([base] * 3, nthread=2, progress=False)
+    for r in result.runs[1:]:
+        _same_series(result.runs[0].series, r.series)
+    assert result.sim_steps_per_s > 0
