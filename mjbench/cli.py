@@ -268,6 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
     from mjbench.sweep.cli import register_sweep_command
 
     register_sweep_command(sub)
+    from mjbench.bench import register_bench_command
+
+    register_bench_command(sub)
     return parser
 
 

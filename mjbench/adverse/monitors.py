@@ -84,8 +84,9 @@ class RunMonitor:
 
     def _contacts(self, t: float, data) -> list[Event]:
         now: set[tuple[str, str]] = set()
-        for contact in data.contact[: data.ncon]:
-            g1, g2 = int(contact.geom1), int(contact.geom2)
+        if data.ncon == 0 and not self.contacts:
+            return []
+        for g1, g2 in data.contact.geom[: data.ncon].tolist():
             a, b = self.cart_of_geom.get(g1), self.cart_of_geom.get(g2)
             if a and b:
                 now.add(("cart_contact", "+".join(sorted((a, b)))))

@@ -78,9 +78,11 @@ class AgentGains(Strict):
 class ControllerConfig(Strict):
     """Controller gains. ``gains: thesis`` takes Table 2.4 by pendulum kind (long, none, medium);
     ``agents`` overrides per agent; ``lqr`` designs K1, K2 for carts without thesis gains.
-    ``implementation``: ``reference`` (readable, per-agent numpy; the oracle) or ``fast``."""
+    ``implementation``: ``reference`` (readable, per-agent numpy; the oracle), ``fast`` (the same
+    law compiled to C, bit-identical on this machine; no faults), or ``auto`` (fast when the
+    scenario has no faults and a C compiler is there, else reference)."""
 
-    implementation: Literal["reference", "fast"] = "reference"
+    implementation: Literal["auto", "reference", "fast"] = "auto"
     gains: Literal["thesis", "lqr"] = "thesis"
     agents: dict[AgentName, AgentGains] = {}
     lqr_state_weight: tuple[PositiveFloat, ...] = Field(default=(), strict=False)

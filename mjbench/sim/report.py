@@ -37,6 +37,7 @@ def write_run(out: Path, result, *, figures: bool = True) -> list[Path]:
         "seed": result.scenario.seed,
         "adaptation": result.scenario.adaptation.model_dump(mode="json"),
         "steps": result.steps,
+        "controller_implementation": result.implementation,
         "wall_time_s": result.wall_time_s,
         "mujoco_version": mujoco.__version__,
         "mjbench_version": __version__,

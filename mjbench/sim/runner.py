@@ -46,6 +46,7 @@ class RunResult:
     steps: int
     events: tuple = ()
     ended: dict = field(default_factory=dict)
+    implementation: str = "reference"
 
 
 def with_adaptation(scenario: Scenario, mode: str) -> Scenario:
@@ -97,14 +98,32 @@ class RunInterrupted(RuntimeError):
 
 
 def make_dispatcher(scenario: Scenario, plant, graph, agents, schedule):
-    """The controller implementation the scenario asks for (``controller.implementation``)."""
-    if scenario.controller.implementation == "reference":
+    """The controller implementation the scenario asks for (``controller.implementation``).
+
+    ``auto`` takes the compiled one when the scenario has no faults and it builds, else the
+    reference (saying why once on stderr when the compiler is missing).
+    """
+    choice = scenario.controller.implementation
+    if choice == "reference" or (choice == "auto" and scenario.faults):
         return NetworkDispatcher(scenario, plant, graph, agents, schedule)
     try:
         from mjbench.fast.dispatcher import FastNetworkDispatcher
-    except ImportError as error:
-        raise MjbenchInputError(f"controller.implementation: fast is not available ({error})") from None
-    return FastNetworkDispatcher(scenario, plant, graph, agents, schedule)
+
+        return FastNetworkDispatcher(scenario, plant, graph, agents, schedule)
+    except ImportError as error:  # FastPathUnavailable is an ImportError
+        if choice == "fast":
+            raise MjbenchInputError(f"controller.implementation: fast is not available ({error})") from None
+        _warn_once(f"mjbench: the compiled controller is not available, using the reference one ({error})")
+        return NetworkDispatcher(scenario, plant, graph, agents, schedule)
+
+
+_warned: set[str] = set()
+
+
+def _warn_once(message: str) -> None:
+    if message not in _warned:
+        _warned.add(message)
+        print(message, file=sys.stderr)
 
 
 def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tuple = ()) -> RunResult:
@@ -150,10 +169,13 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     try:
         with control_callback(dispatcher):
             stop_reason = ""
-            for step in range(n_steps):
-                mujoco.mj_step(model, data)
-                steps_taken = step + 1
-                if steps_taken % check_every == 0:
+            while steps_taken < n_steps:
+                chunk = min(check_every, n_steps - steps_taken)
+                mujoco.mj_step(model, data, chunk)  # the controller ticks inside, keyed on sim time
+                steps_taken += chunk
+                if getattr(dispatcher, "interrupted", False):  # Ctrl-C / SIGTERM caught inside a C-called hook
+                    raise KeyboardInterrupt
+                if chunk == check_every:
                     new = monitor.check(round(float(data.time), 9), data)
                     if dispatcher.faults is not None and len(dispatcher.faults.events) > faults_forwarded:
                         fresh = dispatcher.faults.events[faults_forwarded:]
@@ -169,8 +191,8 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
                         stop_reason = _failure(new, safety)
                         if stop_reason:
                             break
-                    if bar is not None:
-                        bar.update(check_every)
+                if bar is not None:
+                    bar.update(chunk)
         if stop_reason:
             status = RunStatus("stopped", round(float(data.time), 9), stop_reason)
         else:
@@ -201,7 +223,8 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     ended = {"state": status.state, "time_s": status.time_s, "reason": status.reason}
     metrics["events"] = [e.to_dict() for e in events]
     metrics["ended"] = ended
-    return RunResult(scenario, series, metrics, design, wall, steps_taken, tuple(events), ended)
+    implementation = "reference" if isinstance(dispatcher, NetworkDispatcher) else "fast"
+    return RunResult(scenario, series, metrics, design, wall, steps_taken, tuple(events), ended, implementation)
 
 
 def _failure(events: list[Event], safety) -> str:
