@@ -6,7 +6,10 @@ of one scenario (built from the same document, so they cannot drift apart).
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -167,14 +170,14 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     steps_taken = 0
     faults_forwarded = 0
     try:
-        with control_callback(dispatcher):
+        with control_callback(dispatcher), _deferred_interrupts() as interrupted:
             stop_reason = ""
             while steps_taken < n_steps:
                 chunk = min(check_every, n_steps - steps_taken)
                 mujoco.mj_step(model, data, chunk)  # the controller ticks inside, keyed on sim time
                 steps_taken += chunk
-                if getattr(dispatcher, "interrupted", False):  # Ctrl-C / SIGTERM caught inside a C-called hook
-                    raise KeyboardInterrupt
+                if interrupted or getattr(dispatcher, "interrupted", False):
+                    raise KeyboardInterrupt  # Ctrl-C / SIGTERM arrived during the chunk
                 if chunk == check_every:
                     new = monitor.check(round(float(data.time), 9), data)
                     if dispatcher.faults is not None and len(dispatcher.faults.events) > faults_forwarded:
@@ -225,6 +228,28 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     metrics["ended"] = ended
     implementation = "reference" if isinstance(dispatcher, NetworkDispatcher) else "fast"
     return RunResult(scenario, series, metrics, design, wall, steps_taken, tuple(events), ended, implementation)
+
+
+@contextlib.contextmanager
+def _deferred_interrupts():
+    """While stepping, SIGINT and SIGTERM only raise a flag (a list that becomes non-empty),
+    which the loop checks between chunks of steps. An exception raised by a signal handler in
+    the middle of a control callback (Python or C-called) would otherwise be lost or tear the
+    step apart. Handlers set to ignore stay ignored; outside the main thread nothing changes."""
+    caught: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield caught
+        return
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(signum)
+        if handler is not signal.SIG_IGN:
+            previous[signum] = signal.signal(signum, lambda number, frame: caught.append(number))
+    try:
+        yield caught
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 def _failure(events: list[Event], safety) -> str:
