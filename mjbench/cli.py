@@ -152,7 +152,7 @@ def command_replay(args: argparse.Namespace) -> int:
 
     from mjbench.io.atomic import write_text_atomic
     from mjbench.io.replay import read_log
-    from mjbench.sim.report import format_metrics_table, scenario_yaml
+    from mjbench.sim.report import format_metrics_table
 
     log = read_log(args.log)
     out = Path(args.out) if args.out else log.path.parent / "replay"

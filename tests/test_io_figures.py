@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 from PIL import Image
 
 from mjbench.io.figures import _on_intervals, write_figures, write_rms_bars

@@ -7,7 +7,6 @@ the full 500 s paper scenario and read what it left on disk.
 from __future__ import annotations
 
 import json
-import os
 import re
 import signal
 import subprocess

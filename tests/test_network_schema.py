@@ -1,7 +1,6 @@
 """The kind: network scenario schema, signals, generators, and bad input (one line, exit 2, nothing written)."""
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np

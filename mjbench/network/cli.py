@@ -88,7 +88,7 @@ def failed_checks(run) -> list[str]:
 
 def format_summary(run) -> str:
     """A short human-readable summary of a run."""
-    rep, st, system = run.report, run.steady_state, run.system
+    rep, st = run.report, run.steady_state
     lines = [f"{rep['scenario']}: {rep['graph']['nodes']} agents, {rep['graph']['edges']} edges"
              f"{' (tree)' if rep['graph']['is_tree'] else ''}; drivers {rep['drivers'] or 'none'}, misbehaving {rep['misbehaving']}; "
              f"{rep['integrator']['method']} integration over {rep['integrator']['duration_s']:g} s"]

@@ -13,46 +13,26 @@ from pathlib import Path
 from typing import Any, Iterable
 
 import pydantic
-import yaml
 
 from mjbench.errors import MjbenchInputError
 from mjbench.network.schema import NetworkScenario
 from mjbench.scenario.loader import apply_overrides
-from mjbench.scenario.yaml_io import parse_yaml
+from mjbench.scenario.yaml_io import parse_yaml_mapping, read_yaml_file
 
-MAX_SCENARIO_BYTES = 1_000_000
 
 
 def load_network_scenario(path: str | Path, overrides: Iterable[str] = ()) -> NetworkScenario:
     """Read, override and validate a network scenario file; MjbenchInputError on any problem."""
     path = Path(path)
-    if not path.exists():
-        raise MjbenchInputError(f"{path}: scenario file not found; give the path to a .yaml file (see scenarios/network/)")
-    if not path.is_file():
-        raise MjbenchInputError(f"{path}: is not a file; give the path to a network scenario .yaml file")
-    if path.stat().st_size > MAX_SCENARIO_BYTES:
-        raise MjbenchInputError(f"{path}: file is larger than {MAX_SCENARIO_BYTES} bytes; is it a scenario?")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise MjbenchInputError(f"{path}: is not UTF-8 text; a scenario is a YAML text file") from None
+    text = read_yaml_file(path, what="network scenario", where="scenarios/network/")
     return load_network_text(text, source=str(path), overrides=overrides)
 
 
 def load_network_text(text: str, *, source: str = "<scenario>", overrides: Iterable[str] = ()) -> NetworkScenario:
     """Validate a network scenario given as YAML text; ``source`` names it in messages."""
-    try:
-        document = parse_yaml(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        raise MjbenchInputError(f"{source}: malformed YAML{where}: {problem}") from None
-    if not isinstance(document, dict):
-        raise MjbenchInputError(
-            f"{source}: a network scenario must be a mapping with kind: network, graph, driver, misbehaving, ..."
-            f" (got {type(document).__name__})"
-        )
+    document = parse_yaml_mapping(
+        text, source=source, what="network scenario", keys="kind: network, graph, driver, misbehaving, ..."
+    )
     document = apply_overrides(document, overrides, source=source)
     if document.get("kind") != "network":
         got = document.get("kind")

@@ -28,7 +28,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
-import numpy as np
 
 from mjbench.platform.parameters import MotorParameters
 from mjbench.scenario.schema import CableConfig, CartConfig, FrictionConfig, Scenario

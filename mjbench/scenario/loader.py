@@ -15,9 +15,8 @@ import yaml
 
 from mjbench.errors import MjbenchInputError
 from mjbench.scenario.schema import Scenario
-from mjbench.scenario.yaml_io import parse_yaml
+from mjbench.scenario.yaml_io import parse_yaml, parse_yaml_mapping, read_yaml_file
 
-MAX_SCENARIO_BYTES = 1_000_000
 
 
 def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
@@ -38,17 +37,7 @@ def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
 
 def read_document(path: Path) -> dict:
     """Read and parse one scenario file into a mapping (clear errors for every way it can fail)."""
-    if not path.exists():
-        raise MjbenchInputError(f"{path}: scenario file not found; give the path to a .yaml file (see scenarios/)")
-    if not path.is_file():
-        raise MjbenchInputError(f"{path}: is not a file; give the path to a scenario .yaml file")
-    if path.stat().st_size > MAX_SCENARIO_BYTES:
-        raise MjbenchInputError(f"{path}: file is larger than {MAX_SCENARIO_BYTES} bytes; is it a scenario?")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise MjbenchInputError(f"{path}: is not UTF-8 text; a scenario is a YAML text file") from None
-    return parse_document(text, source=str(path))
+    return parse_document(read_yaml_file(path), source=str(path))
 
 
 MAX_BASE_DEPTH = 8
@@ -108,22 +97,8 @@ def load_scenario_text(text: str, *, source: str = "<scenario>", overrides: Iter
 
 
 def parse_document(text: str, *, source: str) -> dict:
-    """Parse YAML text into a scenario mapping."""
-    try:
-        document = parse_yaml(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        raise MjbenchInputError(f"{source}: malformed YAML{where}: {problem}") from None
-    if document is None:
-        document = {}
-    if not isinstance(document, dict):
-        raise MjbenchInputError(
-            f"{source}: a scenario must be a mapping of keys (name, duration, platform, ...), "
-            f"got a {type(document).__name__}"
-        )
-    return document
+    """Parse YAML text into a scenario mapping (an empty document is the default scenario)."""
+    return parse_yaml_mapping(text, source=source, empty_ok=True)
 
 
 def validate_document(document: dict, *, source: str) -> Scenario:

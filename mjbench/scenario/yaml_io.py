@@ -46,3 +46,53 @@ ScenarioYamlLoader.add_implicit_resolver(
 def parse_yaml(text: str):
     """Parse one YAML document safely. Raises ``yaml.YAMLError`` on malformed input."""
     return yaml.load(text, Loader=ScenarioYamlLoader)  # noqa: S506 - a SafeLoader subclass
+
+
+MAX_DOCUMENT_BYTES = 1_000_000
+
+
+def read_yaml_file(path, *, what: str = "scenario", where: str = "scenarios/") -> str:
+    """The text of a YAML input file, or a one-line :class:`MjbenchInputError` saying what is wrong.
+
+    Args:
+        path: the file.
+        what: what the file should be ("scenario", "sweep", "network scenario"), for messages.
+        where: where such files live, as a hint.
+    """
+    from pathlib import Path
+
+    from mjbench.errors import MjbenchInputError
+
+    path = Path(path)
+    if not path.exists():
+        raise MjbenchInputError(f"{path}: {what} file not found; give the path to a .yaml file (see {where})")
+    if not path.is_file():
+        raise MjbenchInputError(f"{path}: is not a file; give the path to a {what} .yaml file")
+    if path.stat().st_size > MAX_DOCUMENT_BYTES:
+        raise MjbenchInputError(f"{path}: file is larger than {MAX_DOCUMENT_BYTES} bytes; is it a {what}?")
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise MjbenchInputError(f"{path}: is not UTF-8 text; a {what} is a YAML text file") from None
+
+
+def parse_yaml_mapping(
+    text: str, *, source: str, what: str = "scenario", keys: str = "name, duration, platform, ...", empty_ok: bool = False
+) -> dict:
+    """Parse YAML text that must be a mapping; malformed YAML or another type gives one line.
+    ``empty_ok``: an empty document is the empty mapping (all defaults)."""
+    from mjbench.errors import MjbenchInputError
+
+    try:
+        document = parse_yaml(text)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise MjbenchInputError(f"{source}: malformed YAML{at}: {problem}") from None
+    if document is None and empty_ok:
+        return {}
+    if not isinstance(document, dict):
+        got = "an empty file" if document is None else f"a {type(document).__name__}"
+        raise MjbenchInputError(f"{source}: a {what} must be a mapping of keys ({keys}), got {got}")
+    return document

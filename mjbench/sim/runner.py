@@ -15,7 +15,6 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import mujoco
-import numpy as np
 
 from mjbench.adverse.monitors import Event, RunMonitor
 from mjbench.control.from_scenario import communication_graph, design_report, make_agents

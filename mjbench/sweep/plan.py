@@ -34,11 +34,10 @@ from mjbench.scenario.loader import (
     validate_document,
 )
 from mjbench.scenario.schema import Scenario
-from mjbench.scenario.yaml_io import parse_yaml
+from mjbench.scenario.yaml_io import parse_yaml_mapping, read_yaml_file
 from mjbench.sim.runner import comparison_arms
 from mjbench.sweep.schema import Axis, Sweep
 
-MAX_SWEEP_BYTES = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -105,28 +104,8 @@ def load_plan(path: str | Path) -> SweepPlan:
 
 def read_sweep(path: Path) -> Sweep:
     """Read and validate the sweep document."""
-    if not path.exists():
-        raise MjbenchInputError(f"{path}: sweep file not found; give the path to a sweep .yaml file (see scenarios/sweeps/)")
-    if not path.is_file():
-        raise MjbenchInputError(f"{path}: is not a file; give the path to a sweep .yaml file")
-    if path.stat().st_size > MAX_SWEEP_BYTES:
-        raise MjbenchInputError(f"{path}: file is larger than {MAX_SWEEP_BYTES} bytes; is it a sweep?")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise MjbenchInputError(f"{path}: is not UTF-8 text; a sweep is a YAML text file") from None
-    import yaml
-
-    try:
-        document = parse_yaml(text)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        raise MjbenchInputError(f"{path}: malformed YAML{where}: {problem}") from None
-    if not isinstance(document, dict):
-        got = "an empty file" if document is None else f"a {type(document).__name__}"
-        raise MjbenchInputError(f"{path}: a sweep must be a mapping of keys (base, axes, method, ...), got {got}")
+    text = read_yaml_file(path, what="sweep", where="scenarios/sweeps/")
+    document = parse_yaml_mapping(text, source=str(path), what="sweep", keys="base, axes, method, ...")
     try:
         return Sweep.model_validate(document)
     except pydantic.ValidationError as error:
