@@ -214,6 +214,28 @@ def test_interrupt_and_resume_lose_and_redo_nothing(tmp_path, capsys):
     assert set(summary["by_axis"]) == {"uncertainty.cable.stiffness_n_per_m"}
 
 
+def test_ctrl_c_held_back_during_an_append_still_reaches_the_tables(tmp_path, monkeypatch):
+    """A SIGINT that arrives while a record is written is delivered right after the append,
+    before the sweep's bookkeeping sees that run: the tables must still cover it (they are
+    built from the log on disk). Here the interrupt is raised at exactly that point."""
+    from mjbench.sweep.run import run_sweep
+
+    path = _sweep(tmp_path, "held", "axes:\n  - {key: uncertainty.cable.stiffness_n_per_m, values: [0.0, 1.0]}\n")
+    original = RunStore.append
+
+    def append_then_interrupt(self, record):
+        original(self, record)
+        raise KeyboardInterrupt  # the held-back Ctrl-C, delivered when the mask is lifted
+
+    monkeypatch.setattr(RunStore, "append", append_then_interrupt)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(load_plan(path), out, jobs=1, run_lines=False)
+    assert len(_records(out)) == 1
+    rows = (out / "runs.csv").read_text().splitlines()
+    assert len(rows) == 2 and rows[1].startswith(_records(out)[0]["run_id"])
+
+
 def test_a_line_cut_short_is_dropped_and_the_log_stays_appendable(tmp_path):
     store = RunStore(tmp_path)
     store.append({"run_id": "a", "status": "ok"})

@@ -98,6 +98,9 @@ def run_sweep(plan: SweepPlan, out: str | Path, *, executor: str = "local", jobs
         store.close()
         if bar is not None:
             bar.close()
+        # the log on disk is the truth: a Ctrl-C held back during the last append lands right
+        # after it, before ``records`` learns of that run, so the tables are built from the log
+        records = {k: v for k, v in RunStore(out).read().items() if k in in_plan}
         if records:
             written += write_tables(out, plan, records)
             written += write_summary(out, plan, records)
