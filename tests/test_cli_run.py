@@ -98,3 +98,39 @@ def test_thesis_gains_refuse_a_custom_pendulum(repo_root):
     text = "platform: {carts: [{name: a, position_m: 0, pendulum: {mass_kg: 0.2, length_m: 0.5, inertia_about_com_kg_m2: 0.004}}]}"
     with pytest.raises(MjbenchInputError, match="controller.gains: lqr"):
         agent_setups(load_scenario_text(text))
+
+
+def _stderr_on_a_terminal(args, cwd) -> tuple[int, str]:
+    """Run ``mjbench ARGS`` with stderr on a pseudo-terminal (stdout piped); returns (rc, what the terminal got)."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 120, 0, 0))  # a new pty is 0 x 0
+    process = subprocess.Popen([sys.executable, "-m", "mjbench.cli", *args], cwd=cwd, stdout=subprocess.DEVNULL,
+                               stderr=slave, stdin=subprocess.DEVNULL)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:  # the terminal closed: every writer has exited
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
+    os.close(master)
+    return process.wait(timeout=120), b"".join(chunks).decode("utf-8", "replace")
+
+
+def test_compare_shows_one_progress_bar_per_arm_on_a_terminal_and_none_in_a_pipe(tmp_path, repo_root):
+    args = ["compare", "scenarios/paper.yaml", "--set", "duration=6", "--set", "analysis.window_start_s=1",
+            "--set", "controller.implementation=reference"]  # the reference path: slow enough for the bar to refresh
+    rc, terminal = _stderr_on_a_terminal([*args, "--out", str(tmp_path / "tty")], repo_root)
+    assert rc == 0, terminal
+    assert "adaptive_off:" in terminal and "adaptive_on:" in terminal and "step/s" in terminal
+    piped = _run(*args, "--out", str(tmp_path / "pipe"), cwd=repo_root)
+    assert piped.returncode == 0 and "step/s" not in piped.stderr and "adaptive_off:" not in piped.stderr

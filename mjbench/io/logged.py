@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -20,12 +21,14 @@ LOG_NAME = "run.mcap"
 _running = False
 
 
-def run_logged(scenario, log_path, *, progress: bool | None = None):
+def run_logged(scenario, log_path, *, progress: bool | None = None, progress_label: str | None = None,
+               progress_line: int = 0):
     """``run_scenario`` with an :class:`McapSink` writing ``log_path``."""
     from mjbench.io.mcap_log import McapSink
     from mjbench.sim.runner import run_scenario
 
-    return run_scenario(scenario, progress=progress, sinks=(McapSink(log_path),))
+    return run_scenario(scenario, progress=progress, sinks=(McapSink(log_path),),
+                        progress_label=progress_label, progress_line=progress_line)
 
 
 def _worker_sigterm(signum, frame):
@@ -39,7 +42,7 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent passes Ctrl-C on as SIGTERM
 
 
-def _run_arm(scenario, log_path: str):
+def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None = None, line: int = 0):
     """("completed", RunResult) or ("interrupted", RunStatus): RunInterrupted itself does not
     survive pickling (its constructor takes a RunStatus, pickle passes the message)."""
     from mjbench.sim.runner import RunInterrupted
@@ -47,7 +50,8 @@ def _run_arm(scenario, log_path: str):
     global _running
     _running = True
     try:
-        return "completed", run_logged(scenario, log_path, progress=False)
+        return "completed", run_logged(scenario, log_path, progress=progress, progress_label=label,
+                                       progress_line=line)
     except RunInterrupted as error:
         return "interrupted", error.status
     finally:
@@ -66,6 +70,7 @@ def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = 
     if jobs <= 1:
         return {name: run_logged(arm, logs[name], progress=progress) for name, arm in arms.items()}
     results, stopped = {}, {}
+    show = sys.stderr.isatty() if progress is None else progress  # one bar per arm, each on its own line
 
     def collect(name, outcome):
         state, value = outcome
@@ -75,7 +80,8 @@ def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = 
             stopped[name] = value
 
     with ProcessPoolExecutor(max_workers=min(jobs, len(arms)), initializer=_worker_init) as pool:
-        futures = {name: pool.submit(_run_arm, arm, str(logs[name])) for name, arm in arms.items()}
+        futures = {name: pool.submit(_run_arm, arm, str(logs[name]), show, name, line % jobs)
+                   for line, (name, arm) in enumerate(arms.items())}
         try:
             for name, future in futures.items():
                 collect(name, future.result())

@@ -128,8 +128,13 @@ def _warn_once(message: str) -> None:
         print(message, file=sys.stderr)
 
 
-def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tuple = ()) -> RunResult:
+def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tuple = (),
+                 progress_label: str | None = None, progress_line: int = 0) -> RunResult:
     """Simulate the scenario for ``duration`` seconds with the controllers at the MuJoCo step.
+
+    ``progress`` shows a bar of simulated steps on stderr (default: when stderr is a
+    terminal), labelled ``progress_label`` (default: the scenario's name) on terminal line
+    ``progress_line`` (runs in parallel processes each take their own line).
 
     ``sinks`` get ``start(RunContext)``, ``record(dispatcher, data)`` at every record instant
     (after the in-memory recorder) and ``finish(RunStatus)`` however the run ends, so a log
@@ -158,7 +163,7 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
                 sink.record(d, data)
 
     dispatcher.on_tick = on_tick
-    bar = _progress_bar(n_steps, scenario.name, progress)
+    bar = _progress_bar(n_steps, progress_label or scenario.name, progress, progress_line)
     safety = scenario.safety
     monitor = RunMonitor(plant, dispatcher.names, safety, scenario.platform.motor.voltage_limit_v)
     check_every = max(1, int(round(safety.check_period_s / scenario.physics.timestep_s)))
@@ -261,14 +266,15 @@ def _failure(events: list[Event], safety) -> str:
     return ""
 
 
-def _progress_bar(total: int, name: str, progress: bool | None):
+def _progress_bar(total: int, name: str, progress: bool | None, line: int = 0):
     if progress is None:
         progress = sys.stderr.isatty()
     if not progress:
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=name, unit="step", unit_scale=True, file=sys.stderr, leave=False)
+    return tqdm(total=total, desc=name, unit="step", unit_scale=True, file=sys.stderr, leave=False,
+                position=line, mininterval=0.5)
 
 
 def comparison_arms(scenario: Scenario) -> dict[str, Scenario]:
@@ -277,8 +283,8 @@ def comparison_arms(scenario: Scenario) -> dict[str, Scenario]:
     return {"adaptive_off": with_adaptation(scenario, "off"), "adaptive_on": with_adaptation(scenario, on_mode)}
 
 
-def _run_quiet(scenario: Scenario) -> RunResult:
-    return run_scenario(scenario, progress=False)
+def _run_in_worker(scenario: Scenario, progress: bool, label: str, line: int) -> RunResult:
+    return run_scenario(scenario, progress=progress, progress_label=label, progress_line=line)
 
 
 def run_many(scenarios: dict[str, Scenario], *, jobs: int = 2, progress: bool | None = None) -> dict[str, RunResult]:
@@ -287,8 +293,10 @@ def run_many(scenarios: dict[str, Scenario], *, jobs: int = 2, progress: bool | 
         check_design(scenario)  # refuse before starting any process
     if jobs <= 1 or len(scenarios) == 1:
         return {name: run_scenario(s, progress=progress) for name, s in scenarios.items()}
+    show = sys.stderr.isatty() if progress is None else progress
     with ProcessPoolExecutor(max_workers=min(jobs, len(scenarios))) as pool:
-        futures = {name: pool.submit(_run_quiet, s) for name, s in scenarios.items()}
+        futures = {name: pool.submit(_run_in_worker, s, show, name, line % jobs)
+                   for line, (name, s) in enumerate(scenarios.items())}
         return {name: future.result() for name, future in futures.items()}
 
 
