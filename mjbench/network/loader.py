@@ -17,6 +17,7 @@ import pydantic
 from mjbench.errors import MjbenchInputError
 from mjbench.network.schema import NetworkScenario
 from mjbench.scenario.loader import apply_overrides
+from mjbench.scenario.problems import located, problem_lines, problem_message, strip_union_tags
 from mjbench.scenario.yaml_io import parse_yaml_mapping, read_yaml_file
 
 
@@ -50,31 +51,17 @@ def format_network_error(error: pydantic.ValidationError, source: str) -> str:
     lines = []
     for item in error.errors(include_url=False):
         raw = tuple(item["loc"])
-        loc = tuple(p for p in raw if not _is_union_tag(p))
         kind = item["type"]
-        location = ".".join(str(part) for part in loc)
-        if kind == "extra_forbidden":
-            allowed = _allowed_keys(raw[:-1])
-            message = "unknown key" + (f"; allowed here: {', '.join(allowed)}" if allowed else "")
-        elif kind == "missing":
-            message = "required key is missing"
-        elif kind == "union_tag_invalid":
+        if kind == "union_tag_invalid":
             tag = (item.get("ctx") or {}).get("tag", "?")
             message = f"type {tag!r} is not one of: " + ", ".join(_tags(raw))
         elif kind == "union_tag_not_found":
             tags = _tags(raw)
             message = "needs a type: key" + (f" ({', '.join(tags)})" if tags else "")
         else:
-            message = item["msg"]
-            if message.startswith("Value error, "):
-                message = message[len("Value error, "):]
-            if kind != "value_error" and "input" in item and not isinstance(item["input"], (dict, list)):
-                message += f" (got {item['input']!r})"
-        lines.append(f"{source}: {location}: {message}" if location else f"{source}: {message}")
-    unique = list(dict.fromkeys(lines))
-    if len(unique) > 8:
-        unique = unique[:8] + [f"{source}: ... and {len(unique) - 8} more problems"]
-    return "\n".join(unique)
+            message = problem_message(item, lambda: _allowed_keys(raw[:-1]))
+        lines.append(located(strip_union_tags(raw, _is_union_tag), message))
+    return problem_lines(lines, source)
 
 
 def _is_union_tag(part: Any) -> bool:

@@ -14,6 +14,7 @@ import pydantic
 import yaml
 
 from mjbench.errors import MjbenchInputError
+from mjbench.scenario.problems import located, problem_lines, problem_message, strip_union_tags
 from mjbench.scenario.schema import Scenario
 from mjbench.scenario.yaml_io import parse_yaml, parse_yaml_mapping, read_yaml_file
 
@@ -111,30 +112,14 @@ def validate_document(document: dict, *, source: str) -> Scenario:
 
 def format_validation_error(error: pydantic.ValidationError, source: str) -> str:
     """One line per problem: ``source: key.path: message (got value)``."""
-    lines = []
     items = error.errors(include_url=False)
-    locations = [tuple(p for p in item["loc"] if not _is_union_tag(p)) for item in items]
+    locations = [strip_union_tags(tuple(item["loc"]), _is_union_tag) for item in items]
+    lines = []
     for item, loc in zip(items, locations):
-        kind = item["type"]
-        if kind == "too_short" and any(len(other) > len(loc) and other[: len(loc)] == loc for other in locations):
+        if item["type"] == "too_short" and any(len(other) > len(loc) and other[: len(loc)] == loc for other in locations):
             continue  # a list emptied by its items' own errors: those errors say it better
-        location = ".".join(str(part) for part in loc)
-        if kind == "extra_forbidden":
-            allowed = _allowed_keys(loc[:-1])
-            message = "unknown key" + (f"; allowed here: {', '.join(allowed)}" if allowed else "")
-        elif kind == "missing":
-            message = "required key is missing"
-        else:
-            message = item["msg"]
-            if message.startswith("Value error, "):
-                message = message[len("Value error, ") :]
-            if kind != "value_error" and "input" in item and not isinstance(item["input"], (dict, list)):
-                message += f" (got {item['input']!r})"
-        lines.append(f"{source}: {location}: {message}" if location else f"{source}: {message}")
-    unique = list(dict.fromkeys(lines))
-    if len(unique) > 8:
-        unique = unique[:8] + [f"{source}: ... and {len(unique) - 8} more problems"]
-    return "\n".join(unique)
+        lines.append(located(loc, problem_message(item, lambda: _allowed_keys(loc[:-1]))))
+    return problem_lines(lines, source)
 
 
 def _allowed_keys(loc: tuple) -> list[str]:

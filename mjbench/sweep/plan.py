@@ -33,6 +33,7 @@ from mjbench.scenario.loader import (
     scenario_root,
     validate_document,
 )
+from mjbench.scenario.problems import located, problem_message, strip_union_tags
 from mjbench.scenario.schema import Scenario
 from mjbench.scenario.yaml_io import parse_yaml_mapping, read_yaml_file
 from mjbench.sim.runner import comparison_arms
@@ -114,21 +115,10 @@ def read_sweep(path: Path) -> Sweep:
 
 def format_sweep_error(error: pydantic.ValidationError, path: Path) -> str:
     """The first problem as one line ``path: key.path: message``, with a count of the others."""
-    items = error.errors(include_url=False)
     messages = []
-    for item in items:
-        loc = [str(p) for p in item["loc"] if not _is_union_tag(p)]
-        location = ".".join(loc)
-        kind = item["type"]
-        if kind == "extra_forbidden":
-            message = "unknown key; allowed here: " + ", ".join(_allowed_sweep_keys(loc[:-1]))
-        elif kind == "missing":
-            message = "required key is missing"
-        else:
-            message = item["msg"].removeprefix("Value error, ")
-            if kind != "value_error" and "input" in item and not isinstance(item["input"], (dict, list)):
-                message += f" (got {item['input']!r})"
-        messages.append(f"{location}: {message}" if location else message)
+    for item in error.errors(include_url=False):
+        loc = [str(p) for p in strip_union_tags(tuple(item["loc"]), _is_union_tag)]
+        messages.append(located(tuple(loc), problem_message(item, lambda: _allowed_sweep_keys(loc[:-1]))))
     messages = list(dict.fromkeys(messages))
     more = f" (and {len(messages) - 1} more problems)" if len(messages) > 1 else ""
     return f"{path}: {messages[0]}{more}".replace("\n", " ")
