@@ -37,40 +37,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from mjbench.sim.blas import limit_blas_threads
+
 BENCH_OVERRIDES = ("adaptation.mode=on", "leader.command.start_s=0.0", "analysis.window_start_s=0.0")
-
-
-def limit_blas_threads(n: int = 1) -> list[str]:
-    """Limit every loaded OpenBLAS to ``n`` threads; return the libraries limited (best effort).
-
-    The controller's set-up (scipy ``expm``, the Lyapunov solve) wakes OpenBLAS's worker
-    threads, which then spin for a while: on a 2-CPU machine they take a CPU from the
-    simulation and doubled the measured cost of a step right after each set-up. The
-    agents' matrices are 5 x 5; one BLAS thread is all they use anyway. (Same effect as
-    ``OPENBLAS_NUM_THREADS=1`` before numpy is imported.)
-    """
-    import ctypes
-
-    limited = []
-    try:
-        paths = sorted({line.split()[-1] for line in open("/proc/self/maps") if "openblas" in line.lower()})
-    except OSError:
-        return limited
-    for path in paths:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for name in ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
-                     "openblas_set_num_threads64_", "openblas_set_num_threads"):
-            function = getattr(lib, name, None)
-            if function is not None:
-                function.argtypes = [ctypes.c_int]
-                function.restype = None
-                function(int(n))
-                limited.append(f"{Path(path).name}:{name}")
-                break
-    return limited
 
 
 class _Clock:

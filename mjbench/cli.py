@@ -285,6 +285,9 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    from mjbench.sim.blas import single_blas_thread_for_this_process
+
+    single_blas_thread_for_this_process()
     previous = signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     try:
         return args.handler(args)

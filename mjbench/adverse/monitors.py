@@ -41,6 +41,7 @@ class RunMonitor:
         self.names = tuple(names)
         carts = [plant.cart(n) for n in self.names]
         self.hinges = [(n, c.hinge_qpos) for n, c in zip(self.names, carts) if c.hinge_qpos is not None]
+        self.hinge_qpos = np.array([q for _, q in self.hinges], dtype=int)
         self.actuators = np.array([c.actuator for c in carts])
         self.cart_of_geom = {c.cart_geom: n for n, c in zip(self.names, carts)}
         self.stop_geoms = set(plant.stop_geoms)
@@ -52,34 +53,41 @@ class RunMonitor:
         self.warnings_seen: np.ndarray | None = None
 
     def check(self, t: float, data) -> list[Event]:
+        """The events new at time ``t`` [s]. The usual case (nothing changed) is a few numpy
+        reductions; the per-agent loops run only when an angle, a voltage or a counter moved."""
         events: list[Event] = []
         if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all() and np.isfinite(data.act).all()):
             return [Event(t, "nonfinite", "", "non-finite plant state (NaN or inf)")]
-        for name, qpos in self.hinges:
-            angle = float(data.qpos[qpos])
-            if abs(angle) > self.safety.pendulum_limit_rad and name not in self.past_limit:
-                self.past_limit.add(name)
-                events.append(Event(t, "pendulum_limit", name, f"|theta| = {abs(angle):.3f} rad > {self.safety.pendulum_limit_rad:.3f}"))
-            elif abs(angle) <= self.safety.pendulum_limit_rad and name in self.past_limit:
-                self.past_limit.discard(name)
-                events.append(Event(t, "pendulum_limit_cleared", name))
+        limit = self.safety.pendulum_limit_rad
+        if self.hinges and (self.past_limit or (np.abs(data.qpos[self.hinge_qpos]) > limit).any()):
+            for name, qpos in self.hinges:
+                angle = float(data.qpos[qpos])
+                if abs(angle) > limit and name not in self.past_limit:
+                    self.past_limit.add(name)
+                    events.append(Event(t, "pendulum_limit", name, f"|theta| = {abs(angle):.3f} rad > {limit:.3f}"))
+                elif abs(angle) <= limit and name in self.past_limit:
+                    self.past_limit.discard(name)
+                    events.append(Event(t, "pendulum_limit_cleared", name))
         events.extend(self._contacts(t, data))
-        for name, u in zip(self.names, data.ctrl[self.actuators]):
-            if abs(u) >= self.voltage_limit_v * (1 - 1e-9):
-                since = self.saturated_since.setdefault(name, t)
-                if t - since >= self.safety.saturation_duration_s and name not in self.saturation_reported:
-                    self.saturation_reported.add(name)
-                    events.append(Event(t, "voltage_saturation", name, f"at the {self.voltage_limit_v:g} V limit since t = {since:.3f} s"))
-            else:
-                self.saturated_since.pop(name, None)
-                self.saturation_reported.discard(name)
+        voltages = data.ctrl[self.actuators]
+        threshold = self.voltage_limit_v * (1 - 1e-9)
+        if self.saturated_since or (np.abs(voltages) >= threshold).any():
+            for name, u in zip(self.names, voltages):
+                if abs(u) >= threshold:
+                    since = self.saturated_since.setdefault(name, t)
+                    if t - since >= self.safety.saturation_duration_s and name not in self.saturation_reported:
+                        self.saturation_reported.add(name)
+                        events.append(Event(t, "voltage_saturation", name, f"at the {self.voltage_limit_v:g} V limit since t = {since:.3f} s"))
+                else:
+                    self.saturated_since.pop(name, None)
+                    self.saturation_reported.discard(name)
+        counts = data.warning.number
         if self.warnings_seen is None:
-            self.warnings_seen = np.zeros(len(data.warning), dtype=int)
-        for k in range(len(self.warnings_seen)):
-            count = int(data.warning[k].number)
-            if count > self.warnings_seen[k]:
-                self.warnings_seen[k] = count
-                events.append(Event(t, "mujoco_warning", "", f"{mujoco.mjtWarning(k).name} (count {count})"))
+            self.warnings_seen = np.zeros(len(counts), dtype=int)
+        if (counts > self.warnings_seen).any():
+            for k in np.nonzero(counts > self.warnings_seen)[0]:
+                self.warnings_seen[k] = int(counts[k])
+                events.append(Event(t, "mujoco_warning", "", f"{mujoco.mjtWarning(int(k)).name} (count {int(counts[k])})"))
         return events
 
     def _contacts(self, t: float, data) -> list[Event]:

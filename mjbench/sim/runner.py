@@ -151,18 +151,25 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     n_steps = int(round(scenario.duration / scenario.physics.timestep_s))
     n_ticks = n_steps // scenario.control_substeps
     record_every = max(1, int(round(scenario.outputs.record_period_s / scenario.control.period_s)))
-    recorder = Recorder(plant, dispatcher.names, n_ticks, record_every, data)
     context = RunContext(scenario, plant, dispatcher.names, design, record_every)
     for sink in sinks:
         sink.start(context)
+    if not sinks and hasattr(dispatcher, "attach_log"):
+        # the compiled controller writes the recorder's rows itself (the same TimeSeries,
+        # tested): no Python runs between the runner's checks
+        dispatcher.attach_log(n_ticks // record_every + 1, record_every)
+        recorded = dispatcher.log_series
+    else:
+        recorder = Recorder(plant, dispatcher.names, n_ticks, record_every, data)
+        recorded = recorder.series
 
-    def on_tick(d) -> None:
-        recorder(d)
-        if sinks and d.last_tick % record_every == 0:
-            for sink in sinks:
-                sink.record(d, data)
+        def on_tick(d) -> None:
+            recorder(d)
+            if sinks and d.last_tick % record_every == 0:
+                for sink in sinks:
+                    sink.record(d, data)
 
-    dispatcher.on_tick = on_tick
+        dispatcher.on_tick = on_tick
     bar = _progress_bar(n_steps, progress_label or scenario.name, progress, progress_line)
     safety = scenario.safety
     monitor = RunMonitor(plant, dispatcher.names, safety, scenario.platform.motor.voltage_limit_v)
@@ -216,7 +223,7 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
         for sink in sinks:
             sink.finish(status)
     wall = time.perf_counter() - start
-    series = recorder.series()
+    series = recorded()
     if dispatcher.faults is not None:
         events.extend(Event(e.time_s, e.kind, e.target, e.fault) for e in dispatcher.faults.events)
     if scenario.adaptation.mode == "switch" and scenario.adaptation.switch_time_s < float(data.time):

@@ -122,6 +122,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="mjbench sweep", description="Run a parameter sweep (see docs/sweeps.md).")
     add_sweep_arguments(parser)
     args = parser.parse_args(argv)
+    from mjbench.sim.blas import single_blas_thread_for_this_process
+
+    single_blas_thread_for_this_process()
 
     def terminate_as_interrupt(signum, frame):
         raise KeyboardInterrupt
