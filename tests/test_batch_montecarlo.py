@@ -115,3 +115,28 @@ def test_a_batch_of_one_shared_model_runs_every_simulation_alike():
     for r in result.runs[1:]:
         _same_series(result.runs[0].series, r.series)
     assert result.sim_steps_per_s > 0
+
+
+def test_monitored_batch_gives_the_runners_events_stops_and_metrics():
+    """run_monitored: one run hits the right end stop, tips its pendulum past the limit and
+    saturates (on_failure continue), its twin stops at the pendulum limit (on_failure stop),
+    a third stops much earlier at a tiny limit, a fourth is quiet. Each equals run_scenario:
+    the same series, events, end and metrics object, while the batch goes on around the stops."""
+    base = ["duration=10", "analysis.window_start_s=0.2", "leader.command.start_s=0.1",
+            "leader.command.half_period_s=10.0", "leader.command.amplitude_m=0.3"]
+    hits = ["platform.carts.2.position_m=0.42"]
+    cases = [hits, hits + ["safety.on_failure=stop"], ["safety.pendulum_limit_rad=0.004", "safety.on_failure=stop"],
+             ["leader.command.amplitude_m=0.1"]]
+    scenarios = [load_scenario("scenarios/paper.yaml", base + c) for c in cases]
+    batched = MonteCarlo(scenarios, nthread=2).run_monitored()
+    for scenario, got in zip(scenarios, batched):
+        ref = run_scenario(scenario, progress=False)
+        _same_series(ref.series, got.series)
+        assert [e.to_dict() for e in got.events] == [e.to_dict() for e in ref.events]
+        assert got.metrics == ref.metrics and got.steps == ref.steps
+        assert (got.status, got.reason) == (ref.ended["state"], ref.ended["reason"])
+    kinds = [{e.kind for e in run.events} for run in batched]
+    assert {"stop_contact", "pendulum_limit", "voltage_saturation"} <= kinds[0]
+    assert batched[0].status == "completed" and batched[1].status == "stopped"
+    assert 4.0 < batched[1].time_s < 6.0 and batched[2].time_s < batched[1].time_s and batched[3].steps == 10000
+    assert kinds[3] <= {"adaptation_on"}  # the quiet run: no monitor event

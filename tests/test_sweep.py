@@ -173,10 +173,20 @@ def test_failing_runs_are_recorded_and_the_sweep_goes_on(tmp_path, capsys):
     assert capsys.readouterr().out.count("] run ") == 1 and len(_records(out)) == 4
 
 
-def test_interrupt_and_resume_lose_and_redo_nothing(tmp_path, capsys):
-    path = _sweep(tmp_path, "eight", "axes:\n  - {key: uncertainty.cable.stiffness_n_per_m, values: [0.0, 0.5, 1.0, 2.0]}\n")
+@pytest.mark.parametrize("path_taken", ["processes", "batch"])
+def test_interrupt_and_resume_lose_and_redo_nothing(tmp_path, capsys, path_taken):
+    """Ctrl-C once the first run is recorded. Worker processes: each run is recorded as it
+    finishes. Batched (16 runs of 12 s, 8 to a batch with 2 jobs): a whole batch is recorded
+    at once, the Ctrl-C waiting until it is."""
+    if path_taken == "processes":
+        values, extra, runs = "[0.0, 0.5, 1.0, 2.0]", ["--no-batch"], 8
+    else:
+        values, extra, runs = "[0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0]", [], 16
+    path = _sweep(tmp_path, "eight", f"axes:\n  - {{key: uncertainty.cable.stiffness_n_per_m, values: {values}}}\n")
+    if path_taken == "batch":
+        path.write_text(path.read_text().replace('"duration=3"', '"duration=12"'))
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "mjbench.sweep", str(path), "--out", str(out), "--jobs", "2"],
+    process = subprocess.Popen([sys.executable, "-m", "mjbench.sweep", str(path), "--out", str(out), "--jobs", "2", *extra],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = out / "runs.jsonl"
     deadline = time.monotonic() + 60
@@ -187,15 +197,19 @@ def test_interrupt_and_resume_lose_and_redo_nothing(tmp_path, capsys):
     assert process.returncode == 130, stderr
     assert "Traceback" not in stderr and "run the same command again to resume" in stderr
     before = log.read_text().splitlines()
-    assert 1 <= len(before) < 8 and all(json.loads(line)["status"] == "ok" for line in before)
+    assert 1 <= len(before) < runs and all(json.loads(line)["status"] == "ok" for line in before)
+    if path_taken == "batch":
+        assert len(before) == 8 and {json.loads(line)["batched"] for line in before} == {8}
     assert (out / "runs.csv").read_text().count("\n") == len(before) + 1  # the tables cover what is recorded
 
     # resume: only the runs not recorded run, and the recorded lines stay as they were
-    assert main([str(path), "--out", str(out)]) == 0
+    assert main([str(path), "--out", str(out), *extra]) == 0
     printed = capsys.readouterr().out
-    assert f"skipped {len(before)} already recorded" in printed and printed.count("] run ") == 8 - len(before)
+    assert f"skipped {len(before)} already recorded" in printed and printed.count("] run ") == runs - len(before)
     after = log.read_text().splitlines()
-    assert after[: len(before)] == before and len({json.loads(x)["run_id"] for x in after}) == 8
+    assert after[: len(before)] == before and len({json.loads(x)["run_id"] for x in after}) == runs
+    if path_taken == "batch":
+        return
 
     # delete one record: exactly that run runs again
     lost = json.loads(after[3])

@@ -67,6 +67,8 @@ class BatchRunResult:
     status: str
     time_s: float
     reason: str = ""
+    events: tuple = ()
+    steps: int = 0
 
 
 @dataclass(frozen=True)
@@ -188,10 +190,11 @@ class MonteCarlo:
         self.check_steps = max(1, int(round(check_period_s / first.physics.timestep_s)))
         self._callback = _BatchCallback(function_address(self.lib, "mjb_control_batch"))
 
-    def make_batch(self) -> mjbatch.Batch:
-        """A fresh Batch at every run's initial state, controller states in userdata."""
+    def make_batch(self, *, persistent: bool = False) -> mjbatch.Batch:
+        """A fresh Batch at every run's initial state, controller states in userdata
+        (``persistent``: one MjData per run, so a run's contacts can be read after a step)."""
         models = [p.model for p in self.plants]
-        b = mjbatch.Batch(models[0], nsim=self.nsim, nthread=self.nthread)
+        b = mjbatch.Batch(models[0], nsim=self.nsim, nthread=self.nthread, persistent=persistent)
         if any(m is not models[0] for m in models):
             b.set_models(models)
         b.reset(keyframe=0)
@@ -258,6 +261,124 @@ class MonteCarlo:
             metrics = compute_metrics(series, (t0, t1) if t1 > t0 else (0.0, t1)) if count else {}
             runs.append(BatchRunResult(s, series, metrics, status[k], float(time_s[k]), reasons[k]))
         return BatchResult(tuple(runs), wall, self.n_steps, self.nthread, cpu)
+
+
+    def run_monitored(self) -> tuple[BatchRunResult, ...]:
+        """Step every run as :func:`~mjbench.sim.runner.run_scenario` would, monitor included.
+
+        Each run has its own :class:`~mjbench.adverse.monitors.RunMonitor`, checked after
+        every ``safety.check_period_s`` of simulation (not after a last partial chunk, as in
+        the runner); a run whose events call for a stop (``safety.on_failure``, or a
+        non-finite state) stops there while the others go on. A numpy pass over all runs
+        finds the ones whose monitor could see something new (a non-finite state, an angle
+        past its limit, a saturated voltage, a rising warning counter, a contact, or a
+        monitor still tracking one); only those are checked one by one, which gives exactly
+        the runner's events. Each result's ``metrics`` is the runner's metrics object
+        (``events`` and ``ended`` included; :func:`~mjbench.sim.runner.summarize_run`).
+        A run in which MuJoCo raised ends ``failed`` with MuJoCo's message.
+        """
+        from mjbench.adverse.monitors import RunMonitor
+        from mjbench.sim.runner import RunStatus, stop_reason_of, summarize_run
+
+        first = self.scenarios[0]
+        for k, s in enumerate(self.scenarios):
+            if s.safety.check_period_s != first.safety.check_period_s:
+                raise MjbenchInputError(f"run {k} ({s.name}): safety.check_period_s = {s.safety.check_period_s}, but run 0 "
+                                        f"has {first.safety.check_period_s}; a monitored batch checks them together")
+        check_every = max(1, int(round(first.safety.check_period_s / first.physics.timestep_s)))
+        monitors = [RunMonitor(plant, names, s.safety, s.platform.motor.voltage_limit_v)
+                    for plant, names, s in zip(self.plants, self.names, self.scenarios)]
+        if len({(tuple(m.hinge_qpos), tuple(m.actuators)) for m in monitors}) != 1:
+            raise MjbenchInputError("the runs place their pendulums or motors differently; a monitored batch needs one layout")
+        hinges, actuators = monitors[0].hinge_qpos, monitors[0].actuators
+        limits = np.array([[s.safety.pendulum_limit_rad] for s in self.scenarios])
+        thresholds = np.array([[s.platform.motor.voltage_limit_v * (1 - 1e-9)] for s in self.scenarios])
+        b = self.make_batch(persistent=True)
+        self.logs[...] = np.nan
+        qpos, qvel, act, ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("act"), b.bind("ctrl")
+        ncon, sim_time = b.bind("ncon"), b.bind("time")
+        seen = np.zeros(b.warning.shape[:2], dtype=int)  # each monitor's warnings_seen
+        tracking = np.zeros(self.nsim, dtype=bool)  # a monitor in the middle of an episode
+        events: list[list] = [[] for _ in range(self.nsim)]
+        stopped = [""] * self.nsim
+        failed = [""] * self.nsim
+        steps = np.zeros(self.nsim, dtype=int)
+        alive = np.ones(self.nsim, dtype=bool)
+        self.lib.mjb_set_batch(ctypes.addressof(self._instances), self.nsim)
+        done = 0
+        try:
+            with control_callback(self._callback):
+                while done < self.n_steps and alive.any():
+                    chunk = min(check_every, self.n_steps - done)
+                    ids = None if alive.all() else np.nonzero(alive)[0]
+                    stepping = alive.copy()
+                    try:
+                        b.step(ids, nstep=chunk)
+                    except mjbatch.SimulationError as error:
+                        for sim in error.ids:
+                            alive[sim], stepping[sim] = False, False
+                            failed[sim] = b.error(int(sim))
+                    done += chunk
+                    steps[stepping] += chunk
+                    if chunk != check_every:
+                        continue
+                    # one pass over all runs; per run only where its monitor could see something new
+                    warnings = b.warning[:, :, 1]
+                    angles = np.abs(qpos[:, hinges]) > limits
+                    saturated = np.abs(ctrl[:, actuators]) >= thresholds
+                    finite = bool(np.isfinite(qpos).all() and np.isfinite(qvel).all() and np.isfinite(act).all())
+                    if (finite and not ncon.any() and not tracking.any() and not angles.any()
+                            and not saturated.any() and not (warnings > seen).any()):
+                        continue
+                    look = tracking | (ncon > 0) | angles.any(axis=1) | saturated.any(axis=1) | (warnings > seen).any(axis=1)
+                    if not finite:
+                        look |= ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1) & np.isfinite(act).all(axis=1))
+                    for sim in np.nonzero(look & stepping)[0]:
+                        monitor = monitors[sim]
+                        new = monitor.check(round(float(sim_time[sim]), 9), _SimView(b, int(sim), qpos, qvel, act, ctrl, ncon))
+                        if monitor.warnings_seen is not None:
+                            seen[sim] = monitor.warnings_seen
+                        tracking[sim] = bool(monitor.past_limit or monitor.contacts or monitor.saturated_since)
+                        if new:
+                            events[sim].extend(new)
+                            reason = stop_reason_of(new, self.scenarios[sim].safety)
+                            if reason:
+                                stopped[sim] = reason
+                                alive[sim] = False
+                                tracking[sim] = False
+        finally:
+            self.lib.mjb_set_batch(None, 0)
+        userdata = b.bind("userdata")
+        results = []
+        for k, (s, p) in enumerate(zip(self.scenarios, self.params)):
+            tick = int(userdata[k, p.layout.tick])
+            count = 0 if tick < 0 else min(self.log_rows, tick // self.record_every + 1)
+            series = series_from_log(self.logs[k, :count, : log_columns(len(self.names[k]))], self.names[k])
+            reached = float(sim_time[k])
+            if failed[k]:
+                status = RunStatus("failed", reached, f"MuJoCo: {failed[k]}")
+            elif stopped[k]:
+                status = RunStatus("stopped", round(reached, 9), stopped[k])
+            else:
+                status = RunStatus("completed", round(reached, 9))
+            metrics, ordered = summarize_run(s, series, events[k], status, reached)
+            results.append(BatchRunResult(s, series, metrics, status.state, reached, status.reason, ordered, int(steps[k])))
+        return tuple(results)
+
+
+class _SimView:
+    """What :class:`~mjbench.adverse.monitors.RunMonitor` reads of one run of a persistent
+    batch: its state rows, counts and warnings; contacts from the run's own MjData."""
+
+    def __init__(self, b: mjbatch.Batch, sim: int, qpos, qvel, act, ctrl, ncon):
+        self._b, self._sim = b, sim
+        self.qpos, self.qvel, self.act, self.ctrl = qpos[sim], qvel[sim], act[sim], ctrl[sim]
+        self.ncon = int(ncon[sim])
+        self.warning = SimpleNamespace(number=b.warning[sim, :, 1].astype(int))
+
+    @property
+    def contact(self):
+        return self._b.get_data(self._sim).contact
 
 
 def run_batch(scenarios, *, nthread: int | None = None, progress: bool | None = None, **options) -> BatchResult:

@@ -202,7 +202,7 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
                         for sink in sinks:
                             for event in new:
                                 getattr(sink, "event", lambda e: None)(event)
-                        stop_reason = _failure(new, safety)
+                        stop_reason = stop_reason_of(new, safety)
                         if stop_reason:
                             break
                 if bar is not None:
@@ -226,7 +226,20 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     series = recorded()
     if dispatcher.faults is not None:
         events.extend(Event(e.time_s, e.kind, e.target, e.fault) for e in dispatcher.faults.events)
-    if scenario.adaptation.mode == "switch" and scenario.adaptation.switch_time_s < float(data.time):
+    metrics, events = summarize_run(scenario, series, events, status, float(data.time))
+    implementation = "reference" if isinstance(dispatcher, NetworkDispatcher) else "fast"
+    return RunResult(scenario, series, metrics, design, wall, steps_taken, events, metrics["ended"], implementation)
+
+
+def summarize_run(scenario: Scenario, series: TimeSeries, events: list[Event], status: RunStatus,
+                  reached_s: float) -> tuple[dict, tuple[Event, ...]]:
+    """The metrics object of a finished run (with its ``events`` and ``ended``) and its events
+    in time order: the monitor's and faults' events plus ``adaptation_on`` if the switch time
+    (``adaptation.mode: switch``) was passed before ``reached_s`` [s]. A run that did not
+    complete is measured over what was simulated. Shared by the runner and the batched path
+    (:meth:`mjbench.batch.MonteCarlo.run_monitored`), so both give the same object."""
+    events = list(events)
+    if scenario.adaptation.mode == "switch" and scenario.adaptation.switch_time_s < reached_s:
         events.append(Event(scenario.adaptation.switch_time_s, "adaptation_on", "", "adaptive augmentation switched on"))
     events.sort(key=lambda e: e.time_s)
     t0, t1 = scenario.analysis_window_s
@@ -234,11 +247,9 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
         t1 = min(t1, float(series.time_s[-1]) if len(series.time_s) else 0.0)
     window = (t0, t1) if t1 > t0 else (0.0, t1)
     metrics = compute_metrics(series, window)
-    ended = {"state": status.state, "time_s": status.time_s, "reason": status.reason}
     metrics["events"] = [e.to_dict() for e in events]
-    metrics["ended"] = ended
-    implementation = "reference" if isinstance(dispatcher, NetworkDispatcher) else "fast"
-    return RunResult(scenario, series, metrics, design, wall, steps_taken, tuple(events), ended, implementation)
+    metrics["ended"] = {"state": status.state, "time_s": status.time_s, "reason": status.reason}
+    return metrics, tuple(events)
 
 
 @contextlib.contextmanager
@@ -263,7 +274,7 @@ def _deferred_interrupts():
             signal.signal(signum, handler)
 
 
-def _failure(events: list[Event], safety) -> str:
+def stop_reason_of(events: list[Event], safety) -> str:
     """The reason to stop now, or "" (a non-finite state always stops; others by ``safety``)."""
     for event in events:
         if event.kind == "nonfinite":

@@ -23,10 +23,14 @@ EXIT_INTERRUPTED = 130
 def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sweep", help="sweep YAML file (see scenarios/sweeps/ and docs/sweeps.md)")
     parser.add_argument("--executor", default="local", choices=("local", "ray"),
-                        help="local: worker processes on this machine (default); ray: Ray tasks on a cluster")
+                        help="local: this machine, runs that can share a mujoco.batch stepped together on --jobs "
+                             "threads, the rest in --jobs worker processes (default); ray: Ray tasks on a cluster")
     parser.add_argument("--address", help="Ray cluster address (auto, ray://HOST:10001, HOST:6379); default: a local Ray")
     parser.add_argument("--jobs", type=int, default=2,
-                        help="local worker processes, or the CPUs of a local Ray (default 2; 1 = run in this process)")
+                        help="local batch threads and worker processes, or the CPUs of a local Ray "
+                             "(default 2; 1 = run in this process)")
+    parser.add_argument("--no-batch", action="store_true",
+                        help="local: every run in its own worker process (no mujoco.batch); same results")
     parser.add_argument("--out", help="results folder (default runs/sweeps/NAME); rerunning resumes it")
     parser.add_argument("--limit", type=int, metavar="N", help="run at most N of the runs not yet recorded")
     parser.add_argument("--dry-run", action="store_true", help="print the plan and what is recorded; run and write nothing")
@@ -73,7 +77,8 @@ def command_sweep(args: argparse.Namespace) -> int:
           f"{len(sweep.arms)} arms), {args.executor} executor, {args.jobs} workers; results in {out}", flush=True)
     try:
         result = run_sweep(plan, out, executor=args.executor, jobs=args.jobs, address=args.address,
-                           limit=args.limit, retry_failed=args.retry_failed, run_lines=not args.quiet)
+                           limit=args.limit, retry_failed=args.retry_failed, run_lines=not args.quiet,
+                           batch=not args.no_batch)
     except KeyboardInterrupt:
         from mjbench.sweep.store import RunStore
 

@@ -56,21 +56,25 @@ def execute_run(task: RunTask) -> dict:
     except Exception as error:  # a failing run is recorded, and the sweep goes on
         outcome.update(status="failed", error=_describe_exception(error))
     else:
-        metrics = {"window_s": list(result.metrics["window_s"]), "agents": result.metrics["agents"]}
-        metrics, bad = _finite_or_none(metrics)
-        ended = result.ended
-        if ended["state"] == "stopped":
-            status = "diverged" if "non-finite" in ended["reason"] else "stopped"
-            error = ended["reason"]
-        elif bad:
-            status, error = "diverged", "non-finite metrics: " + ", ".join(bad[:4]) + (" ..." if len(bad) > 4 else "")
-        else:
-            status, error = "ok", ""
-        outcome.update(status=status, error=error, metrics=metrics, ended=ended,
-                       events=dict(Counter(e["kind"] for e in result.metrics.get("events", []))),
-                       sim_time_s=ended["time_s"], steps=result.steps)
+        outcome.update(_finished(result.metrics, result.ended, result.steps))
     outcome["wall_time_s"] = round(time.perf_counter() - start, 3)
     return outcome
+
+
+def _finished(metrics_object: dict, ended: dict, steps: int) -> dict:
+    """The outcome fields of a run that ran (to its end or to a stop), from its metrics object."""
+    metrics = {"window_s": list(metrics_object["window_s"]), "agents": metrics_object["agents"]}
+    metrics, bad = _finite_or_none(metrics)
+    if ended["state"] == "stopped":
+        status = "diverged" if "non-finite" in ended["reason"] else "stopped"
+        error = ended["reason"]
+    elif bad:
+        status, error = "diverged", "non-finite metrics: " + ", ".join(bad[:4]) + (" ..." if len(bad) > 4 else "")
+    else:
+        status, error = "ok", ""
+    return dict(status=status, error=error, metrics=metrics, ended=ended,
+                events=dict(Counter(e["kind"] for e in metrics_object.get("events", []))),
+                sim_time_s=ended["time_s"], steps=steps)
 
 
 def lost_outcome(task: RunTask, error: BaseException) -> dict:
@@ -97,7 +101,7 @@ def check_executor(executor: str, *, address: str | None, jobs: int) -> None:
 
 
 def run_tasks(tasks: Iterable[RunTask], on_result: Callable[[dict], None], *, executor: str = "local",
-              jobs: int = 2, address: str | None = None) -> None:
+              jobs: int = 2, address: str | None = None, batch: bool = True) -> None:
     """Run every task with the chosen executor; ``on_result(outcome)`` as each finishes."""
     tasks = list(tasks)
     if not tasks:
@@ -105,12 +109,22 @@ def run_tasks(tasks: Iterable[RunTask], on_result: Callable[[dict], None], *, ex
     if executor == "ray":
         run_ray(tasks, on_result, jobs=jobs, address=address)
     else:
-        run_local(tasks, on_result, jobs=jobs)
+        run_local(tasks, on_result, jobs=jobs, batch=batch)
 
 
-def run_local(tasks: list[RunTask], on_result: Callable[[dict], None], *, jobs: int = 2) -> None:
-    """In this process (``jobs == 1``) or in a pool of ``jobs`` worker processes (spawned, so a
-    worker never inherits this process' threads, MuJoCo callback or Ray client)."""
+def run_local(tasks: list[RunTask], on_result: Callable[[dict], None], *, jobs: int = 2, batch: bool = True) -> None:
+    """Batch what can share a ``mujoco.batch`` (``jobs`` threads; :mod:`mjbench.sweep.batched`),
+    then the rest in this process (``jobs == 1``) or in a pool of ``jobs`` worker processes
+    (spawned, so a worker never inherits this process' threads, MuJoCo callback or Ray client)."""
+    if batch:
+        from mjbench.sweep.batched import ROWS_PER_THREAD, batch_groups, run_batched
+
+        groups, rest = batch_groups(tasks, rows=max(2, ROWS_PER_THREAD * jobs))
+        for group in groups:
+            rest += run_batched(group, on_result, nthread=jobs)
+        tasks = rest
+        if not tasks:
+            return
     if jobs <= 1:
         from mjbench.sim.runner import RunInterrupted
 

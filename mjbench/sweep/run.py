@@ -49,7 +49,7 @@ def pending_runs(plan: SweepPlan, records: dict, *, retry_failed: bool = False) 
 def run_sweep(plan: SweepPlan, out: str | Path, *, executor: str = "local", jobs: int = 2,
               address: str | None = None, limit: int | None = None, retry_failed: bool = False,
               progress: bool | None = None, log: Callable[[str], None] | None = None,
-              run_lines: bool = True) -> SweepResult:
+              run_lines: bool = True, batch: bool = True) -> SweepResult:
     """Run the plan's pending runs, appending each to ``out/runs.jsonl`` as it finishes, then
     rewrite ``runs.csv`` (+ ``runs.parquet``), ``summary.json`` and ``ratio.png``.
 
@@ -93,7 +93,7 @@ def run_sweep(plan: SweepPlan, out: str | Path, *, executor: str = "local", jobs
     written: list[Path] = []
     try:
         run_tasks([RunTask(spec.run_id, spec.scenario) for spec in pending], on_result,
-                  executor=executor, jobs=jobs, address=address)
+                  executor=executor, jobs=jobs, address=address, batch=batch)
     finally:
         store.close()
         if bar is not None:

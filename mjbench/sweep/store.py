@@ -87,7 +87,7 @@ class RunStore:
         if self._fd is None:
             self.open()
         line = (json.dumps(_json_safe(record), sort_keys=True, allow_nan=False, default=str) + "\n").encode("utf-8")
-        with _signals_held():
+        with signals_held():
             written = 0
             while written < len(line):
                 written += os.write(self._fd, line[written:])
@@ -117,7 +117,7 @@ def runs_to_skip(records: dict[str, dict], *, retry_failed: bool = False) -> set
 
 
 @contextmanager
-def _signals_held():
+def signals_held():
     """Hold SIGINT and SIGTERM back until the block ends (main thread only; elsewhere a no-op)."""
     import threading
 

@@ -1,6 +1,6 @@
 # Do the thesis' Sec. 2.6 claims hold across friction and cable levels?
 # 5 friction levels (Coulomb / static, static = 1.4 x Coulomb) x 3 cable stiffnesses, adaptation
-# off and on, 150 s each: 30 runs, roughly 10 minutes on 2 cores.
+# off and on, 150 s each: 30 runs, about 25 s on 2 cores (measured; docs/sweeps.md).
 #   mjbench sweep scenarios/sweeps/friction.yaml --out runs/sweeps/friction
 # Claims checked per point (summary.json "claims"): agents 1 and 3 improve, agent 3 the most,
 # agent 2 unchanged, the weights of agents 1 and 3 reach W_max.
