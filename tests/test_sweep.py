@@ -314,3 +314,16 @@ def test_summary_ratios_claims_and_tables_on_known_records(tmp_path):
 
         table = pq.read_table(tmp_path / "runs.parquet")
         assert table.num_rows == 30 and str(table.schema.field("agent2.rms_pendulum_angle_rad").type) == "double"
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "scenarios" / "sweeps").glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_sweep_plans_both_arms_at_every_point(path):
+    plan = load_plan(path)
+    assert plan.points >= 2 and len(plan.runs) == plan.points * 2 * len(plan.sweep.seed_list)
+    assert len({r.run_id for r in plan.runs}) == len(plan.runs)
+    for run in plan.runs:  # every axis value reached the run's scenario
+        for key, value in run.params.items():
+            node = run.scenario
+            for part in key.split("."):
+                node = getattr(node, part)
+            assert node == value, (key, value)
