@@ -280,20 +280,6 @@ def test_agent_views_read_and_write_the_state_and_expose_the_constants():
     assert dispatcher.latest.voltages_v is None  # no tick yet
 
 
-def test_scenarios_with_faults_are_refused_with_a_clear_message():
-    from mjbench.errors import MjbenchInputError
-    from mjbench.sim.runner import make_dispatcher
-
-    scenario = load_scenario_text(
-        "controller: {implementation: fast}\n"
-        "faults: [{kind: actuator_bias, agent: agent2, volts: 1.5, start_s: 0.0, end_s: 1.0}]\n"
-        "duration: 20\n"
-    )
-    plant = build_plant(scenario)
-    with pytest.raises(MjbenchInputError, match="faults"):
-        make_dispatcher(scenario, plant, communication_graph(scenario), make_agents(scenario), AdaptationSchedule("on"))
-
-
 def test_no_compiler_gives_a_clear_error(monkeypatch):
     from mjbench.fast import build
 

@@ -36,8 +36,8 @@ def test_runs_that_cannot_share_a_batch_go_to_the_worker_processes():
         _task("e", ["safety.pendulum_limit_rad=0.1"]),
     ]
     groups, rest = batch_groups(tasks, rows=3)
-    assert [[t.run_id for t in g] for g in groups] == [["a", "b", "c"], ["d", "e"]]
-    assert [t.run_id for t in rest] == ["reference", "faults", "refused", "longer"]
+    assert [[t.run_id for t in g] for g in groups] == [["a", "b", "faults"], ["c", "d", "e"]]
+    assert [t.run_id for t in rest] == ["reference", "refused", "longer"]
 
 
 def test_a_sweep_gives_the_same_records_batched_and_in_worker_processes(tmp_path):

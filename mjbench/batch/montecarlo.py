@@ -103,7 +103,7 @@ class MonteCarlo:
         check_design: refuse runs whose design checks fail (as run_scenario does).
 
     Raises:
-        MjbenchInputError: runs that cannot share a batch, a failing design check, faults.
+        MjbenchInputError: runs that cannot share a batch, a failing design check.
     """
 
     def __init__(
@@ -127,8 +127,6 @@ class MonteCarlo:
             ):
                 if a != b:
                     raise MjbenchInputError(f"run {k} ({s.name}): {what} = {a}, but run 0 has {b}; a batch steps them together")
-            if getattr(s, "faults", ()):
-                raise MjbenchInputError(f"run {k} ({s.name}): faults are not implemented in the batched (fast) controller")
         if check_design:
             from mjbench.sim.runner import check_design as _check
 
@@ -277,7 +275,7 @@ class MonteCarlo:
         (``events`` and ``ended`` included; :func:`~mjbench.sim.runner.summarize_run`).
         A run in which MuJoCo raised ends ``failed`` with MuJoCo's message.
         """
-        from mjbench.adverse.monitors import RunMonitor
+        from mjbench.adverse.monitors import Event, RunMonitor
         from mjbench.sim.runner import RunStatus, stop_reason_of, summarize_run
 
         first = self.scenarios[0]
@@ -361,7 +359,9 @@ class MonteCarlo:
                 status = RunStatus("stopped", round(reached, 9), stopped[k])
             else:
                 status = RunStatus("completed", round(reached, 9))
-            metrics, ordered = summarize_run(s, series, events[k], status, reached)
+            fault_events = [Event(e.time_s, e.kind, e.target, e.fault)
+                            for t, e in p.fault_tables.events if t <= tick]  # as the runner adds them
+            metrics, ordered = summarize_run(s, series, events[k] + fault_events, status, reached)
             results.append(BatchRunResult(s, series, metrics, status.state, reached, status.reason, ordered, int(steps[k])))
         return tuple(results)
 

@@ -160,7 +160,6 @@ class FastNetworkDispatcher(_CallbackProto):
         on_tick_every: ticks between ``on_tick`` calls (default: the record interval).
 
     Raises:
-        MjbenchInputError: a scenario with faults (not implemented here; use the reference).
         ValueError: a controller the kernel does not implement (a custom basis, > 7 states).
         RuntimeError: more than 16 dispatchers alive at once.
 
@@ -186,12 +185,6 @@ class FastNetworkDispatcher(_CallbackProto):
         return self
 
     def __init__(self, scenario, plant, graph, agents, adaptation, *, on_tick_every: int | None = None):
-        if getattr(scenario, "faults", ()):
-            raise MjbenchInputError(
-                "controller.implementation: fast does not implement faults (the scenario has "
-                f"{len(scenario.faults)}); use controller.implementation: reference for scenarios with faults"
-            )
-        self.faults = None  # the reference's fault injector; never set here (refused above)
         self.plant = plant
         self.graph = graph
         self.names = tuple(graph.names)
@@ -205,6 +198,11 @@ class FastNetworkDispatcher(_CallbackProto):
         self.in_weights = [tuple(graph.in_weights(name)) for name in self.names]
         self.leader_gains = [graph.leader_gain(name) for name in self.names]
         self.params = NetworkParams(scenario, plant, graph, self._reference_agents, self.adaptation, self._lib.mjb_maxq())
+        self.faults = None  # the fault events so far, as the reference's FaultInjector has them
+        if scenario.faults:
+            from mjbench.fast.faults import FaultEventsSoFar
+
+            self.faults = FaultEventsSoFar(self.params.fault_tables.events, lambda: self.last_tick)
         self.state_size = self.params.layout.size
         self._weight_slices = tuple((a.w, a.w + a.s) for a in self.params.layout.agents)
         self._magic = self._lib.mjb_magic()

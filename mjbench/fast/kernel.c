@@ -32,7 +32,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 5              /* bump when a struct below changes (checked from Python) */
+#define MJB_ABI 6              /* bump when a struct below changes (checked from Python) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
 
@@ -61,7 +61,38 @@ typedef struct {
   int max_substeps;
   int off_xr, off_zr, off_z, off_w; /* state offsets */
   int off_meas;       /* offset of this agent's latest measurement (n) */
+  const int* in_link; /* (nin) faulty-link slot of in-neighbour j -> this agent, or -1 */
+  int leader_link;    /* faulty-link slot of leader -> this agent, or -1 */
 } mjbAgent;
+
+/* A fault (mjbench/adverse/faults.py FaultInjector, one entry of the scenario's faults). */
+enum {
+  F_SENSOR_BIAS = 0, F_SENSOR_DRIFT, F_SENSOR_NOISE, F_SENSOR_STUCK, F_SENSOR_DROPOUT,
+  F_ACT_BIAS = 10, F_ACT_GAIN, F_ACT_SATURATION, F_ACT_DEADZONE,
+  F_FALSE_REFERENCE = 20,
+  F_LINK_DELAY = 30, F_LINK_CUT, F_LINK_LOSS
+};
+
+typedef struct {
+  int kind;
+  int target;          /* sensor: channel; actuator, false_reference: agent; link: link slot */
+  double start, end;   /* active: t >= start - 1e-12 and t < end - 1e-12 (end = inf: no end) */
+  double a;            /* bias value, drift rate, probability, volts, gain, limit, width, value_m or offset_m */
+  int has_value;       /* false_reference: value_m given (else offset_m) */
+  int delay_steps;     /* link_delay: whole control periods */
+  const double* draws; /* sensor_noise: N(0, std^2); sensor_dropout, link_loss: U[0, 1); one per active tick */
+  long long ndraws;
+  int off;             /* state: [draws used, held, has held, last, has last] */
+} mjbFault;
+
+/* A directed link with faults: its last delivered message and, with a delay, its history. */
+typedef struct {
+  int sender;          /* agent index, -1 for the leader */
+  int hist_len;        /* 0, or the longest delay + 1 */
+  int off;             /* state: [last delivered, next write position, history (hist_len)] */
+  int nfault;
+  const int* faults;   /* (nfault) indices into mjbNet.faults, scenario order */
+} mjbLink;
 
 typedef struct {
   int abi;
@@ -92,6 +123,11 @@ typedef struct {
   int state_size;
   int off_tick, off_y0, off_prev, off_vel;
   int off_rec_time, off_rec_y0, off_rec_cmd, off_rec_adapt, off_rec_msg, off_rec_volt, off_rec_ucmd;
+  /* faults (nfault = 0: none) */
+  int nfault;
+  const mjbFault* faults;
+  int nlink;
+  const mjbLink* links;
 } mjbNet;
 
 typedef struct {
@@ -318,6 +354,114 @@ static int adaptation_on(const mjbNet* net, double t) {
   return t >= net->switch_time - 1e-12;
 }
 
+/* ---------------------------------------------------------------- faults */
+
+static int fault_active(const mjbFault* f, double t) {
+  return t >= f->start - 1e-12 && t < f->end - 1e-12;
+}
+
+/* the fault's next pre-drawn number (0 for noise, 1 for a probability, past the end) */
+static double next_draw(const mjbFault* f, double* st, double past_end) {
+  double* used = st + f->off;
+  long long k = (long long)(*used);
+  *used = *used + 1.0;
+  return k < f->ndraws ? f->draws[k] : past_end;
+}
+
+/* FaultInjector.corrupt_readings: the sensor faults, in scenario order, on the readings. */
+static void corrupt_readings(const mjbNet* net, double* st, double t, double* r) {
+  for (int k = 0; k < net->nfault; k++) {
+    const mjbFault* f = net->faults + k;
+    if (f->kind > F_SENSOR_DROPOUT) continue;
+    int i = f->target;
+    double* fs = st + f->off; /* [used, held, has_held, last, has_last] */
+    if (!fault_active(f, t)) {
+      fs[2] = 0.0;
+      fs[3] = r[i];
+      fs[4] = 1.0;
+      continue;
+    }
+    switch (f->kind) {
+      case F_SENSOR_BIAS: r[i] = r[i] + f->a; break;
+      case F_SENSOR_DRIFT: r[i] = r[i] + f->a * (t - f->start); break;
+      case F_SENSOR_NOISE: r[i] = r[i] + next_draw(f, st, 0.0); break;
+      case F_SENSOR_STUCK:
+        if (fs[2] == 0.0) {
+          fs[1] = fs[4] != 0.0 ? fs[3] : r[i];
+          fs[2] = 1.0;
+        }
+        r[i] = fs[1];
+        break;
+      case F_SENSOR_DROPOUT:
+        if (next_draw(f, st, 1.0) < f->a && fs[4] != 0.0) r[i] = fs[3];
+        break;
+    }
+    fs[3] = r[i];
+    fs[4] = 1.0;
+  }
+}
+
+/* FaultInjector.actuate: the actuator faults, in scenario order (before the DAC clip). */
+static void actuate(const mjbNet* net, double t, double* u) {
+  for (int k = 0; k < net->nfault; k++) {
+    const mjbFault* f = net->faults + k;
+    if (f->kind < F_ACT_BIAS || f->kind > F_ACT_DEADZONE || !fault_active(f, t)) continue;
+    double v = u[f->target];
+    switch (f->kind) {
+      case F_ACT_BIAS: v = v + f->a; break;
+      case F_ACT_GAIN: v = v * f->a; break;
+      case F_ACT_SATURATION:
+        v = (-f->a > v) ? -f->a : v; /* Python max(v, -limit) */
+        v = (f->a < v) ? f->a : v;   /* Python min(., limit) */
+        break;
+      case F_ACT_DEADZONE: {
+        double sign = (v > 0.0) ? 1.0 : ((v < 0.0) ? -1.0 : (v == 0.0 ? 0.0 : v)); /* np.sign */
+        v = fabs(v) <= f->a ? 0.0 : v - sign * f->a;
+        break;
+      }
+    }
+    u[f->target] = v;
+  }
+}
+
+/* FaultInjector.sent_messages: false references, then every delayed link's history grows. */
+static void send_messages(const mjbNet* net, double* st, double t, const double* msg, double y0, double* sent) {
+  for (int k = 0; k < net->nagent; k++) sent[k] = msg[k];
+  for (int k = 0; k < net->nfault; k++) {
+    const mjbFault* f = net->faults + k;
+    if (f->kind != F_FALSE_REFERENCE || !fault_active(f, t)) continue;
+    sent[f->target] = f->has_value ? f->a : sent[f->target] + f->a;
+  }
+  for (int l = 0; l < net->nlink; l++) {
+    const mjbLink* link = net->links + l;
+    if (!link->hist_len) continue;
+    double* ls = st + link->off;
+    int pos = (int)ls[1];
+    ls[2 + pos] = link->sender < 0 ? y0 : sent[link->sender];
+    ls[1] = (double)((pos + 1) % link->hist_len);
+  }
+}
+
+/* FaultInjector.deliver: the message a receiver gets on a link with faults. */
+static double deliver(const mjbNet* net, double* st, double t, int slot, double value) {
+  const mjbLink* link = net->links + slot;
+  double* ls = st + link->off;
+  for (int j = 0; j < link->nfault; j++) {
+    const mjbFault* f = net->faults + link->faults[j];
+    if (!fault_active(f, t)) continue;
+    if (f->kind == F_LINK_DELAY) {
+      int newest = ((int)ls[1] - 1 + link->hist_len) % link->hist_len;
+      value = ls[2 + (newest - f->delay_steps + link->hist_len) % link->hist_len];
+    } else if (f->kind == F_LINK_CUT) {
+      value = ls[0];
+    } else if (f->kind == F_LINK_LOSS) {
+      if (next_draw(f, st, 1.0) < f->a) value = ls[0];
+    }
+  }
+  ls[0] = value;
+  return value;
+}
+
 /* One control period starting at t: NetworkDispatcher.tick. */
 static void network_tick(const mjbInstance* inst, double* st, mjData* d, long long tick, double t) {
   const mjbNet* net = inst->net;
@@ -328,20 +472,28 @@ static void network_tick(const mjbInstance* inst, double* st, mjData* d, long lo
   double* volt = st + net->off_rec_volt;
   double* ucmd = st + net->off_rec_ucmd;
 
-  /* 1. sensors: quantized encoders, Tustin derivative filter (CartSensors.measure) */
+  /* 1. sensors: quantized encoders, the sensor faults, Tustin derivative filter (CartSensors.measure) */
+  int nchan = net->nchan;
+  double pos[nchan > 0 ? nchan : 1];
+  for (int ch = 0; ch < nchan; ch++) {
+    double exact = d->qpos[net->qpos_adr[ch]];
+    if (net->ideal) {
+      pos[ch] = exact;
+    } else {
+      double r = net->resolution[ch];
+      pos[ch] = floor(exact / r + 0.5) * r;
+    }
+  }
+  if (net->nfault) corrupt_readings(net, st, t, pos);
   for (int k = 0; k < N; k++) {
     const mjbAgent* a = net->agents + k;
     double* x = st + a->off_meas;
     for (int c = 0; c < a->nchan; c++) {
       int ch = a->chan0 + c;
-      double exact = d->qpos[net->qpos_adr[ch]];
-      double p, v;
+      double p = pos[ch], v;
       if (net->ideal) {
-        p = exact;
         v = d->qvel[net->dof_adr[ch]];
       } else {
-        double r = net->resolution[ch];
-        p = floor(exact / r + 0.5) * r;
         v = net->filt_a * vel[ch] + net->filt_b * (p - prev[ch]);
         vel[ch] = v;
         prev[ch] = p;
@@ -357,6 +509,9 @@ static void network_tick(const mjbInstance* inst, double* st, mjData* d, long lo
     msg[k] = dot(a->C, st + a->off_xr, a->n);
   }
   double y0 = st[net->off_y0];
+  double sent[N > 0 ? N : 1];
+  if (net->nfault) send_messages(net, st, t, msg, y0, sent);
+  else for (int k = 0; k < N; k++) sent[k] = msg[k];
   int on = adaptation_on(net, t);
   double dt = net->period;
 
@@ -379,8 +534,12 @@ static void network_tick(const mjbInstance* inst, double* st, mjData* d, long lo
     /* mu = (sum_j a_ij y_rj + k_i y0) / (d_i + k_i) */
     double total = numpy_sum(a->in_w, a->nin) + (double)a->k_leader;
     double acc = 0.0;
-    for (int j = 0; j < a->nin; j++) acc = fma(a->in_w[j], msg[a->in_idx[j]], acc); /* a @ y_r (ddot) */
-    if (a->k_leader) acc = acc + y0;
+    for (int j = 0; j < a->nin; j++) {
+      double m_j = sent[a->in_idx[j]];
+      if (net->nfault && a->in_link[j] >= 0) m_j = deliver(net, st, t, a->in_link[j], m_j);
+      acc = fma(a->in_w[j], m_j, acc); /* a @ y_r (ddot) */
+    }
+    if (a->k_leader) acc = acc + ((net->nfault && a->leader_link >= 0) ? deliver(net, st, t, a->leader_link, y0) : y0);
     double mu = acc / total;
 
     double Y[MJB_MAXQ];
@@ -406,10 +565,13 @@ static void network_tick(const mjbInstance* inst, double* st, mjData* d, long lo
     ucmd[k] = u;
   }
 
-  /* clip to the DAC range (np.clip keeps NaN) and hold */
+  /* the actuator faults, then the clip to the DAC range (np.clip keeps NaN), and hold */
+  double applied[N > 0 ? N : 1];
+  for (int k = 0; k < N; k++) applied[k] = ucmd[k];
+  if (net->nfault) actuate(net, t, applied);
   double lim = net->voltage_limit;
   for (int k = 0; k < N; k++) {
-    double v = ucmd[k];
+    double v = applied[k];
     if (v < -lim) v = -lim;
     if (v > lim) v = lim;
     volt[k] = v;

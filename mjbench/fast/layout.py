@@ -14,6 +14,8 @@ State vector of one network (doubles; :class:`StateLayout`)::
     per agent: xr[n]  zr  z  W[s]  meas[n]       controller states, latest measurement
     rec_time rec_y0 rec_cmd rec_adapt msg[N] volt[N] ucmd[N]   the latest tick (TickRecord;
                                                  volt applied = clipped, ucmd commanded)
+    per fault: used held has_held last has_last  per faulty link: last pos history[...]
+                                                 (mjbench/fast/faults.py)
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ class AgentStruct(ctypes.Structure):
         ("K1", _p), ("K2", _d), ("C", _p), ("Phi", _p), ("Gam", _p), ("P", _p), ("Bbar", _p), ("Gamma", _p),
         ("eps", _d), ("w_max", _d), ("substep_fraction", _d), ("max_substeps", _i),
         ("off_xr", _i), ("off_zr", _i), ("off_z", _i), ("off_w", _i), ("off_meas", _i),
+        ("in_link", _p), ("leader_link", _i),
     ]
 
 
@@ -56,6 +59,7 @@ class NetStruct(ctypes.Structure):
         ("state_size", _i), ("off_tick", _i), ("off_y0", _i), ("off_prev", _i), ("off_vel", _i),
         ("off_rec_time", _i), ("off_rec_y0", _i), ("off_rec_cmd", _i), ("off_rec_adapt", _i),
         ("off_rec_msg", _i), ("off_rec_volt", _i), ("off_rec_ucmd", _i),
+        ("nfault", _i), ("faults", _p), ("nlink", _i), ("links", _p),
     ]
 
 
@@ -170,6 +174,17 @@ class NetworkParams:
             sizes.append((agent.n_states, agent.n_basis))
         self.layout = state_layout(sizes, nchan)
         index = {name: k for k, name in enumerate(names)}
+        from dataclasses import replace
+
+        from mjbench.fast.faults import fault_tables
+
+        channel_index = {}
+        for name, cart, first in zip(names, carts, chan0):
+            channel_index[name] = {"position": first, **({"angle": first + 1} if cart.has_pendulum else {})}
+        in_neighbours = [[index[j] for j in graph.in_neighbours(name)] for name in names]
+        self.fault_tables = fault_tables(scenario, names, in_neighbours, channel_index, period, self.layout.size)
+        self.layout = replace(self.layout, size=self.layout.size + self.fault_tables.state_size)
+        self._keep.extend(self.fault_tables.keep)
 
         self._agent_structs = (AgentStruct * len(names))()
         for k, (name, agent, cart, lay) in enumerate(zip(names, agents, carts, self.layout.agents)):
@@ -195,6 +210,8 @@ class NetworkParams:
             a.eps, a.w_max = agent.eps, agent.W_max
             a.substep_fraction, a.max_substeps = agent.weight_substep_fraction, agent.max_weight_substeps
             a.off_xr, a.off_zr, a.off_z, a.off_w, a.off_meas = lay.xr, lay.zr, lay.z, lay.w, lay.meas
+            a.in_link = self._ints(self.fault_tables.in_link[k])
+            a.leader_link = self.fault_tables.leader_link[k]
 
         net = NetStruct()
         net.abi = ABI
@@ -227,6 +244,11 @@ class NetworkParams:
         net.off_tick, net.off_y0, net.off_prev, net.off_vel = L.tick, L.y0, L.prev, L.vel
         net.off_rec_time, net.off_rec_y0, net.off_rec_cmd, net.off_rec_adapt = L.rec_time, L.rec_y0, L.rec_cmd, L.rec_adapt
         net.off_rec_msg, net.off_rec_volt, net.off_rec_ucmd = L.msg, L.volt, L.ucmd
+        tables = self.fault_tables
+        net.nfault = len(scenario.faults)
+        net.faults = ctypes.addressof(tables.faults) if tables.faults is not None else None
+        net.nlink = len(tables.links) if tables.links is not None else 0
+        net.links = ctypes.addressof(tables.links) if tables.links is not None else None
         self.net = net
         self.qpos_adr = np.array(qpos_adr)
         self.resolution = np.array(resolution)

@@ -102,11 +102,11 @@ class RunInterrupted(RuntimeError):
 def make_dispatcher(scenario: Scenario, plant, graph, agents, schedule):
     """The controller implementation the scenario asks for (``controller.implementation``).
 
-    ``auto`` takes the compiled one when the scenario has no faults and it builds, else the
-    reference (saying why once on stderr when the compiler is missing).
+    ``auto`` takes the compiled one when it builds (faults included), else the reference
+    (saying why once on stderr when the compiler is missing).
     """
     choice = scenario.controller.implementation
-    if choice == "reference" or (choice == "auto" and scenario.faults):
+    if choice == "reference":
         return NetworkDispatcher(scenario, plant, graph, agents, schedule)
     try:
         from mjbench.fast.dispatcher import FastNetworkDispatcher

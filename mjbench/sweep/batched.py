@@ -7,8 +7,8 @@ outcome :func:`mjbench.sweep.executors.execute_run` gives it in a worker process
 series, events, end and metrics; tests/test_sweep_batched.py), so a sweep's records do not
 depend on the path a run took. Not batched (they run in worker processes):
 
-* runs that ask for ``controller.implementation: reference``, or that stage ``faults``
-  (the fault injector is Python), or when the compiled controller is unavailable;
+* runs that ask for ``controller.implementation: reference``, or all when the compiled
+  controller is unavailable;
 * runs refused by their design checks (recorded ``failed`` by the worker, as always);
 * runs with nobody to share a batch: runs share one when they agree on duration, physics
   timestep, control, record and check periods, and compile to plants of equal sizes.
@@ -48,7 +48,7 @@ def batch_groups(tasks: list, *, rows: int = 8) -> tuple[list[list], list]:
     sizes_of: dict[str, tuple] = {}
     for task in tasks:
         s = task.scenario
-        if s.controller.implementation == "reference" or s.faults:
+        if s.controller.implementation == "reference":
             rest.append(task)
             continue
         try:

@@ -1,0 +1,135 @@
+"""Faults in the compiled controller (mjbench/fast/faults.py, kernel.c): every fault kind,
+alone and combined, gives the reference's trajectory, events and metrics bit for bit, in a
+single run, across a state save/restore, and in a monitored mujoco.batch."""
+
+import mujoco
+import numpy as np
+import pytest
+
+pytest.importorskip("mjbench.fast.dispatcher", reason="the compiled controller needs a C compiler")
+
+from mjbench.batch import MonteCarlo  # noqa: E402
+from mjbench.scenario import load_scenario  # noqa: E402
+from mjbench.sim.runner import run_scenario  # noqa: E402
+
+SHORT = ["duration=4", "analysis.window_start_s=0.5", "leader.command.start_s=0.2",
+         "leader.command.half_period_s=1.0", "adaptation.mode=switch", "adaptation.switch_time_s=0.3"]
+WINDOW = "start_s: 0.8, end_s: 2.6"
+FAULTS = {
+    "sensor_bias": f"{{kind: sensor_bias, agent: agent1, channel: angle, value: 0.01, {WINDOW}}}",
+    "sensor_drift": f"{{kind: sensor_drift, agent: agent3, channel: position, rate_per_s: 0.02, {WINDOW}}}",
+    "sensor_noise": f"{{kind: sensor_noise, agent: agent1, channel: angle, std: 0.002, {WINDOW}}}",
+    "sensor_stuck": f"{{kind: sensor_stuck, agent: agent3, channel: angle, {WINDOW}}}",
+    "sensor_dropout": f"{{kind: sensor_dropout, agent: agent2, channel: position, probability: 0.5, {WINDOW}}}",
+    "actuator_bias": f"{{kind: actuator_bias, agent: agent2, volts: 1.5, {WINDOW}}}",
+    "actuator_gain": f"{{kind: actuator_gain, agent: agent1, gain: 0.3, {WINDOW}}}",
+    "actuator_saturation": f"{{kind: actuator_saturation, agent: agent1, limit_v: 2.0, {WINDOW}}}",
+    "actuator_deadzone": f"{{kind: actuator_deadzone, agent: agent3, width_v: 1.0, {WINDOW}}}",
+    "false_reference": f"{{kind: false_reference, agent: agent1, offset_m: 0.05, {WINDOW}}}",
+    "false_reference_value": f"{{kind: false_reference, agent: agent2, value_m: -0.03, {WINDOW}}}",
+    "link_delay": f"{{kind: link_delay, sender: agent1, receiver: agent2, delay_s: 0.05, {WINDOW}}}",
+    "link_cut": f"{{kind: link_cut, sender: agent2, receiver: agent3, {WINDOW}}}",
+    "link_loss": f"{{kind: link_loss, sender: leader, receiver: agent1, probability: 0.7, {WINDOW}}}",
+}
+# several on one channel, one actuator and one link, overlapping windows, a fault without an end
+COMBINED = ("[{kind: sensor_noise, agent: agent1, channel: angle, std: 0.001, start_s: 0.5},"
+            " {kind: sensor_stuck, agent: agent1, channel: angle, start_s: 1.0, end_s: 1.5},"
+            " {kind: sensor_dropout, agent: agent1, channel: angle, probability: 0.3, start_s: 1.2, end_s: 3.0},"
+            " {kind: actuator_gain, agent: agent3, gain: 0.5, start_s: 0.6},"
+            " {kind: actuator_deadzone, agent: agent3, width_v: 0.5, start_s: 0.9, end_s: 2.0},"
+            " {kind: link_delay, sender: agent1, receiver: agent2, delay_s: 0.02, start_s: 0.5},"
+            " {kind: link_delay, sender: agent1, receiver: agent2, delay_s: 0.1, start_s: 1.5, end_s: 2.5},"
+            " {kind: link_loss, sender: agent1, receiver: agent2, probability: 0.5, start_s: 1.0, end_s: 3.5},"
+            " {kind: false_reference, agent: agent1, offset_m: 0.02, start_s: 2.0, end_s: 3.0}]")
+SERIES = ("time_s", "output_m", "reference_output_m", "leader_output_m", "command_m", "angle_rad",
+          "voltage_v", "weight_norm", "adaptation_on")
+
+
+def _scenario(faults: str, extra=(), implementation="fast"):
+    return load_scenario("scenarios/paper.yaml", SHORT + [f"faults={faults}", f"controller.implementation={implementation}",
+                                                         *extra])
+
+
+def _same_run(a, b):
+    for name in SERIES:
+        assert np.array_equal(getattr(a.series, name), getattr(b.series, name), equal_nan=True), name
+    assert [e.to_dict() for e in a.events] == [e.to_dict() for e in b.events]
+    assert a.metrics == b.metrics
+
+
+@pytest.mark.parametrize("kind", sorted(FAULTS))
+def test_each_fault_kind_matches_the_reference_bit_for_bit(kind):
+    faults = f"[{FAULTS[kind]}]"
+    ref = run_scenario(_scenario(faults, implementation="reference"), progress=False)
+    got = run_scenario(_scenario(faults), progress=False)
+    assert got.implementation == "fast" and ref.implementation == "reference"
+    _same_run(ref, got)
+    kinds = [(e.kind, round(e.time_s, 9)) for e in got.events if e.kind.startswith("fault_")]
+    assert kinds == [("fault_start", 0.8), ("fault_end", 2.6)]
+    clean = run_scenario(load_scenario("scenarios/paper.yaml", SHORT), progress=False)
+    assert not np.array_equal(clean.series.voltage_v, got.series.voltage_v)  # the fault did something
+
+
+@pytest.mark.parametrize("ideal", [False, True])
+def test_combined_faults_match_the_reference(ideal):
+    extra = ["sensors.ideal=true"] if ideal else []
+    ref = run_scenario(_scenario(COMBINED, extra, implementation="reference"), progress=False)
+    got = run_scenario(_scenario(COMBINED, extra), progress=False)
+    _same_run(ref, got)
+    assert sum(e.kind == "fault_start" for e in got.events) == 9
+
+
+def test_auto_takes_the_compiled_controller_for_faults():
+    got = run_scenario(_scenario(f"[{FAULTS['sensor_noise']}]", implementation="auto"), progress=False)
+    assert got.implementation == "fast"
+
+
+def test_pre_drawn_numbers_equal_the_reference_generators_scalar_draws():
+    streams = np.random.SeedSequence(11).spawn(2)
+    a, b = np.random.default_rng(streams[1]), np.random.default_rng(streams[1])
+    assert np.array_equal([a.normal(0.0, 0.004) for _ in range(3000)], b.normal(0.0, 0.004, size=3000))
+    assert np.array_equal([a.random() for _ in range(3000)], b.random(size=3000))
+
+
+def test_state_restore_rewinds_the_faults_too():
+    """The fault state (random numbers used, held readings, link history) is in userdata:
+    restoring a saved state and stepping again repeats the same noisy, lossy trajectory."""
+    from mjbench.control.from_scenario import communication_graph, make_agents
+    from mjbench.fast import plant_with_userdata
+    from mjbench.fast.dispatcher import FastNetworkDispatcher
+    from mjbench.platform.builder import build_plant
+    from mjbench.sim.callbacks import control_callback
+    from mjbench.sim.dispatcher import AdaptationSchedule
+
+    scenario = _scenario(COMBINED)
+    graph = communication_graph(scenario)
+    agents = make_agents(scenario)
+    probe = FastNetworkDispatcher(scenario, build_plant(scenario), graph, agents, AdaptationSchedule("on"))
+    plant = plant_with_userdata(build_plant(scenario), probe.state_size)
+    del probe
+    dispatcher = FastNetworkDispatcher(scenario, plant, graph, agents, AdaptationSchedule("on"))
+    data = plant.make_data()
+    dispatcher.start(data)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    with control_callback(dispatcher):
+        mujoco.mj_step(plant.model, data, 1200)  # inside the fault windows
+        saved = np.empty(mujoco.mj_stateSize(plant.model, spec))
+        mujoco.mj_getState(plant.model, data, saved, spec)
+        mujoco.mj_step(plant.model, data, 1500)
+        first = (data.qpos.copy(), dispatcher.state.copy())
+        mujoco.mj_setState(plant.model, data, saved, spec)
+        mujoco.mj_step(plant.model, data, 1500)
+    assert dispatcher.state_in_userdata
+    assert np.array_equal(data.qpos, first[0]) and np.array_equal(dispatcher.state, first[1])
+
+
+def test_monitored_batch_with_faults_equals_single_runs():
+    scenarios = [_scenario(COMBINED), _scenario(f"[{FAULTS['link_loss']}]", ["seed=5"]),
+                 _scenario(f"[{FAULTS['actuator_bias']}]"), _scenario("[]")]
+    batched = MonteCarlo(scenarios, nthread=2).run_monitored()
+    for scenario, got in zip(scenarios, batched):
+        ref = run_scenario(scenario, progress=False)
+        for name in SERIES:
+            assert np.array_equal(getattr(ref.series, name), getattr(got.series, name), equal_nan=True), name
+        assert [e.to_dict() for e in got.events] == [e.to_dict() for e in ref.events]
+        assert got.metrics == ref.metrics
