@@ -325,5 +325,5 @@ def test_every_shipped_sweep_plans_both_arms_at_every_point(path):
         for key, value in run.params.items():
             node = run.scenario
             for part in key.split("."):
-                node = getattr(node, part)
+                node = node[int(part)] if part.isdigit() else getattr(node, part)
             assert node == value, (key, value)
