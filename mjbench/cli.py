@@ -180,7 +180,7 @@ def command_replay(args: argparse.Namespace) -> int:
     except Exception:  # a log from another mjbench version: the figures do not need the scenario
         voltage_limit = 10.0
     figures = write_figures({"run": log.series}, out / "figures", title=log.metadata.get("scenario_name", "run"),
-                            w_max=log.w_max(), voltage_limit_v=voltage_limit)
+                            w_max=log.w_max(), voltage_limit_v=voltage_limit, events={"run": metrics["events"]})
     print(format_metrics_table({"replay": metrics}))
     print(f"wrote {out}/metrics.json, events.json, timeseries.npz, scenario.yaml, plant.xml and {len(figures)} figures in {out}/figures")
     return 0

@@ -87,3 +87,35 @@ def test_compare_logs_each_arm_and_draws_both_arms_and_the_rms_bars(tmp_path):
         assert (out / "figures" / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
     with Image.open(out / "figures" / "tracking.png") as both, Image.open(out / "adaptive_on" / "figures" / "tracking.png") as one:
         assert both.size[0] > 1.6 * one.size[0]
+
+
+def test_fault_windows_pair_starts_and_ends_per_fault_and_target():
+    from mjbench.io.figures import fault_windows
+
+    events = [
+        {"time_s": 2.0, "kind": "fault_start", "agent": "agent1/angle", "detail": "sensor_noise"},
+        {"time_s": 3.0, "kind": "fault_start", "agent": "agent2->agent3", "detail": "link_loss"},
+        {"time_s": 4.0, "kind": "pendulum_limit", "agent": "agent3", "detail": ""},
+        {"time_s": 6.0, "kind": "fault_end", "agent": "agent1/angle", "detail": "sensor_noise"},
+        {"time_s": 7.0, "kind": "fault_start", "agent": "agent1/angle", "detail": "sensor_bias"},
+    ]
+    assert fault_windows(events, 20.0) == [
+        (2.0, 6.0, "agent1", "sensor_noise agent1/angle"),
+        (3.0, 20.0, "agent3", "link_loss agent2->agent3"),  # a link fault acts on its receiver; open: to the end
+        (7.0, 20.0, "agent1", "sensor_bias agent1/angle"),
+    ]
+
+
+def test_a_fault_window_is_shaded_on_its_agents_rows_only(tmp_path):
+    series = synthetic(None)
+    events = [{"time_s": 8.0, "kind": "fault_start", "agent": "agent3", "detail": "actuator_gain"},
+              {"time_s": 14.0, "kind": "fault_end", "agent": "agent3", "detail": "actuator_gain"}]
+    plain = write_figures({"run": series}, tmp_path / "plain", title="t")
+    marked = write_figures({"run": series}, tmp_path / "marked", title="t", events={"run": events})
+    a = np.asarray(Image.open(plain[0]).convert("RGB"), dtype=int)  # tracking.png: rows agent1, 2, 3
+    b = np.asarray(Image.open(marked[0]).convert("RGB"), dtype=int)
+    changed = np.abs(a - b).sum(axis=2) > 30
+    rows = np.nonzero(changed.any(axis=1))[0]
+    height = a.shape[0]
+    plot_rows = rows[rows < 0.85 * height]  # leave out the legend at the bottom
+    assert plot_rows.size and plot_rows.min() > 0.55 * height  # only the third (agent3) panel changed

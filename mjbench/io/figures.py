@@ -4,6 +4,10 @@ Every figure has one column per arm (a single run: one column; ``mjbench compare
 adaptation off | on) and one row per agent; positions in cm, angles in degrees, time in s.
 Where the adaptive augmentation is on the axes are shaded green and the instant it was
 switched on is a dotted green line (the thesis shaded its manual activation interval).
+A fault's active window is shaded red (hatched) on the rows of the agent it acts on (the
+receiver, for a link fault; every agent in the one-row voltage panels of bare carts too),
+and the run monitor's events (pendulum past its limit, a contact, long saturation, a
+non-finite state, a MuJoCo warning) are red triangles at the top of the agent's panel.
 
 ==========================  =========================================================
 file                         content (thesis figure)
@@ -86,6 +90,64 @@ def _shade(ax, series: TimeSeries) -> None:
         ax.axvline(s, color=ON_COLOR, ls=":", lw=1.2, zorder=1)
 
 
+FAULT_COLOR = "#d62728"
+MONITOR_KINDS = ("pendulum_limit", "stop_contact", "cart_contact", "voltage_saturation", "nonfinite", "mujoco_warning")
+
+
+def _fault_agent(target: str) -> str:
+    """The agent a fault acts on: ``agent1/angle`` -> agent1, ``agent2->agent3`` -> agent3."""
+    return target.split("->")[-1].split("/")[0]
+
+
+def fault_windows(events, end_s: float) -> list[tuple[float, float, str, str]]:
+    """(start, end, agent, label) of every fault window in a run's events (metrics.json
+    dicts); a fault still active at the end of the run ends at ``end_s``."""
+    windows, open_at = [], {}
+    for e in events or ():
+        key = (e.get("detail", ""), e.get("agent", ""))
+        if e.get("kind") == "fault_start":
+            open_at[key] = float(e["time_s"])
+        elif e.get("kind") == "fault_end" and key in open_at:
+            windows.append((open_at.pop(key), float(e["time_s"]), _fault_agent(key[1]), f"{key[0]} {key[1]}"))
+    windows += [(t, end_s, _fault_agent(key[1]), f"{key[0]} {key[1]}") for key, t in open_at.items()]
+    return sorted(windows)
+
+
+def _monitor_events(events) -> list[tuple[float, set[str]]]:
+    """(time, agents) of the run monitor's events; a cart contact names both carts."""
+    out = []
+    for e in events or ():
+        if e.get("kind") in MONITOR_KINDS:
+            agents = set(str(e.get("agent", "")).split("+")) - {""}
+            out.append((float(e["time_s"]), agents))
+    return out
+
+
+def _mark(ax, series: TimeSeries, events, agent: str | None) -> None:
+    """Shade the faults acting on ``agent`` (None: on any agent) and mark its monitor events."""
+    end = float(series.time_s[-1]) if series.time_s.size else 0.0
+    for a, b, who, _ in fault_windows(events, end):
+        if agent is None or who == agent:
+            ax.axvspan(a, b, facecolor=FAULT_COLOR, alpha=0.07, hatch="///", edgecolor=FAULT_COLOR, lw=0, zorder=0)
+    times = [t for t, agents in _monitor_events(events) if agent is None or agent in agents or not agents]
+    if times:
+        ax.plot(times, [0.97] * len(times), ls="none", marker="v", ms=4, color=FAULT_COLOR,
+                transform=ax.get_xaxis_transform(), clip_on=False, zorder=3)
+
+
+def _event_handles(events_by_arm: dict) -> list:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = []
+    if any(fault_windows(events, 0.0) for events in events_by_arm.values()):
+        handles.append(Patch(facecolor=FAULT_COLOR, alpha=0.25, hatch="///", edgecolor=FAULT_COLOR,
+                             label="a fault acts on this agent"))
+    if any(_monitor_events(events) for events in events_by_arm.values()):
+        handles.append(Line2D([], [], ls="none", marker="v", ms=4, color=FAULT_COLOR, label="run event (metrics.json)"))
+    return handles
+
+
 def _shading_handles(arms: dict) -> list:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -132,12 +194,12 @@ def _grid(plt, rows: int, columns: int, title: str, row_height: float = 1.9):
     return figure, axes
 
 
-def _finish(plt, figure, axes, arms: dict, handles: list, path: Path) -> Path:
+def _finish(plt, figure, axes, arms: dict, handles: list, path: Path, events: dict | None = None) -> Path:
     for column, text in enumerate(_column_titles(arms)):
         axes[0, column].set_title(text)
     for ax in axes[-1, :]:
         ax.set_xlabel("time t [s]")
-    handles = handles + _shading_handles(arms)
+    handles = handles + _shading_handles(arms) + _event_handles(events or {})
     if handles:
         per_row = 3 if len(arms) == 1 else 4 * len(arms) - 2
         figure.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), per_row), frameon=False)
@@ -155,15 +217,17 @@ def _line(color, label, **kw):
     return Line2D([], [], color=color, label=label, **kw)
 
 
-def tracking_figure(plt, arms: dict, path: Path, title: str) -> Path:
+def tracking_figure(plt, arms: dict, path: Path, title: str, events: dict | None = None) -> Path:
     """Fig. 2.4: every agent's output against the leader."""
     first = next(iter(arms.values()))
     names = first.agents
     figure, axes = _grid(plt, len(names), len(arms), f"{title}: agent outputs and the leader (cf. thesis Fig. 2.4)")
-    for column, series in enumerate(arms.values()):
+    events = events or {}
+    for column, (arm, series) in enumerate(arms.items()):
         for row, name in enumerate(names):
             ax = axes[row, column]
             _shade(ax, series)
+            _mark(ax, series, events.get(arm), name)
             ax.plot(series.time_s, CM * series.leader_output_m, color="black", ls="--", lw=1.0)
             ax.plot(series.time_s, CM * series.output_m[:, row], color=AGENT_COLORS[row % len(AGENT_COLORS)], lw=0.9)
             if column == 0:
@@ -171,19 +235,21 @@ def tracking_figure(plt, arms: dict, path: Path, title: str) -> Path:
     handles = [_line("black", r"leader $y_0$", ls="--")] + [
         _line(AGENT_COLORS[k % len(AGENT_COLORS)], f"{name} output $y$") for k, name in enumerate(names)
     ]
-    return _finish(plt, figure, axes, arms, handles, path)
+    return _finish(plt, figure, axes, arms, handles, path, events)
 
 
-def reference_figure(plt, arms: dict, agent: str, path: Path, title: str, number: str) -> Path:
+def reference_figure(plt, arms: dict, agent: str, path: Path, title: str, number: str, events: dict | None = None) -> Path:
     """Figs. 2.5-2.7: one agent against its reference model, and the error y - y_r."""
     first = next(iter(arms.values()))
     k = first.agents.index(agent)
     color = AGENT_COLORS[k % len(AGENT_COLORS)]
     figure, axes = _grid(plt, 2, len(arms), f"{title}: {agent} and its reference model (cf. thesis Fig. {number})", 2.2)
-    for column, series in enumerate(arms.values()):
+    events = events or {}
+    for column, (arm, series) in enumerate(arms.items()):
         top, bottom = axes[0, column], axes[1, column]
         for ax in (top, bottom):
             _shade(ax, series)
+            _mark(ax, series, events.get(arm), agent)
         top.plot(series.time_s, CM * series.reference_output_m[:, k], color="#ff7f0e", ls="--", lw=1.0)
         top.plot(series.time_s, CM * series.output_m[:, k], color=color, lw=0.9)
         bottom.plot(series.time_s, CM * (series.output_m[:, k] - series.reference_output_m[:, k]), color=color, lw=0.8)
@@ -191,37 +257,41 @@ def reference_figure(plt, arms: dict, agent: str, path: Path, title: str, number
     axes[0, 0].set_ylabel(r"$y$, $y_r$ [cm]")
     axes[1, 0].set_ylabel(r"$\tilde y = y - y_r$ [cm]")
     handles = [_line("#ff7f0e", r"reference model $y_r$", ls="--"), _line(color, f"{agent} output $y$")]
-    return _finish(plt, figure, axes, arms, handles, path)
+    return _finish(plt, figure, axes, arms, handles, path, events)
 
 
-def angles_figure(plt, arms: dict, path: Path, title: str) -> Path | None:
+def angles_figure(plt, arms: dict, path: Path, title: str, events: dict | None = None) -> Path | None:
     """Fig. 2.8: the pendulum angles (agents with a pendulum only)."""
     first = next(iter(arms.values()))
     rows = [k for k in range(len(first.agents)) if not np.all(np.isnan(first.angle_rad[:, k]))]
     if not rows:
         return None
     figure, axes = _grid(plt, len(rows), len(arms), f"{title}: pendulum angles (cf. thesis Fig. 2.8)")
-    for column, series in enumerate(arms.values()):
+    events = events or {}
+    for column, (arm, series) in enumerate(arms.items()):
         for row, k in enumerate(rows):
             ax = axes[row, column]
             _shade(ax, series)
+            _mark(ax, series, events.get(arm), first.agents[k])
             ax.axhline(0.0, color="black", lw=0.6)
             ax.plot(series.time_s, DEG * series.angle_rad[:, k], color=AGENT_COLORS[k % len(AGENT_COLORS)], lw=0.8)
             if column == 0:
                 ax.set_ylabel(f"{first.agents[k]}\n$\\theta$ [deg]")
     handles = [_line(AGENT_COLORS[k % len(AGENT_COLORS)], f"{first.agents[k]} angle $\\theta$") for k in rows]
-    return _finish(plt, figure, axes, arms, handles, path)
+    return _finish(plt, figure, axes, arms, handles, path, events)
 
 
-def voltages_figure(plt, arms: dict, path: Path, title: str, limit_v: float | None) -> Path:
+def voltages_figure(plt, arms: dict, path: Path, title: str, limit_v: float | None, events: dict | None = None) -> Path:
     """Fig. 2.9: the motor voltages."""
     first = next(iter(arms.values()))
     names = first.agents
     figure, axes = _grid(plt, len(names), len(arms), f"{title}: control inputs (cf. thesis Fig. 2.9)")
-    for column, series in enumerate(arms.values()):
+    events = events or {}
+    for column, (arm, series) in enumerate(arms.items()):
         for row, name in enumerate(names):
             ax = axes[row, column]
             _shade(ax, series)
+            _mark(ax, series, events.get(arm), name)
             if limit_v:
                 for sign in (-1, 1):
                     ax.axhline(sign * limit_v, color="black", ls=":", lw=0.8)
@@ -231,18 +301,20 @@ def voltages_figure(plt, arms: dict, path: Path, title: str, limit_v: float | No
     handles = [_line(AGENT_COLORS[k % len(AGENT_COLORS)], f"{name} voltage $u$") for k, name in enumerate(names)]
     if limit_v:
         handles.append(_line("black", f"$\\pm${limit_v:g} V limit", ls=":"))
-    return _finish(plt, figure, axes, arms, handles, path)
+    return _finish(plt, figure, axes, arms, handles, path, events)
 
 
-def weight_norms_figure(plt, arms: dict, path: Path, title: str, w_max: dict) -> Path:
+def weight_norms_figure(plt, arms: dict, path: Path, title: str, w_max: dict, events: dict | None = None) -> Path:
     """Fig. 2.10: ||What_i|| with the projection bound W_max."""
     first = next(iter(arms.values()))
     names = first.agents
     figure, axes = _grid(plt, len(names), len(arms), f"{title}: norm of the estimated weights (cf. thesis Fig. 2.10)")
-    for column, series in enumerate(arms.values()):
+    events = events or {}
+    for column, (arm, series) in enumerate(arms.items()):
         for row, name in enumerate(names):
             ax = axes[row, column]
             _shade(ax, series)
+            _mark(ax, series, events.get(arm), name)
             bound = w_max.get(name)
             if bound is not None and math.isfinite(bound):
                 ax.axhline(bound, color="#d62728", ls="--", lw=1.0)
@@ -252,7 +324,7 @@ def weight_norms_figure(plt, arms: dict, path: Path, title: str, w_max: dict) ->
                 ax.set_ylabel(f"{name}\n" + r"$\|\hat W\|$")
     handles = [_line(AGENT_COLORS[k % len(AGENT_COLORS)], f"{name} " + r"$\|\hat W\|$") for k, name in enumerate(names)]
     handles.append(_line("#d62728", r"$W_{max}$", ls="--"))
-    return _finish(plt, figure, axes, arms, handles, path)
+    return _finish(plt, figure, axes, arms, handles, path, events)
 
 
 def write_figures(
@@ -262,22 +334,26 @@ def write_figures(
     title: str,
     w_max: dict | float | None = None,
     voltage_limit_v: float | None = 10.0,
+    events: dict[str, list[dict]] | None = None,
 ) -> list[Path]:
-    """Write the Figs. 2.4-2.10 set into ``out_dir``; one column per arm. Returns the files."""
+    """Write the Figs. 2.4-2.10 set into ``out_dir``; one column per arm. Returns the files.
+
+    ``events``: per arm, the run's events as in metrics.json (fault windows are shaded and
+    monitor events marked; see the module docstring)."""
     plt = _pyplot()
     out = Path(out_dir)
     first = next(iter(arms.values()))
     if not isinstance(w_max, dict):
         w_max = {name: w_max for name in first.agents} if w_max is not None else {}
-    files = [tracking_figure(plt, arms, out / "tracking.png", title)]
+    files = [tracking_figure(plt, arms, out / "tracking.png", title, events)]
     for k, name in enumerate(first.agents):
         number = f"2.{5 + k}" if k < 3 else "2.5-2.7"
-        files.append(reference_figure(plt, arms, name, out / f"reference_{name}.png", title, number))
-    angles = angles_figure(plt, arms, out / "angles.png", title)
+        files.append(reference_figure(plt, arms, name, out / f"reference_{name}.png", title, number, events))
+    angles = angles_figure(plt, arms, out / "angles.png", title, events)
     if angles is not None:
         files.append(angles)
-    files.append(voltages_figure(plt, arms, out / "voltages.png", title, voltage_limit_v))
-    files.append(weight_norms_figure(plt, arms, out / "weight_norms.png", title, w_max))
+    files.append(voltages_figure(plt, arms, out / "voltages.png", title, voltage_limit_v, events))
+    files.append(weight_norms_figure(plt, arms, out / "weight_norms.png", title, w_max, events))
     return files
 
 

@@ -46,11 +46,13 @@ def write_run(out: Path, result, *, figures: bool = True) -> list[Path]:
     write_text_atomic(out / "metrics.json", _json(result.metrics))
     if not figures:
         return []
-    return write_run_figures(out / "figures", {"run": result.series}, result.scenario)
+    return write_run_figures(out / "figures", {"run": result.series}, result.scenario,
+                             events={"run": result.metrics.get("events", [])})
 
 
-def write_run_figures(folder: Path, arms: dict, scenario) -> list[Path]:
-    """The Figs. 2.4-2.10 set for ``arms`` ({arm: TimeSeries}) of one scenario."""
+def write_run_figures(folder: Path, arms: dict, scenario, events: dict | None = None) -> list[Path]:
+    """The Figs. 2.4-2.10 set for ``arms`` ({arm: TimeSeries}) of one scenario; ``events``
+    ({arm: metrics.json events}) shades the fault windows and marks the monitor's events."""
     from mjbench.io.figures import write_figures
 
     return write_figures(
@@ -59,6 +61,7 @@ def write_run_figures(folder: Path, arms: dict, scenario) -> list[Path]:
         title=scenario.name,
         w_max=scenario.controller.w_max,
         voltage_limit_v=scenario.platform.motor.voltage_limit_v,
+        events=events,
     )
 
 
@@ -74,7 +77,8 @@ def write_comparison(out: Path, results: dict, *, figures: bool = True) -> list[
         from mjbench.io.figures import write_rms_bars
 
         scenario = next(iter(results.values())).scenario
-        files += write_run_figures(out / "figures", {arm: r.series for arm, r in results.items()}, scenario)
+        files += write_run_figures(out / "figures", {arm: r.series for arm, r in results.items()}, scenario,
+                                   events={arm: r.metrics.get("events", []) for arm, r in results.items()})
         files.append(write_rms_bars({arm: r.metrics for arm, r in results.items()}, out / "figures" / "rms_bars.png", title=scenario.name))
     return files
 
