@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, strategies as st
 
 from mjbench.platform.parameters import CART_ENCODER_M_PER_COUNT, PENDULUM_ENCODER_RAD_PER_COUNT
@@ -56,3 +57,50 @@ def test_filter_channels_are_independent():
     for k in range(1, 100):
         v = f.update(np.array([0.1 * k * 1e-3, 0.0]))
     assert v[1] == 0.0 and v[0] > 0.05
+
+
+# --- the second-order derivative filter (sensors.velocity_filter_order: 2) ----------------
+
+def test_second_order_filter_is_the_bilinear_image_of_its_analog_transfer_function():
+    """Tustin maps the analog H(s) = w_c^2 s / (s^2 + 2 zeta w_c s + w_c^2) exactly onto the
+    discrete H at the pre-warped frequency Omega = (2 / T) tan(w T / 2)."""
+    from mjbench.platform.sensors import SecondOrderDerivativeFilter
+
+    period, cutoff, zeta = 1e-3, 50.0, 0.9
+    f = SecondOrderDerivativeFilter(cutoff, zeta, period, 1)
+    wc = 2 * math.pi * cutoff
+    for f_in in (0.5, 5.0, 50.0, 200.0, 450.0):
+        omega = (2 / period) * math.tan(math.pi * f_in * period)
+        s = 1j * omega
+        analog = wc * wc * s / (s * s + 2 * zeta * wc * s + wc * wc)
+        assert abs(f.frequency_response(f_in, period) - analog) < 1e-9 * max(1.0, abs(analog))
+    # a differentiator below the corner, a roll-off above it (-20 dB/decade, unlike the first order's plateau)
+    assert abs(abs(f.frequency_response(0.5, period)) / (2 * math.pi * 0.5) - 1) < 1e-3
+    assert abs(f.frequency_response(450.0, period)) < 0.12 * abs(DerivativeFilter(cutoff, period, 1).frequency_response(450.0, period))
+
+
+def test_second_order_filter_recovers_the_slope_and_starts_at_rest():
+    from mjbench.platform.sensors import SecondOrderDerivativeFilter
+
+    f = SecondOrderDerivativeFilter(50.0, 0.9, 1e-3, 2)
+    f.reset(np.array([0.2, -0.1]))
+    assert np.array_equal(f.update(np.array([0.2, -0.1])), [0.0, 0.0])  # no kick from the start value
+    slope = 0.37
+    for k in range(1, 600):
+        v = f.update(np.array([0.2 + slope * k * 1e-3, -0.1]))
+    assert abs(v[0] - slope) < 1e-9 and v[1] == 0.0
+
+
+def test_second_order_filter_in_the_compiled_controller_matches_the_reference():
+    from mjbench.scenario import load_scenario
+    from mjbench.sim.runner import run_scenario
+
+    pytest.importorskip("mjbench.fast.dispatcher", reason="needs a C compiler")
+    overrides = ["duration=6", "analysis.window_start_s=1", "adaptation.switch_time_s=2", "leader.command.start_s=1",
+                 "sensors.velocity_filter_order=2", "sensors.velocity_filter_damping=0.7"]
+    ref = run_scenario(load_scenario("scenarios/paper.yaml", overrides + ["controller.implementation=reference"]), progress=False)
+    got = run_scenario(load_scenario("scenarios/paper.yaml", overrides + ["controller.implementation=fast"]), progress=False)
+    for name in ("output_m", "reference_output_m", "angle_rad", "voltage_v", "weight_norm"):
+        assert np.array_equal(getattr(ref.series, name), getattr(got.series, name), equal_nan=True), name
+    first = run_scenario(load_scenario("scenarios/paper.yaml", overrides[:4]), progress=False)
+    assert not np.array_equal(first.series.voltage_v, got.series.voltage_v)  # the order is used

@@ -43,6 +43,7 @@ from dm_env import specs
 
 from mjbench.platform.builder import build_plant
 from mjbench.platform.sensors import DerivativeFilter, quantize
+from mjbench.platform.sensors import velocity_filter as make_velocity_filter
 from mjbench.scenario.schema import Scenario
 from mjbench.sim.leader import Leader
 
@@ -244,9 +245,7 @@ class TrackingTask(control.Task):
         self._filtered_velocities = {}
         for name in self._agents:
             positions = self._measured_positions(physics, name)
-            velocity_filter = DerivativeFilter(
-                sensors.velocity_filter_cutoff_hz, self._scenario.control.period_s, positions.size
-            )
+            velocity_filter = make_velocity_filter(sensors, self._scenario.control.period_s, positions.size)
             velocity_filter.reset(positions)
             self._velocity_filters[name] = velocity_filter
             self._filtered_velocities[name] = np.zeros(positions.size)

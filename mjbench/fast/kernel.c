@@ -32,7 +32,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 6              /* bump when a struct below changes (checked from Python) */
+#define MJB_ABI 7              /* bump when a struct below changes (checked from Python) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
 
@@ -106,7 +106,9 @@ typedef struct {
   const int* dof_adr;       /* (nchan) */
   const double* resolution; /* (nchan) */
   int ideal;
-  double filt_a, filt_b;
+  double filt_a, filt_b;            /* first order: v = a v1 + b (p - p1) */
+  int filt_order;                   /* 1 or 2 */
+  double filt_b0, filt_a1, filt_a2; /* second order: v = b0 (p - p2) - a1 v1 - a2 v2 */
   /* timing, limits */
   double period;
   double voltage_limit;
@@ -121,7 +123,7 @@ typedef struct {
   const int* hinge_qpos;    /* (nagent), -1 for a bare cart */
   /* state layout */
   int state_size;
-  int off_tick, off_y0, off_prev, off_vel;
+  int off_tick, off_y0, off_prev, off_vel, off_prev2, off_vel2;
   int off_rec_time, off_rec_y0, off_rec_cmd, off_rec_adapt, off_rec_msg, off_rec_volt, off_rec_ucmd;
   /* faults (nfault = 0: none) */
   int nfault;
@@ -493,6 +495,14 @@ static void network_tick(const mjbInstance* inst, double* st, mjData* d, long lo
       double p = pos[ch], v;
       if (net->ideal) {
         v = d->qvel[net->dof_adr[ch]];
+      } else if (net->filt_order == 2) {
+        double* prev2 = st + net->off_prev2;
+        double* vel2 = st + net->off_vel2;
+        v = net->filt_b0 * (p - prev2[ch]) - net->filt_a1 * vel[ch] - net->filt_a2 * vel2[ch];
+        prev2[ch] = prev[ch];
+        prev[ch] = p;
+        vel2[ch] = vel[ch];
+        vel[ch] = v;
       } else {
         v = net->filt_a * vel[ch] + net->filt_b * (p - prev[ch]);
         vel[ch] = v;

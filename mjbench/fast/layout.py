@@ -10,7 +10,8 @@ paths use the very same numbers.
 State vector of one network (doubles; :class:`StateLayout`)::
 
     [0] magic   [1] slot / instance   [2] last tick   [3] leader y0
-    prev[nchan]  vel[nchan]                      derivative-filter states
+    prev[nchan]  vel[nchan]  prev2[nchan]  vel2[nchan]   derivative-filter states (p[k-1], v[k-1],
+                                                 and p[k-2], v[k-2] for the second-order filter)
     per agent: xr[n]  zr  z  W[s]  meas[n]       controller states, latest measurement
     rec_time rec_y0 rec_cmd rec_adapt msg[N] volt[N] ucmd[N]   the latest tick (TickRecord;
                                                  volt applied = clipped, ucmd commanded)
@@ -27,7 +28,7 @@ import numpy as np
 
 from mjbench.fast.build import ABI
 from mjbench.control.agent_law import DistributedAdaptiveAgent, bias_and_state
-from mjbench.platform.sensors import DerivativeFilter
+from mjbench.platform.sensors import DerivativeFilter, SecondOrderDerivativeFilter
 from mjbench.sim.leader import Leader
 
 _i, _d, _p, _ll = ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_longlong
@@ -53,10 +54,12 @@ class NetStruct(ctypes.Structure):
     _fields_ = [
         ("abi", _i), ("nagent", _i), ("agents", _p), ("nq", _i), ("nv", _i), ("nu", _i),
         ("nchan", _i), ("qpos_adr", _p), ("dof_adr", _p), ("resolution", _p), ("ideal", _i),
-        ("filt_a", _d), ("filt_b", _d), ("period", _d), ("voltage_limit", _d),
+        ("filt_a", _d), ("filt_b", _d), ("filt_order", _i), ("filt_b0", _d), ("filt_a1", _d), ("filt_a2", _d),
+        ("period", _d), ("voltage_limit", _d),
         ("leader_decay", _d), ("cmd_kind", _i), ("cmd_amp", _d), ("cmd_half", _d), ("cmd_start", _d),
         ("cmd_slope", _d), ("adapt_mode", _i), ("switch_time", _d), ("slide_qpos", _p), ("hinge_qpos", _p),
         ("state_size", _i), ("off_tick", _i), ("off_y0", _i), ("off_prev", _i), ("off_vel", _i),
+        ("off_prev2", _i), ("off_vel2", _i),
         ("off_rec_time", _i), ("off_rec_y0", _i), ("off_rec_cmd", _i), ("off_rec_adapt", _i),
         ("off_rec_msg", _i), ("off_rec_volt", _i), ("off_rec_ucmd", _i),
         ("nfault", _i), ("faults", _p), ("nlink", _i), ("links", _p),
@@ -94,6 +97,8 @@ class StateLayout:
     msg: int
     volt: int
     ucmd: int
+    prev2: int = 0
+    vel2: int = 0
     magic: int = 0
     owner: int = 1
     tick: int = 2
@@ -105,6 +110,8 @@ def state_layout(sizes: list[tuple[int, int]], nchan: int) -> StateLayout:
     offset = HEADER
     prev, offset = offset, offset + nchan
     vel, offset = offset, offset + nchan
+    prev2, offset = offset, offset + nchan
+    vel2, offset = offset, offset + nchan
     agents = []
     for n, s in sizes:
         xr = offset
@@ -120,7 +127,8 @@ def state_layout(sizes: list[tuple[int, int]], nchan: int) -> StateLayout:
     volt = msg + N
     ucmd = volt + N
     size = ucmd + N
-    return StateLayout(size, nchan, prev, vel, tuple(agents), rec_time, rec_y0, rec_cmd, rec_adapt, msg, volt, ucmd)
+    return StateLayout(size, nchan, prev, vel, tuple(agents), rec_time, rec_y0, rec_cmd, rec_adapt, msg, volt, ucmd,
+                       prev2=prev2, vel2=vel2)
 
 
 def log_columns(n_agents: int) -> int:
@@ -226,6 +234,10 @@ class NetworkParams:
         net.ideal = int(cfg.ideal)
         filt = DerivativeFilter(cfg.velocity_filter_cutoff_hz, period, nchan)
         net.filt_a, net.filt_b = filt.a, filt.b
+        net.filt_order = int(cfg.velocity_filter_order)
+        if net.filt_order == 2:
+            second = SecondOrderDerivativeFilter(cfg.velocity_filter_cutoff_hz, cfg.velocity_filter_damping, period, nchan)
+            net.filt_b0, net.filt_a1, net.filt_a2 = second.b0, second.a1, second.a2
         net.period = period
         net.voltage_limit = scenario.platform.motor.voltage_limit_v
         leader = Leader(scenario.leader, period)
@@ -242,6 +254,7 @@ class NetworkParams:
         L = self.layout
         net.state_size = L.size
         net.off_tick, net.off_y0, net.off_prev, net.off_vel = L.tick, L.y0, L.prev, L.vel
+        net.off_prev2, net.off_vel2 = L.prev2, L.vel2
         net.off_rec_time, net.off_rec_y0, net.off_rec_cmd, net.off_rec_adapt = L.rec_time, L.rec_y0, L.rec_cmd, L.rec_adapt
         net.off_rec_msg, net.off_rec_volt, net.off_rec_ucmd = L.msg, L.volt, L.ucmd
         tables = self.fault_tables
@@ -281,6 +294,8 @@ class NetworkParams:
         positions = exact.copy() if self.ideal else np.floor(exact / self.resolution + 0.5) * self.resolution
         state[L.prev : L.prev + L.nchan] = positions
         state[L.vel : L.vel + L.nchan] = 0.0
+        state[L.prev2 : L.prev2 + L.nchan] = positions  # SecondOrderDerivativeFilter.reset
+        state[L.vel2 : L.vel2 + L.nchan] = 0.0
         for agent, lay in zip(agents, L.agents):
             state[lay.xr : lay.xr + lay.n] = agent.xr
             state[lay.zr] = agent.zr

@@ -8,7 +8,15 @@ The controller never reads MuJoCo's exact state. Each control period it receives
 * velocities from the derivative filter H(s) = w_c s / (s + w_c) applied to the quantized
   positions, discretized with the bilinear (Tustin) rule at the control period T:
 
-      v[k] = a v[k-1] + b (p[k] - p[k-1]),  a = (2 - w_c T) / (2 + w_c T),  b = 2 w_c / (2 + w_c T).
+      v[k] = a v[k-1] + b (p[k] - p[k-1]),  a = (2 - w_c T) / (2 + w_c T),  b = 2 w_c / (2 + w_c T);
+
+  or, with ``velocity_filter_order: 2``, the second-order derivative filter
+  H(s) = w_c^2 s / (s^2 + 2 zeta w_c s + w_c^2) (zeta = ``velocity_filter_damping``), the form
+  common in Quanser's lab material, discretized the same way (k = 2 / T,
+  D = k^2 + 2 zeta w_c k + w_c^2):
+
+      v[k] = b0 (p[k] - p[k-2]) - a1 v[k-1] - a2 v[k-2],
+      b0 = w_c^2 k / D,  a1 = 2 (w_c^2 - k^2) / D,  a2 = (k^2 - 2 zeta w_c k + w_c^2) / D.
 
 With ``ideal: true`` (the nominal plant) the exact positions and velocities pass through.
 """
@@ -59,6 +67,58 @@ class DerivativeFilter:
         return self.b * (z - 1.0) / (z - self.a)
 
 
+class SecondOrderDerivativeFilter:
+    """Bilinear discretization of H(s) = w_c^2 s / (s^2 + 2 zeta w_c s + w_c^2) on a vector of
+    positions (coefficients in the module docstring).
+
+    Args:
+        cutoff_hz: natural frequency f_c (Hz), w_c = 2 pi f_c.
+        damping: zeta (dimensionless).
+        period_s: sample period T (s).
+        size: number of channels filtered in parallel.
+    """
+
+    def __init__(self, cutoff_hz: float, damping: float, period_s: float, size: int):
+        wc = 2.0 * math.pi * cutoff_hz
+        k = 2.0 / period_s
+        D = k * k + 2.0 * damping * wc * k + wc * wc
+        self.b0 = wc * wc * k / D
+        self.a1 = 2.0 * (wc * wc - k * k) / D
+        self.a2 = (k * k - 2.0 * damping * wc * k + wc * wc) / D
+        self._p1 = np.zeros(size)
+        self._p2 = np.zeros(size)
+        self._v1 = np.zeros(size)
+        self._v2 = np.zeros(size)
+
+    def reset(self, initial_input: np.ndarray) -> None:
+        """Start at rest on ``initial_input`` (no derivative kick at the first samples)."""
+        self._p1 = np.array(initial_input, dtype=float)
+        self._p2 = self._p1.copy()
+        self._v1 = np.zeros_like(self._p1)
+        self._v2 = np.zeros_like(self._p1)
+
+    def update(self, position: np.ndarray) -> np.ndarray:
+        """Feed one sample; return the velocity estimate (unit of ``position`` per second)."""
+        position = np.asarray(position, dtype=float)
+        output = self.b0 * (position - self._p2) - self.a1 * self._v1 - self.a2 * self._v2
+        self._p2, self._p1 = self._p1, position.copy()
+        self._v2, self._v1 = self._v1, output
+        return output.copy()
+
+    def frequency_response(self, frequency_hz: float, period_s: float) -> complex:
+        """H(e^{j w T}) of the discrete filter, for tests and documentation."""
+        w = 2 * math.pi * frequency_hz * period_s
+        zi = complex(math.cos(w), -math.sin(w))  # z^-1
+        return self.b0 * (1.0 - zi * zi) / (1.0 + self.a1 * zi + self.a2 * zi * zi)
+
+
+def velocity_filter(config, period_s: float, size: int):
+    """The scenario's velocity filter (``SensorConfig``): first or second order."""
+    if getattr(config, "velocity_filter_order", 1) == 2:
+        return SecondOrderDerivativeFilter(config.velocity_filter_cutoff_hz, config.velocity_filter_damping, period_s, size)
+    return DerivativeFilter(config.velocity_filter_cutoff_hz, period_s, size)
+
+
 class CartSensors:
     """All carts' encoders and velocity filters, read once per control tick.
 
@@ -88,7 +148,7 @@ class CartSensors:
         self.velocity_dofs = np.array(velocity_dofs)
         self.resolutions = np.array(resolutions)
         self.slices = slices
-        self.filter = DerivativeFilter(config.velocity_filter_cutoff_hz, period_s, len(position_qpos))
+        self.filter = velocity_filter(config, period_s, len(position_qpos))
 
     def reset(self, data) -> None:
         """Zero the encoders' filters at the present positions (called at the start of a run)."""

@@ -221,13 +221,17 @@ class SensorConfig(Strict):
 
     ``ideal: true`` (as in the nominal plant) passes exact positions and velocities.
     Velocities are otherwise estimated from the quantized positions by the derivative
-    filter H(s) = w_c s / (s + w_c), w_c = 2 pi ``velocity_filter_cutoff_hz``.
+    filter H(s) = w_c s / (s + w_c), w_c = 2 pi ``velocity_filter_cutoff_hz``, or with
+    ``velocity_filter_order: 2`` by H(s) = w_c^2 s / (s^2 + 2 zeta w_c s + w_c^2),
+    zeta = ``velocity_filter_damping`` (mjbench/platform/sensors.py).
     """
 
     ideal: bool = False
     cart_encoder_m_per_count: PositiveFloat = P.CART_ENCODER_M_PER_COUNT
     pendulum_encoder_rad_per_count: PositiveFloat = P.PENDULUM_ENCODER_RAD_PER_COUNT
     velocity_filter_cutoff_hz: Annotated[float, Field(gt=0.0, le=1e5)] = 50.0
+    velocity_filter_order: Literal[1, 2] = 1
+    velocity_filter_damping: Annotated[float, Field(gt=0.0, le=10.0)] = 0.9
 
 
 class PhysicsConfig(Strict):
