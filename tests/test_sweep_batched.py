@@ -60,3 +60,15 @@ def test_a_sweep_gives_the_same_records_batched_and_in_worker_processes(tmp_path
     statuses = sorted(r["status"] for r in batched.values())
     assert statuses == ["ok"] * 4 + ["stopped"] * 4  # the 0.003 rad limit stops both implementations' runs
     assert all("pendulum_limit" in r["error"] for r in batched.values() if r["status"] == "stopped")
+
+
+def test_without_the_compiled_controller_every_run_goes_to_the_worker_processes(monkeypatch):
+    from mjbench.fast import build
+
+    def unavailable():
+        raise build.FastPathUnavailable("no C compiler found (test)")
+
+    monkeypatch.setattr(build, "load_kernel", unavailable)
+    tasks = [_task("a"), _task("b", ["seed=2"])]
+    groups, rest = batch_groups(tasks)
+    assert groups == [] and [t.run_id for t in rest] == ["a", "b"]
