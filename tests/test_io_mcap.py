@@ -256,3 +256,25 @@ def test_an_interrupted_compare_closes_both_arms_logs(tmp_path, repo_root):
         log = read_log(out / arm / "run.mcap")
         assert log.finalized and log.end["state"] == "interrupted"
         assert float(log.end["time_s"]) == pytest.approx(float(match.group(1)), abs=1e-3)
+
+
+def test_scene_and_log_messages_carry_every_key_foxglove_requires(short_run):
+    """The required keys of foxglove.SceneUpdate / SceneEntity and foxglove.Log, as listed in
+    the JSON schemas of foxglove-sdk (schemas/jsonschema/SceneUpdate.json, Log.json)."""
+    entity_keys = {"timestamp", "frame_id", "id", "lifetime", "frame_locked", "metadata", "arrows", "cubes", "spheres",
+                   "cylinders", "lines", "triangles", "texts", "models"}
+    with open(short_run / "run.mcap", "rb") as stream:
+        reader = make_reader(stream)
+        scenes = [json.loads(m.data) for _, _, m in reader.iter_messages(topics=[TOPIC_SCENE])]
+    assert scenes and all({"deletions", "entities"} <= set(s) for s in scenes)
+    for scene in scenes[:5]:
+        for entity in scene["entities"]:
+            assert entity_keys <= set(entity), entity_keys - set(entity)
+            assert set(entity["timestamp"]) == {"sec", "nsec"} and 0 <= entity["timestamp"]["nsec"] <= 999_999_999
+            for cube in entity["cubes"]:
+                assert {"pose", "size", "color"} <= set(cube) and set(cube["color"]) == {"r", "g", "b", "a"}
+                assert set(cube["pose"]["orientation"]) == {"x", "y", "z", "w"}
+    with open(short_run / "run.mcap", "rb") as stream:
+        logs = [json.loads(m.data) for _, _, m in make_reader(stream).iter_messages(topics=["/log"])]
+    assert logs and all({"timestamp", "level", "message", "name", "file", "line"} <= set(entry) for entry in logs)
+    assert all(entry["level"] in (1, 2, 3, 4, 5) for entry in logs)  # foxglove.LogLevel: DEBUG .. FATAL
