@@ -2,7 +2,8 @@
  *
  * This is a line-by-line port of the readable reference implementation
  * (mjbench/sim/dispatcher.py NetworkDispatcher, mjbench/platform/sensors.py,
- * mjbench/control/agent_law.py, mjbench/control/projection.py, mjbench/sim/leader.py).
+ * mjbench/control/agent_law.py, mjbench/control/projection.py, mjbench/sim/leader.py,
+ * mjbench/adverse/faults.py FaultInjector; the fault tables: mjbench/fast/faults.py).
  * Every floating-point operation is done in the order numpy does it, so that the
  * trajectory matches the reference to round-off (bit for bit where the BLAS order below
  * is the one numpy's OpenBLAS uses on the machine). Compiled with -ffp-contract=off: no
