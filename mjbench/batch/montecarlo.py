@@ -249,17 +249,21 @@ class MonteCarlo:
         userdata = b.bind("userdata")
         time_s = b.bind("time")
         runs = []
-        for k, (s, p) in enumerate(zip(self.scenarios, self.params)):
-            tick = int(userdata[k, p.layout.tick])
-            count = 0 if tick < 0 else min(self.log_rows, tick // self.record_every + 1)
-            names = self.names[k]
-            series = series_from_log(self.logs[k, :count, : log_columns(len(names))], names)
+        for k, s in enumerate(self.scenarios):
+            _, series = self._logged(k, userdata)
+            count = series.time_s.size
             t0, t1 = s.analysis_window_s
             t1 = min(t1, float(series.time_s[-1]) if count else 0.0)
             metrics = compute_metrics(series, (t0, t1) if t1 > t0 else (0.0, t1)) if count else {}
             runs.append(BatchRunResult(s, series, metrics, status[k], float(time_s[k]), reasons[k]))
         return BatchResult(tuple(runs), wall, self.n_steps, self.nthread, cpu)
 
+    def _logged(self, k: int, userdata) -> tuple[int, TimeSeries]:
+        """Run k's last control tick and its log rows so far as a TimeSeries."""
+        tick = int(userdata[k, self.params[k].layout.tick])
+        count = 0 if tick < 0 else min(self.log_rows, tick // self.record_every + 1)
+        names = self.names[k]
+        return tick, series_from_log(self.logs[k, :count, : log_columns(len(names))], names)
 
     def run_monitored(self) -> tuple[BatchRunResult, ...]:
         """Step every run as :func:`~mjbench.sim.runner.run_scenario` would, monitor included.
@@ -321,14 +325,14 @@ class MonteCarlo:
                     if chunk != check_every:
                         continue
                     # one pass over all runs; per run only where its monitor could see something new
-                    warnings = b.warning[:, :, 1]
+                    rising = b.warning[:, :, 1] > seen
                     angles = np.abs(qpos[:, hinges]) > limits
                     saturated = np.abs(ctrl[:, actuators]) >= thresholds
                     finite = bool(np.isfinite(qpos).all() and np.isfinite(qvel).all() and np.isfinite(act).all())
                     if (finite and not ncon.any() and not tracking.any() and not angles.any()
-                            and not saturated.any() and not (warnings > seen).any()):
+                            and not saturated.any() and not rising.any()):
                         continue
-                    look = tracking | (ncon > 0) | angles.any(axis=1) | saturated.any(axis=1) | (warnings > seen).any(axis=1)
+                    look = tracking | (ncon > 0) | angles.any(axis=1) | saturated.any(axis=1) | rising.any(axis=1)
                     if not finite:
                         look |= ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1) & np.isfinite(act).all(axis=1))
                     for sim in np.nonzero(look & stepping)[0]:
@@ -349,9 +353,7 @@ class MonteCarlo:
         userdata = b.bind("userdata")
         results = []
         for k, (s, p) in enumerate(zip(self.scenarios, self.params)):
-            tick = int(userdata[k, p.layout.tick])
-            count = 0 if tick < 0 else min(self.log_rows, tick // self.record_every + 1)
-            series = series_from_log(self.logs[k, :count, : log_columns(len(self.names[k]))], self.names[k])
+            tick, series = self._logged(k, userdata)
             reached = float(sim_time[k])
             if failed[k]:
                 status = RunStatus("failed", reached, f"MuJoCo: {failed[k]}")

@@ -44,7 +44,6 @@ import weakref
 
 import numpy as np
 
-from mjbench.errors import MjbenchInputError
 from mjbench.fast.build import function_address, load_kernel
 from mjbench.fast.layout import InstanceStruct, NetworkParams, log_columns
 from mjbench.sim.dispatcher import AdaptationSchedule, TickRecord

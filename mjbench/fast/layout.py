@@ -28,7 +28,7 @@ import numpy as np
 
 from mjbench.fast.build import ABI
 from mjbench.control.agent_law import DistributedAdaptiveAgent, bias_and_state
-from mjbench.platform.sensors import DerivativeFilter, SecondOrderDerivativeFilter
+from mjbench.platform.sensors import CartSensors, SecondOrderDerivativeFilter, velocity_filter
 from mjbench.sim.leader import Leader
 
 _i, _d, _p, _ll = ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_longlong
@@ -186,9 +186,7 @@ class NetworkParams:
 
         from mjbench.fast.faults import fault_tables
 
-        channel_index = {}
-        for name, cart, first in zip(names, carts, chan0):
-            channel_index[name] = {"position": first, **({"angle": first + 1} if cart.has_pendulum else {})}
+        channel_index = CartSensors(carts, cfg, period).channel_index(names)  # where each encoder sits
         in_neighbours = [[index[j] for j in graph.in_neighbours(name)] for name in names]
         self.fault_tables = fault_tables(scenario, names, in_neighbours, channel_index, period, self.layout.size)
         self.layout = replace(self.layout, size=self.layout.size + self.fault_tables.state_size)
@@ -232,12 +230,13 @@ class NetworkParams:
         net.dof_adr = self._ints(dof_adr)
         net.resolution = self._doubles(resolution)
         net.ideal = int(cfg.ideal)
-        filt = DerivativeFilter(cfg.velocity_filter_cutoff_hz, period, nchan)
-        net.filt_a, net.filt_b = filt.a, filt.b
-        net.filt_order = int(cfg.velocity_filter_order)
-        if net.filt_order == 2:
-            second = SecondOrderDerivativeFilter(cfg.velocity_filter_cutoff_hz, cfg.velocity_filter_damping, period, nchan)
-            net.filt_b0, net.filt_a1, net.filt_a2 = second.b0, second.a1, second.a2
+        filt = velocity_filter(cfg, period, nchan)  # the reference's own coefficients
+        if isinstance(filt, SecondOrderDerivativeFilter):
+            net.filt_order = 2
+            net.filt_b0, net.filt_a1, net.filt_a2 = filt.b0, filt.a1, filt.a2
+        else:
+            net.filt_order = 1
+            net.filt_a, net.filt_b = filt.a, filt.b
         net.period = period
         net.voltage_limit = scenario.platform.motor.voltage_limit_v
         leader = Leader(scenario.leader, period)

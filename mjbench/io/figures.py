@@ -5,9 +5,9 @@ adaptation off | on) and one row per agent; positions in cm, angles in degrees, 
 Where the adaptive augmentation is on the axes are shaded green and the instant it was
 switched on is a dotted green line (the thesis shaded its manual activation interval).
 A fault's active window is shaded red (hatched) on the rows of the agent it acts on (the
-receiver, for a link fault; every agent in the one-row voltage panels of bare carts too),
-and the run monitor's events (pendulum past its limit, a contact, long saturation, a
-non-finite state, a MuJoCo warning) are red triangles at the top of the agent's panel.
+receiver, for a link fault), and the run monitor's events (pendulum past its limit, a
+contact, long saturation, a non-finite state, a MuJoCo warning) are red triangles at the
+top of the agent's panels (events of the whole plant on every panel).
 
 ==========================  =========================================================
 file                         content (thesis figure)
@@ -123,13 +123,13 @@ def _monitor_events(events) -> list[tuple[float, set[str]]]:
     return out
 
 
-def _mark(ax, series: TimeSeries, events, agent: str | None) -> None:
-    """Shade the faults acting on ``agent`` (None: on any agent) and mark its monitor events."""
+def _mark(ax, series: TimeSeries, events, agent: str) -> None:
+    """Shade the faults acting on ``agent`` and mark its (and the whole plant's) monitor events."""
     end = float(series.time_s[-1]) if series.time_s.size else 0.0
     for a, b, who, _ in fault_windows(events, end):
-        if agent is None or who == agent:
+        if who == agent:
             ax.axvspan(a, b, facecolor=FAULT_COLOR, alpha=0.07, hatch="///", edgecolor=FAULT_COLOR, lw=0, zorder=0)
-    times = [t for t, agents in _monitor_events(events) if agent is None or agent in agents or not agents]
+    times = [t for t, agents in _monitor_events(events) if agent in agents or not agents]
     if times:
         ax.plot(times, [0.97] * len(times), ls="none", marker="v", ms=4, color=FAULT_COLOR,
                 transform=ax.get_xaxis_transform(), clip_on=False, zorder=3)

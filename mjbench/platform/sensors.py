@@ -114,7 +114,7 @@ class SecondOrderDerivativeFilter:
 
 def velocity_filter(config, period_s: float, size: int):
     """The scenario's velocity filter (``SensorConfig``): first or second order."""
-    if getattr(config, "velocity_filter_order", 1) == 2:
+    if config.velocity_filter_order == 2:
         return SecondOrderDerivativeFilter(config.velocity_filter_cutoff_hz, config.velocity_filter_damping, period_s, size)
     return DerivativeFilter(config.velocity_filter_cutoff_hz, period_s, size)
 

@@ -89,7 +89,8 @@ def run_batched(group: list, on_result: Callable[[dict], None], *, nthread: int)
     started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
     start = time.perf_counter()
     try:
-        runs = MonteCarlo([task.scenario for task in group], nthread=nthread).run_monitored()
+        # batch_groups already ran every run's design checks
+        runs = MonteCarlo([task.scenario for task in group], nthread=nthread, check_design=False).run_monitored()
     except Exception:  # noqa: BLE001 - the batch refused the group (MonteCarlo's checks, MuJoCo): each run goes to a worker
         return list(group)
     wall = time.perf_counter() - start
