@@ -80,7 +80,7 @@ def _tick_once(dispatcher, data):
 
 def test_an_agent_uses_only_its_own_measurements_and_its_in_neighbours_messages():
     """Chain leader -> agent1 -> agent2 -> agent3: perturbing agent3's cart (not a neighbour
-    of agent1 or agent2) changes nothing of theirs; perturbing agent1's *reference model*
+    of agent1 or agent2) changes nothing of theirs; perturbing agent1's *message* (y_r1)
     reaches agent2 (its out-neighbour) after one tick but not agent3 (two hops away)."""
     def warmed_up():  # deterministic: every call gives the same dispatcher and plant state
         scenario, plant, dispatcher, data = _setup("leader: {command: {kind: constant, amplitude_m: 0.05}}")
@@ -103,7 +103,7 @@ def test_an_agent_uses_only_its_own_measurements_and_its_in_neighbours_messages(
     assert perturbed[2][4] != base[2][4]  # agent3's own voltage does change
 
     plant, d, data = warmed_up()
-    d.agents[0].xr = d.agents[0].xr + 0.01  # agent1's reference model (its message y_r1)
+    d.messages[0] = d.messages[0] + 0.01  # agent1's message y_r1, in flight to its out-neighbours
     changed = _tick_once(d, data)
     assert changed[1][0] != base[1][0]  # agent2's integrator z saw y_r1
     for a, b in zip(base[2], changed[2]):  # agent3 not yet
@@ -114,17 +114,17 @@ def test_leader_output_reaches_only_leader_connected_agents():
     scenario, plant, dispatcher, data = _setup()
     assert dispatcher.leader_gains == [1, 0, 0]
     calls = []
-    original = type(dispatcher.agents[1]).control
+    original = type(dispatcher.agents[1].agent).control
 
     def spy(self, x, neighbours, y0, weights, k_i, on):
         calls.append((y0, k_i))
         return original(self, x, neighbours, y0, weights, k_i, on)
 
-    type(dispatcher.agents[1]).control = spy
+    type(dispatcher.agents[1].agent).control = spy
     try:
         dispatcher.tick(data, 0.0)
     finally:
-        type(dispatcher.agents[1]).control = original
+        type(dispatcher.agents[1].agent).control = original
     assert calls == [(0.0, 1), (None, 0), (None, 0)]  # y0 = 0 at t = 0, only for agent1
 
 

@@ -248,9 +248,14 @@ def test_c_log_equals_the_python_recorder():
     with control_callback(dispatcher):
         mujoco.mj_step(plant.model, data, nstep=1000)
     ref, got = recorder.series(), dispatcher.log_series()
+    assert set(ref.fields) == {f"{n}/{f}" for n in ref.agents for f in ("W_hat", "W_hat_norm", "W_max", "z", "x_r", "z_r")}
+    for name in ref.agents:  # the declared field equals the kernel's weight-norm column
+        assert np.array_equal(ref.fields[f"{name}/W_hat_norm"], got.weight_norm[:, ref.agents.index(name)])
     for name in ref.__dataclass_fields__:
         a, b = getattr(ref, name), getattr(got, name)
-        if name == "agents":
+        if name in ("fields", "field_units"):
+            continue  # the C log keeps the standard columns only (the fields are checked above)
+        if name in ("agents", "law"):
             assert a == b
         else:
             assert np.array_equal(a, b, equal_nan=True), name

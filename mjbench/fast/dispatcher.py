@@ -148,6 +148,18 @@ class AgentStateView:
     def y_ref(self) -> float:
         return float(self._C @ self.xr)
 
+    @property
+    def fields(self):
+        from mjbench.laws.thesis import THESIS_FIELDS
+
+        return THESIS_FIELDS
+
+    def log(self) -> dict:
+        """The thesis law's declared fields (:class:`mjbench.laws.thesis.ThesisLaw`), from the state."""
+        W = self.W_hat[:, 0]
+        return {"W_hat": W, "W_hat_norm": float(np.linalg.norm(W)), "W_max": self.W_max, "z": self.z,
+                "x_r": self.xr, "z_r": self.zr}
+
 
 class FastNetworkDispatcher(_CallbackProto):
     """The compiled ``mjcb_control`` driving every agent (see the module docstring).
@@ -220,6 +232,7 @@ class FastNetworkDispatcher(_CallbackProto):
         self._hook = None
         self.hook_error: BaseException | None = None
         self.agents = [AgentStateView(self, k) for k in range(len(self.names))]
+        self.law_name = "thesis"
         self._bind(None)
 
     # --- where the state lives -----------------------------------------------------

@@ -139,6 +139,25 @@ AGENT_SCHEMA = _object(
     },
 )
 
+_BASE_AGENT_KEYS = ("timestamp", "time_s", "y_m", "y_ref_m", "e_m", "y_tilde_m", "theta_rad", "u_v", "u_commanded_v",
+                    "x_measured", "friction_n", "cable_n", "adaptation_on")
+
+
+def agent_schema(law_fields=None) -> dict:
+    """The ``/agents/NAME`` schema: the plant's and dispatcher's signals plus the law's declared
+    fields (:attr:`mjbench.laws.Law.fields`; the thesis law's by default, i.e. AGENT_SCHEMA)."""
+    if law_fields is None:
+        return AGENT_SCHEMA
+    properties = {key: AGENT_SCHEMA["properties"][key] for key in _BASE_AGENT_KEYS}
+    properties["y_ref_m"] = _nullable_number("the reference y_ri the law tracks (m); null if it reports none")
+    properties["y_tilde_m"] = _nullable_number("y~_i = y_i - y_ri (m); null if the law reports no reference")
+    for f in law_fields:
+        unit = f" ({f.unit})" if f.unit else ""
+        description = f"law field: {f.description}{unit}"
+        properties[f.name] = _array(_number(), description) if f.size != 1 else _nullable_number(description)
+    return _object("mjbench.AgentState", "One agent at a record instant (SI units: m, rad, V, N)", properties)
+
+
 LEADER_SCHEMA = _object(
     "mjbench.Leader",
     "The leader at a record instant",
@@ -413,6 +432,10 @@ class _SceneBuilder:
         return {"deletions": [], "entities": [entity]}
 
 
+def _is_thesis_layout(fields) -> bool:
+    return tuple(f.name for f in fields) == ("W_hat", "W_hat_norm", "W_max", "z", "x_r", "z_r")
+
+
 _LOG_LEVELS = {"run_end": 2, "adaptation_on": 2, "adaptation_off": 2}
 
 
@@ -479,6 +502,8 @@ class McapSink:
         writer = Writer(self._stream, chunk_size=CHUNK_SIZE_BYTES, compression=CompressionType.ZSTD)
         self._writer = writer
         writer.start(profile="", library=f"mjbench {__version__}")
+        laws = list(getattr(context, "laws", ()) or ())
+        self._law_fields = tuple(getattr(laws[0], "fields", ())) if laws else None
         yaml_text = scenario_yaml(scenario)
         layout = [
             {
@@ -510,13 +535,18 @@ class McapSink:
                 "duration_s": repr(scenario.duration),
                 "pendulum_limit_rad": repr(self.pendulum_limit_rad),
                 "design": json.dumps(context.design, default=str),
+                "law": str(getattr(context, "law", "thesis")),
+                "law_settings": json.dumps(getattr(context, "law_settings", {}), default=str),
+                "law_fields": json.dumps([{"name": f.name, "unit": f.unit, "description": f.description,
+                                           "size": f.size} for f in (self._law_fields or ())]),
             },
         )
         writer.add_attachment(0, 0, ATTACHMENT_MJCF, "application/xml", plant.to_xml().encode())
         writer.add_attachment(0, 0, ATTACHMENT_SCENARIO, "application/yaml", yaml_text.encode())
         self._channels = {}
+        schema = agent_schema(None if self._law_fields is None or _is_thesis_layout(self._law_fields) else self._law_fields)
         for name in names:
-            self._channels[agent_topic(name)] = self._channel(agent_topic(name), AGENT_SCHEMA)
+            self._channels[agent_topic(name)] = self._channel(agent_topic(name), schema)
         for topic, schema in (
             (TOPIC_LEADER, LEADER_SCHEMA),
             (TOPIC_STATE, STATE_SCHEMA),
@@ -604,34 +634,39 @@ class McapSink:
         norms = dispatcher.weight_norms()
         friction, cable = self._forces.evaluate(data)
         on = bool(latest.adaptation_on)
+        fields = self._law_fields
         for k, (name, agent) in enumerate(zip(self.names, dispatcher.agents)):
             hinge = self._hinges[k]
             yk, yr = float(y[k]), float(references[k])
-            self._write(
-                agent_topic(name),
-                t,
-                {
-                    "timestamp": ts,
-                    "time_s": t,
-                    "y_m": yk,
-                    "y_ref_m": yr,
-                    "e_m": yk - y0,
-                    "y_tilde_m": yk - yr,
-                    "theta_rad": float(qpos[hinge]) if hinge is not None else None,
-                    "u_v": float(voltages[k]),
-                    "u_commanded_v": float(commanded[k]) if commanded is not None else None,
-                    "W_hat": _floats(agent.W_hat),
-                    "W_hat_norm": float(norms[k]),
-                    "W_max": float(agent.W_max),
-                    "z": float(agent.z),
-                    "x_r": _floats(agent.xr),
-                    "z_r": float(agent.zr),
-                    "x_measured": _floats(latest.measurements[k]) if latest.measurements else [],
-                    "friction_n": float(friction[k]),
-                    "cable_n": float(cable[k]),
-                    "adaptation_on": on,
-                },
-            )
+            message = {
+                "timestamp": ts,
+                "time_s": t,
+                "y_m": yk,
+                "y_ref_m": yr,
+                "e_m": yk - y0,
+                "y_tilde_m": yk - yr,
+                "theta_rad": float(qpos[hinge]) if hinge is not None else None,
+                "u_v": float(voltages[k]),
+                "u_commanded_v": float(commanded[k]) if commanded is not None else None,
+            }
+            if fields is None:  # an agent object without declared fields: the thesis' states
+                message.update({"W_hat": _floats(agent.W_hat), "W_hat_norm": float(norms[k]), "W_max": float(agent.W_max),
+                                "z": float(agent.z), "x_r": _floats(agent.xr), "z_r": float(agent.zr)})
+            else:
+                values = agent.log()
+                for f in fields:
+                    value = values.get(f.name)
+                    if f.size == 1:
+                        message[f.name] = None if value is None else float(value)
+                    else:
+                        message[f.name] = [] if value is None else _floats(value)
+            message.update({
+                "x_measured": _floats(latest.measurements[k]) if latest.measurements else [],
+                "friction_n": float(friction[k]),
+                "cable_n": float(cable[k]),
+                "adaptation_on": on,
+            })
+            self._write(agent_topic(name), t, message)
         self._write(TOPIC_LEADER, t, {"timestamp": ts, "time_s": t, "y0_m": y0, "c_m": float(latest.command_m)})
         self._write(
             TOPIC_STATE,

@@ -215,7 +215,17 @@ def read_log(path) -> LoggedRun:
     def column(key: str) -> np.ndarray:
         if not count:
             return np.zeros((0, n))
+        if any(key not in agent_signals[name] for name in names):  # a law without this signal
+            return np.full((count, n), np.nan)
         return np.stack([agent_signals[name][key] for name in names], axis=1)
+
+    law_fields = json.loads(run.get("law_fields", "[]"))
+    fields, field_units = {}, {}
+    for name in names:
+        for f in law_fields:
+            if f["name"] in agent_signals[name]:
+                fields[f"{name}/{f['name']}"] = agent_signals[name][f["name"]]
+                field_units[f"{name}/{f['name']}"] = f["unit"]
 
     series = TimeSeries(
         time_s=time_s,
@@ -230,6 +240,9 @@ def read_log(path) -> LoggedRun:
         adaptation_on=np.array([bool(agent_signals[names[0]]["adaptation_on"][k]) for k in range(count)], dtype=bool)
         if count
         else np.zeros(0, dtype=bool),
+        fields=fields,
+        field_units=field_units,
+        law=run.get("law", "thesis"),
     )
 
     def state_array(key: str) -> np.ndarray:

@@ -7,7 +7,7 @@ y0' = -y0 + c(t) (eq. 2.25), Table 2.4 gains, the adaptation switched on by hand
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 from pydantic import Strict as PydanticStrict
@@ -80,9 +80,14 @@ class ControllerConfig(Strict):
     ``agents`` overrides per agent; ``lqr`` designs K1, K2 for carts without thesis gains.
     ``implementation``: ``reference`` (readable, per-agent numpy; the oracle), ``fast`` (the same
     law compiled to C, bit-identical on this machine; no faults), or ``auto`` (fast when the
-    scenario has no faults and a C compiler is there, else reference)."""
+    scenario has no faults and a C compiler is there, else reference).
+    ``law``: the control law by registered name (``mjbench laws`` lists them; default the
+    thesis' Table 2.1), with its ``law_settings``; the gains above are what every law's
+    context carries. A law the kernel does not compile runs in Python (``auto``)."""
 
     implementation: Literal["auto", "reference", "fast"] = "auto"
+    law: Annotated[str, Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")] = "thesis"
+    law_settings: dict[Annotated[str, Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")], Any] = Field(default={}, strict=False)
     gains: Literal["thesis", "lqr"] = "thesis"
     agents: dict[AgentName, AgentGains] = {}
     lqr_state_weight: tuple[PositiveFloat, ...] = Field(default=(), strict=False)

@@ -6,14 +6,18 @@ For each agent i over the window [t0, t1] (default: after the 10 s initialisatio
 * ``rms_reference_error_m``   RMS(y_i - y_ri) (y~_i of eq. 2.16, against its reference model)
 * ``rms_pendulum_angle_rad``  RMS(theta_i), or None for a bare cart
 * ``max_abs_voltage_v``       max |u_i|
-* ``max_weight_norm``         max ||What_i||_F
+* ``max_weight_norm``         max ||What_i||_F (None for a law without adaptive weights)
+
+y_ri is the reference the agent's law says it tracks (Table 2.1: its reference model's
+output; None when a law reports none).
 
 y_i is the cart's true displacement from its start (MuJoCo's state, not the encoder reading).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,6 +37,11 @@ class TimeSeries:
         voltage_v: (T, N) applied motor voltage u_i (V).
         weight_norm: (T, N) ||What_i|| (Frobenius).
         adaptation_on: (T,) whether the adaptive augmentation was active.
+        fields: the law's declared fields (:attr:`mjbench.laws.Law.fields`), keyed
+            ``"AGENT/FIELD"``: (T,) for a scalar, (T, k) for a vector. Empty when the run
+            was logged by the compiled kernel without sinks (sweeps, batches).
+        field_units: the unit of each field, same keys.
+        law: the law's registry name.
     """
 
     time_s: np.ndarray
@@ -45,24 +54,45 @@ class TimeSeries:
     voltage_v: np.ndarray
     weight_norm: np.ndarray
     adaptation_on: np.ndarray
+    fields: dict = field(default_factory=dict)
+    field_units: dict = field(default_factory=dict)
+    law: str = "thesis"
+
+    _ARRAYS = ("time_s", "output_m", "reference_output_m", "leader_output_m", "command_m", "angle_rad", "voltage_v",
+               "weight_norm", "adaptation_on")
 
     def save(self, path) -> None:
         """Write as a compressed ``.npz`` (arrays by field name)."""
         np.savez_compressed(
             path,
-            **{name: getattr(self, name) for name in self.__dataclass_fields__ if name != "agents"},
+            **{name: getattr(self, name) for name in self._ARRAYS},
+            **{f"field:{key}": values for key, values in self.fields.items()},
             agents=np.array(self.agents),
+            law=np.array(self.law),
+            field_units=np.array(json.dumps(self.field_units)),
         )
 
     @classmethod
     def load(cls, path) -> "TimeSeries":
         with np.load(path) as archive:
-            fields = {name: archive[name] for name in cls.__dataclass_fields__ if name != "agents"}
-            return cls(agents=tuple(str(a) for a in archive["agents"]), **fields)
+            arrays = {name: archive[name] for name in cls._ARRAYS}
+            fields = {key[len("field:"):]: archive[key] for key in archive.files if key.startswith("field:")}
+            units = json.loads(str(archive["field_units"])) if "field_units" in archive.files else {}
+            law = str(archive["law"]) if "law" in archive.files else "thesis"
+            return cls(agents=tuple(str(a) for a in archive["agents"]), fields=fields, field_units=units, law=law, **arrays)
 
 
 def _rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(values))))
+
+
+def _max_or_none(values: np.ndarray) -> float | None:
+    """max of the values; None when the law has no such signal (all NaN)."""
+    return None if np.isnan(values).all() else float(np.nanmax(values))
+
+
+def _rms_or_none(values: np.ndarray) -> float | None:
+    return None if np.isnan(values).all() else _rms(values)
 
 
 def compute_metrics(series: TimeSeries, window_s: tuple[float, float]) -> dict:
@@ -77,9 +107,9 @@ def compute_metrics(series: TimeSeries, window_s: tuple[float, float]) -> dict:
         angle = series.angle_rad[mask, column]
         agents[name] = {
             "rms_tracking_error_m": _rms(y - series.leader_output_m[mask]),
-            "rms_reference_error_m": _rms(y - series.reference_output_m[mask, column]),
+            "rms_reference_error_m": _rms_or_none(y - series.reference_output_m[mask, column]),
             "rms_pendulum_angle_rad": None if np.isnan(angle).all() else _rms(angle),
             "max_abs_voltage_v": float(np.max(np.abs(series.voltage_v[mask, column]))),
-            "max_weight_norm": float(np.max(series.weight_norm[mask, column])),
+            "max_weight_norm": _max_or_none(series.weight_norm[mask, column]),
         }
     return {"window_s": [float(t0), float(t1)], "agents": agents}

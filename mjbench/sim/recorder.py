@@ -33,6 +33,27 @@ class Recorder:
         self.voltage_v = np.zeros((size, n))
         self.weight_norm = np.zeros((size, n))
         self.adaptation_on = np.zeros(size, dtype=bool)
+        self.fields: dict[str, np.ndarray] | None = None  # the laws' declared fields, allocated at the first record
+        self.field_units: dict[str, str] = {}
+        self.law = "thesis"
+
+    def _allocate_fields(self, dispatcher) -> None:
+        from mjbench.laws.api import law_label
+
+        self.fields = {}
+        self._field_plan = []
+        size = self.time_s.size
+        laws = dispatcher.agents
+        if laws:
+            self.law = getattr(dispatcher, "law_name", "") or law_label(laws[0])
+        for name, law in zip(self.names, laws):
+            n = _n_states(law)
+            for f in getattr(law, "fields", ()):
+                width = f.resolved_size(n, len(self.names))
+                key = f"{name}/{f.name}"
+                self.fields[key] = np.full((size,) if width == 1 else (size, width), np.nan)
+                self.field_units[key] = f.unit
+                self._field_plan.append((law, f.name, key))
 
     def __call__(self, dispatcher) -> None:
         if dispatcher.last_tick % self.every or self.count >= self.time_s.size:
@@ -51,6 +72,16 @@ class Recorder:
         self.voltage_v[k] = latest.voltages_v
         self.weight_norm[k] = dispatcher.weight_norms()
         self.adaptation_on[k] = latest.adaptation_on
+        if self.fields is None:
+            self._allocate_fields(dispatcher)
+        if self._field_plan:
+            values = {}
+            for law, field_name, key in self._field_plan:
+                logged = values.get(id(law))
+                if logged is None:
+                    logged = values[id(law)] = law.log()
+                if field_name in logged:
+                    self.fields[key][k] = logged[field_name]
         self.count += 1
 
     def series(self) -> TimeSeries:
@@ -66,4 +97,14 @@ class Recorder:
             voltage_v=self.voltage_v[:k].copy(),
             weight_norm=self.weight_norm[:k].copy(),
             adaptation_on=self.adaptation_on[:k].copy(),
+            fields={key: values[:k].copy() for key, values in (self.fields or {}).items()},
+            field_units=dict(self.field_units),
+            law=self.law,
         )
+
+
+def _n_states(law) -> int:
+    """The agent's number of states: from the law's context, else the law itself."""
+    context = getattr(law, "context", None)
+    n = getattr(context, "n_states", None)
+    return int(n if n is not None else getattr(law, "n_states"))

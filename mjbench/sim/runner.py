@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import mujoco
 
 from mjbench.adverse.monitors import Event, RunMonitor
-from mjbench.control.from_scenario import communication_graph, design_report, make_agents
+from mjbench.control.from_scenario import communication_graph, design_report
 from mjbench.errors import MjbenchInputError
 from mjbench.platform.builder import build_plant
 from mjbench.scenario.schema import Scenario
@@ -49,6 +49,8 @@ class RunResult:
     events: tuple = ()
     ended: dict = field(default_factory=dict)
     implementation: str = "reference"
+    law: str = "thesis"
+    law_settings: dict = field(default_factory=dict)
 
 
 def with_adaptation(scenario: Scenario, mode: str) -> Scenario:
@@ -77,6 +79,9 @@ class RunContext:
     names: tuple[str, ...]
     design: dict
     record_every: int
+    laws: tuple = ()
+    law: str = "thesis"
+    law_settings: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -102,16 +107,26 @@ class RunInterrupted(RuntimeError):
 def make_dispatcher(scenario: Scenario, plant, graph, agents, schedule):
     """The controller implementation the scenario asks for (``controller.implementation``).
 
-    ``auto`` takes the compiled one when it builds (faults included), else the reference
-    (saying why once on stderr when the compiler is missing).
+    ``agents``: set-up laws by agent name (:func:`mjbench.laws.make_laws`), or bare
+    DistributedAdaptiveAgents (the thesis law). ``auto`` takes the compiled kernel when it
+    implements these laws exactly (:func:`mjbench.fast.laws.kernel_agents`) and builds,
+    else the Python dispatcher (saying why once on stderr when the compiler is missing).
+    ``fast`` refuses a law the kernel does not implement: nothing runs silently as another law.
     """
     choice = scenario.controller.implementation
     if choice == "reference":
         return NetworkDispatcher(scenario, plant, graph, agents, schedule)
+    from mjbench.fast.laws import kernel_agents
+
+    compiled, reason = kernel_agents(agents)
+    if compiled is None:
+        if choice == "fast":
+            raise MjbenchInputError(f"controller.implementation: fast: {reason}; use implementation: auto or reference")
+        return NetworkDispatcher(scenario, plant, graph, agents, schedule)
     try:
         from mjbench.fast.dispatcher import FastNetworkDispatcher
 
-        return FastNetworkDispatcher(scenario, plant, graph, agents, schedule)
+        return FastNetworkDispatcher(scenario, plant, graph, compiled, schedule)
     except ImportError as error:  # FastPathUnavailable is an ImportError
         if choice == "fast":
             raise MjbenchInputError(f"controller.implementation: fast is not available ({error})") from None
@@ -129,7 +144,7 @@ def _warn_once(message: str) -> None:
 
 
 def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tuple = (),
-                 progress_label: str | None = None, progress_line: int = 0) -> RunResult:
+                 progress_label: str | None = None, progress_line: int = 0, law=None) -> RunResult:
     """Simulate the scenario for ``duration`` seconds with the controllers at the MuJoCo step.
 
     ``progress`` shows a bar of simulated steps on stderr (default: when stderr is a
@@ -139,11 +154,20 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     ``sinks`` get ``start(RunContext)``, ``record(dispatcher, data)`` at every record instant
     (after the in-memory recorder) and ``finish(RunStatus)`` however the run ends, so a log
     written as the run goes is closed cleanly on Ctrl-C, a signal or an exception.
+
+    ``law``: the control law (a registered name, a :class:`mjbench.laws.Law` subclass or a
+    configured instance, deep-copied per agent); default the scenario's ``controller.law``.
     """
+    from mjbench.laws.build import make_laws
+
     design = check_design(scenario)
     plant = build_plant(scenario)
     graph = communication_graph(scenario)
-    agents = make_agents(scenario)
+    agents = make_laws(scenario, law)
+    first = next(iter(agents.values()))
+    from mjbench.laws.api import law_label
+
+    law_name, law_settings = law_label(first), first.settings()
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
     dispatcher = make_dispatcher(scenario, plant, graph, agents, schedule)
     data = plant.make_data()
@@ -151,7 +175,8 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     n_steps = int(round(scenario.duration / scenario.physics.timestep_s))
     n_ticks = n_steps // scenario.control_substeps
     record_every = max(1, int(round(scenario.outputs.record_period_s / scenario.control.period_s)))
-    context = RunContext(scenario, plant, dispatcher.names, design, record_every)
+    context = RunContext(scenario, plant, dispatcher.names, design, record_every, tuple(dispatcher.agents), law_name,
+                         law_settings)
     for sink in sinks:
         sink.start(context)
     if not sinks and hasattr(dispatcher, "attach_log"):
@@ -228,7 +253,8 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
         events.extend(Event(e.time_s, e.kind, e.target, e.fault) for e in dispatcher.faults.events)
     metrics, events = summarize_run(scenario, series, events, status, float(data.time))
     implementation = "reference" if isinstance(dispatcher, NetworkDispatcher) else "fast"
-    return RunResult(scenario, series, metrics, design, wall, steps_taken, events, metrics["ended"], implementation)
+    return RunResult(scenario, series, metrics, design, wall, steps_taken, events, metrics["ended"], implementation,
+                     law_name, law_settings)
 
 
 def summarize_run(scenario: Scenario, series: TimeSeries, events: list[Event], status: RunStatus,

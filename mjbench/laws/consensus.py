@@ -1,0 +1,67 @@
+"""The simplest distributed baseline: state feedback towards the neighbours' average output.
+
+Each agent broadcasts its measured output y_i = C x_i (m) and tracks the weighted average of
+what it receives (leader-follower consensus with integral action, e.g. Ren and Beard,
+*Distributed Consensus in Multi-vehicle Cooperative Control*, 2008, Ch. 3 with a tracking
+servo; the gains are the scenario's nominal K1, K2 of eq. 2.17):
+
+    r_i  = (sum_j a_ij y_j + k_i y0) / (d_i + k_i)          (the target, m)
+    u_i  = -K1 (x_i - C^T r_i) - K2 z_i                      (V)
+    z_i+ = z_i + T (y_i - r_i)                               (forward Euler, m s)
+
+No reference model, no adaptation. The y_j received at period k are the neighbours'
+measurements of period k - 1 (a message is delivered one period after it is sent).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mjbench.laws.api import AgentContext, Command, Inputs, Law, LogField
+
+
+def neighbour_average(messages, weights, leader, k_i: int) -> float:
+    """r_i = (sum_j a_ij m_j + k_i y0) / (d_i + k_i) (m)."""
+    total = float(np.sum(np.asarray(weights, dtype=float))) + k_i
+    acc = 0.0
+    for a, m in zip(weights, messages):
+        acc += float(a) * float(m)
+    if k_i:
+        acc += float(leader)
+    return acc / total
+
+
+class ConsensusLaw(Law):
+    """Leader-follower consensus with integral action (module docstring). No settings."""
+
+    name = "consensus"
+    summary = "consensus: u = -K1 (x - C' r) - K2 z towards the neighbours' average broadcast output r"
+    fields = (
+        LogField("z", "m s", "integrator of y_i - r_i"),
+        LogField("r_m", "m", "target r_i: weighted average of the received outputs (and y0)"),
+    )
+
+    def __init__(self):
+        self._settings = {}
+
+    def setup(self, context: AgentContext) -> None:
+        self.context = context
+        self.K1 = np.asarray(context.K1, dtype=float).reshape(-1)
+        self.K2 = float(np.asarray(context.K2).reshape(()))
+        self.C = np.asarray(context.C, dtype=float).reshape(-1)
+        self.feedforward = float(self.K1 @ self.C)  # K1 C^T
+        self.z = 0.0
+        self.r = 0.0
+
+    def step(self, inputs: Inputs) -> Command:
+        x = inputs.measurement
+        c = self.context
+        r = neighbour_average(inputs.neighbour_messages, c.in_weights, inputs.leader_message, c.leader_gain)
+        y = float(self.C @ x)
+        u = -float(self.K1 @ x) + self.feedforward * r - self.K2 * self.z
+        self.z = self.z + c.period_s * (y - r)
+        self.r = r
+        return Command(u, y, r)
+
+    def log(self) -> dict:
+        return {"z": self.z, "r_m": self.r}
