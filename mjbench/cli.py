@@ -28,6 +28,42 @@ def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_plugin_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--plugin",
+        dest="plugins",
+        action="append",
+        default=[],
+        metavar="FILE.py",
+        help="import a Python file that defines control laws (mjbench.laws.Law subclasses) and register them (repeatable)",
+    )
+
+
+def _load_plugins(args: argparse.Namespace) -> None:
+    if getattr(args, "plugins", None):
+        from mjbench.laws.registry import load_plugins
+
+        load_plugins(args.plugins)
+
+
+def command_laws(args: argparse.Namespace) -> int:
+    """List the registered control laws, one line each."""
+    from mjbench.laws.arms import BUILTIN_ARMS
+    from mjbench.laws.registry import available_laws, law_source
+
+    _load_plugins(args)
+    laws = available_laws()
+    width = max(len(n) for n in list(laws) + list(BUILTIN_ARMS))
+    for name, cls in laws.items():
+        where = law_source(name)
+        tag = "" if where == "built-in" else f"  [{where}]"
+        summary = cls.summary or ((cls.__doc__ or "").strip().splitlines() or [""])[0]
+        print(f"{name:<{width}}  {summary}{tag}")
+    print(f"{'adaptive_off':<{width}}  (compare arm) thesis with the adaptive part off")
+    print(f"{'adaptive_on':<{width}}  (compare arm) thesis with the adaptive part on as the scenario says")
+    return 0
+
+
 def command_model(args: argparse.Namespace) -> int:
     """Write the MJCF of the plant a scenario describes and print its summary."""
     from mjbench.platform.builder import build_plant
@@ -51,7 +87,12 @@ def command_model(args: argparse.Namespace) -> int:
 def _load(args: argparse.Namespace):
     from mjbench.scenario import load_scenario
 
-    return load_scenario(args.scenario, args.overrides)
+    _load_plugins(args)
+    scenario = load_scenario(args.scenario, args.overrides)
+    from mjbench.laws.registry import get_law
+
+    get_law(scenario.controller.law)  # an unknown law is refused before anything is written
+    return scenario
 
 
 def _prepare_out_dir(out: Path) -> Path:
@@ -138,8 +179,12 @@ def command_compare(args: argparse.Namespace) -> int:
 
     scenario = _load(args)
     out = _prepare_out_dir(Path(args.out or f"runs/{scenario.name}"))
-    print(f"running {scenario.name!r}: {scenario.duration:g} s, adaptation off and on ({args.jobs} processes) ...", flush=True)
-    results = compare_logged(scenario, out, jobs=args.jobs, progress=None)
+    from mjbench.sim.runner import comparison_arms
+
+    arms = comparison_arms(scenario, args.arms)  # bad arms are refused before anything is written
+    what = "adaptation off and on" if args.arms is None else ", ".join(arms)
+    print(f"running {scenario.name!r}: {scenario.duration:g} s, {what} ({args.jobs} processes) ...", flush=True)
+    results = compare_logged(scenario, out, jobs=args.jobs, progress=None, arms=args.arms)
     write_comparison(out, results)
     print(format_metrics_table({arm: r.metrics for arm, r in results.items()}))
     print(f"wrote {out}/comparison.json, {out}/figures/ (with rms_bars.png) and one folder per arm (run.mcap, figures/)")
@@ -242,12 +287,16 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="output folder (default runs/NAME)")
     run.add_argument("--video", action="store_true", help="also render DIR/clip.mp4 (10 s from just before the leader's first step)")
     _add_video_arguments(run)
+    _add_plugin_argument(run)
     run.set_defaults(handler=command_run)
 
-    comp = sub.add_parser("compare", help="run adaptation off and on; write comparison.json")
+    comp = sub.add_parser("compare", help="run adaptation off and on (or any laws: --arms); write comparison.json")
     _add_scenario_arguments(comp)
     comp.add_argument("--out", help="output folder (default runs/NAME)")
-    comp.add_argument("--jobs", type=int, default=2, help="processes to run the two arms in (default 2)")
+    comp.add_argument("--jobs", type=int, default=2, help="processes to run the arms in (default 2)")
+    comp.add_argument("--arms", help="comma-separated arms: law names with optional settings, NAME[:key=value...] "
+                      "(default adaptive_off,adaptive_on; 'mjbench laws' lists the laws)")
+    _add_plugin_argument(comp)
     comp.set_defaults(handler=command_compare)
 
     replay = sub.add_parser("replay", help="rebuild metrics and figures from a run log (run.mcap) alone")
@@ -262,6 +311,12 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", help="output .mp4 (default RUN_DIR/clip.mp4)")
     _add_video_arguments(render)
     render.set_defaults(handler=command_render)
+    laws = sub.add_parser("laws", help="list the registered control laws, one line each")
+    _add_plugin_argument(laws)
+    laws.set_defaults(handler=command_laws)
+    from mjbench.suite.cli import register_suite_command
+
+    register_suite_command(sub, _add_plugin_argument)
     from mjbench.network.cli import register_network_command
 
     register_network_command(sub)

@@ -151,6 +151,11 @@ class MonteCarlo:
         self.params: list[NetworkParams] = []
         self.agents = []
         for s, plant in zip(scenarios, run_plants):
+            if s.controller.law != "thesis" or s.controller.law_settings:
+                raise MjbenchInputError(
+                    f"scenario {s.name!r}: mujoco.batch Monte Carlo runs the thesis law only (controller.law: "
+                    f"{s.controller.law}); run other laws with run_scenario, compare or a sweep"
+                )
             graph = communication_graph(s)
             agents = make_agents(s)
             ordered = [agents[name] for name in graph.names]

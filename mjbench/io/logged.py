@@ -58,11 +58,12 @@ def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None 
         _running = False
 
 
-def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = None) -> dict:
-    """Both arms of :func:`mjbench.sim.runner.compare`, each logging to OUT/ARM/run.mcap."""
+def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = None, arms=None) -> dict:
+    """The arms of :func:`mjbench.sim.runner.compare` (default: adaptation off and on), each
+    logging to OUT/ARM/run.mcap."""
     from mjbench.sim.runner import RunInterrupted, RunStatus, check_design, comparison_arms
 
-    arms = comparison_arms(scenario)
+    arms = comparison_arms(scenario, arms)
     for arm in arms.values():
         check_design(arm)  # refuse before starting any process
     out = Path(out_dir)

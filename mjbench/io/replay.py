@@ -116,7 +116,11 @@ class LoggedRun:
         return (t0, t1) if t1 > t0 else (0.0, t1)
 
     def metrics(self) -> dict:
-        return compute_metrics(self.series, self.analysis_window())
+        try:
+            limit = self.scenario().platform.motor.voltage_limit_v
+        except Exception:  # a log from another mjbench version
+            limit = 10.0
+        return compute_metrics(self.series, self.analysis_window(), limit)
 
     def ended(self) -> str:
         """How the run ended, in words."""

@@ -7,6 +7,8 @@ For each agent i over the window [t0, t1] (default: after the 10 s initialisatio
 * ``rms_pendulum_angle_rad``  RMS(theta_i), or None for a bare cart
 * ``max_abs_voltage_v``       max |u_i|
 * ``max_weight_norm``         max ||What_i||_F (None for a law without adaptive weights)
+* ``control_energy_v2_s``     int u_i^2 dt (V^2 s), each recorded voltage held one record period
+* ``saturated_fraction``      fraction of recorded samples with |u_i| at the DAC limit
 
 y_ri is the reference the agent's law says it tracks (Table 2.1: its reference model's
 output; None when a law reports none).
@@ -91,12 +93,27 @@ def _max_or_none(values: np.ndarray) -> float | None:
     return None if np.isnan(values).all() else float(np.nanmax(values))
 
 
+def _energy(time_s: np.ndarray, voltage_v: np.ndarray) -> float:
+    """int u^2 dt over the window (V^2 s): each recorded voltage held for one record period."""
+    if time_s.size < 2:
+        return 0.0
+    period = float(time_s[1] - time_s[0])
+    return float(np.sum(np.square(voltage_v)) * period)
+
+
+def _saturated(voltage_v: np.ndarray, limit_v: float) -> float:
+    """Fraction of the recorded samples at the DAC limit (|u| >= limit - 1e-9 V)."""
+    return float(np.mean(np.abs(voltage_v) >= limit_v - 1e-9))
+
+
 def _rms_or_none(values: np.ndarray) -> float | None:
     return None if np.isnan(values).all() else _rms(values)
 
 
-def compute_metrics(series: TimeSeries, window_s: tuple[float, float]) -> dict:
-    """The metrics object ``{"window_s": [t0, t1], "agents": {name: {...}}}``."""
+def compute_metrics(series: TimeSeries, window_s: tuple[float, float], voltage_limit_v: float = 10.0) -> dict:
+    """The metrics object ``{"window_s": [t0, t1], "agents": {name: {...}}}``.
+
+    ``voltage_limit_v``: the DAC limit (V) for ``saturated_fraction``."""
     t0, t1 = window_s
     mask = (series.time_s >= t0 - 1e-9) & (series.time_s <= t1 + 1e-9)
     if not mask.any():
@@ -111,5 +128,7 @@ def compute_metrics(series: TimeSeries, window_s: tuple[float, float]) -> dict:
             "rms_pendulum_angle_rad": None if np.isnan(angle).all() else _rms(angle),
             "max_abs_voltage_v": float(np.max(np.abs(series.voltage_v[mask, column]))),
             "max_weight_norm": _max_or_none(series.weight_norm[mask, column]),
+            "control_energy_v2_s": _energy(series.time_s[mask], series.voltage_v[mask, column]),
+            "saturated_fraction": _saturated(series.voltage_v[mask, column], voltage_limit_v),
         }
     return {"window_s": [float(t0), float(t1)], "agents": agents}

@@ -38,6 +38,8 @@ def write_run(out: Path, result, *, figures: bool = True) -> list[Path]:
         "adaptation": result.scenario.adaptation.model_dump(mode="json"),
         "steps": result.steps,
         "controller_implementation": result.implementation,
+        "law": getattr(result, "law", "thesis"),
+        "law_settings": getattr(result, "law_settings", {}),
         "wall_time_s": result.wall_time_s,
         "mujoco_version": mujoco.__version__,
         "mjbench_version": __version__,
@@ -97,7 +99,8 @@ def format_metrics_table(metrics_by_arm: dict) -> str:
     arms = list(metrics_by_arm)
     first = metrics_by_arm[arms[0]]
     t0, t1 = first["window_s"]
-    header = f"{'agent':<8} {'arm':<13}" + "".join(f"{title:>17}" for _, title, _ in METRIC_COLUMNS)
+    width = max([13] + [len(a) + 1 for a in arms] + [len(f"{a}/{arms[0]}") + 1 for a in arms[1:]] if len(arms) > 2 else [13])
+    header = f"{'agent':<8} {'arm':<{width}}" + "".join(f"{title:>17}" for _, title, _ in METRIC_COLUMNS)
     lines = [f"metrics over t = {t0:g} .. {t1:g} s", header, "-" * len(header)]
     for agent in first["agents"]:
         for arm in arms:
@@ -105,14 +108,16 @@ def format_metrics_table(metrics_by_arm: dict) -> str:
             cells = "".join(
                 f"{'-':>17}" if values[key] is None else f"{values[key] * scale:>17.4f}" for key, _, scale in METRIC_COLUMNS
             )
-            lines.append(f"{agent:<8} {arm:<13}{cells}")
-        if len(arms) == 2:
-            off, on = (metrics_by_arm[a]["agents"][agent] for a in arms)
+            lines.append(f"{agent:<8} {arm:<{width}}{cells}")
+        off = metrics_by_arm[arms[0]]["agents"][agent]
+        for arm in arms[1:]:  # each arm's RMS relative to the first arm's
+            on = metrics_by_arm[arm]["agents"][agent]
             cells = ""
             for key, _, _ in METRIC_COLUMNS[:3]:
                 ratio = on[key] / off[key] if off[key] not in (None, 0.0) and on[key] is not None else None
                 cells += f"{'-':>17}" if ratio is None else f"{ratio:>17.3f}"
-            lines.append(f"{agent:<8} {'on/off':<13}{cells}")
+            label = "on/off" if len(arms) == 2 else f"{arm}/{arms[0]}"
+            lines.append(f"{agent:<8} {label:<{width}}{cells}")
     return "\n".join(lines)
 
 

@@ -265,14 +265,15 @@ def summarize_run(scenario: Scenario, series: TimeSeries, events: list[Event], s
     complete is measured over what was simulated. Shared by the runner and the batched path
     (:meth:`mjbench.batch.MonteCarlo.run_monitored`), so both give the same object."""
     events = list(events)
-    if scenario.adaptation.mode == "switch" and scenario.adaptation.switch_time_s < reached_s:
+    adapts = series.adaptation_on.any() if len(series.adaptation_on) else True  # not for a law without adaptation
+    if scenario.adaptation.mode == "switch" and scenario.adaptation.switch_time_s < reached_s and adapts:
         events.append(Event(scenario.adaptation.switch_time_s, "adaptation_on", "", "adaptive augmentation switched on"))
     events.sort(key=lambda e: e.time_s)
     t0, t1 = scenario.analysis_window_s
     if status.state != "completed":  # metrics over what was simulated
         t1 = min(t1, float(series.time_s[-1]) if len(series.time_s) else 0.0)
     window = (t0, t1) if t1 > t0 else (0.0, t1)
-    metrics = compute_metrics(series, window)
+    metrics = compute_metrics(series, window, scenario.platform.motor.voltage_limit_v)
     metrics["events"] = [e.to_dict() for e in events]
     metrics["ended"] = {"state": status.state, "time_s": status.time_s, "reason": status.reason}
     return metrics, tuple(events)
@@ -321,10 +322,15 @@ def _progress_bar(total: int, name: str, progress: bool | None, line: int = 0):
                 position=line, mininterval=0.5)
 
 
-def comparison_arms(scenario: Scenario) -> dict[str, Scenario]:
-    """The two arms of :func:`compare`: adaptation off, and on as the scenario says (or from t = 0)."""
-    on_mode = scenario.adaptation.mode if scenario.adaptation.mode in ("on", "switch") else "on"
-    return {"adaptive_off": with_adaptation(scenario, "off"), "adaptive_on": with_adaptation(scenario, on_mode)}
+def comparison_arms(scenario: Scenario, arms=None) -> dict[str, Scenario]:
+    """The arms of :func:`compare` by label (:mod:`mjbench.laws.arms`): default the thesis law
+    with adaptation off, and on as the scenario says (or from t = 0). ``arms``: a list of
+    :class:`~mjbench.laws.arms.Arm` or an ``--arms`` string."""
+    from mjbench.laws.arms import arm_scenarios, parse_arms
+
+    if arms is None or isinstance(arms, str):
+        arms = parse_arms(arms)
+    return arm_scenarios(scenario, list(arms))
 
 
 def _run_in_worker(scenario: Scenario, progress: bool, label: str, line: int) -> RunResult:
@@ -344,6 +350,6 @@ def run_many(scenarios: dict[str, Scenario], *, jobs: int = 2, progress: bool | 
         return {name: future.result() for name, future in futures.items()}
 
 
-def compare(scenario: Scenario, *, jobs: int = 2, progress: bool | None = None) -> dict[str, RunResult]:
-    """Run both arms (adaptation off, on) and return their results by arm name."""
-    return run_many(comparison_arms(scenario), jobs=jobs, progress=progress)
+def compare(scenario: Scenario, *, jobs: int = 2, progress: bool | None = None, arms=None) -> dict[str, RunResult]:
+    """Run the arms (default: adaptation off, on) and return their results by arm label."""
+    return run_many(comparison_arms(scenario, arms), jobs=jobs, progress=progress)

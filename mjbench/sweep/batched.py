@@ -48,8 +48,8 @@ def batch_groups(tasks: list, *, rows: int = 8) -> tuple[list[list], list]:
     sizes_of: dict[str, tuple] = {}
     for task in tasks:
         s = task.scenario
-        if s.controller.implementation == "reference":
-            rest.append(task)
+        if s.controller.implementation == "reference" or s.controller.law != "thesis" or s.controller.law_settings:
+            rest.append(task)  # the batch builds the thesis law only; other laws run in the processes
             continue
         try:
             check_design(s)

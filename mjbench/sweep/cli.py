@@ -37,6 +37,9 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--retry-failed", action="store_true",
                         help="also rerun runs recorded as failed (an exception); lost runs always rerun")
     parser.add_argument("--quiet", action="store_true", help="no line per finished run (the progress bar stays on a terminal)")
+    parser.add_argument("--plugin", dest="plugins", action="append", default=[], metavar="FILE.py",
+                        help="import a Python file that defines control laws and register them (repeatable); "
+                             "local worker processes load it too (Ray nodes need it installed as a package)")
 
 
 def register_sweep_command(subparsers) -> argparse.ArgumentParser:
@@ -60,6 +63,10 @@ def command_sweep(args: argparse.Namespace) -> int:
     from mjbench.sweep.plan import load_plan
 
     check_executor(args.executor, address=args.address, jobs=args.jobs)
+    if args.plugins:
+        from mjbench.laws.registry import load_plugins
+
+        load_plugins(args.plugins)
     if args.limit is not None and args.limit < 1:
         raise MjbenchInputError(f"--limit {args.limit}: give a number of runs >= 1")
     plan = load_plan(args.sweep)

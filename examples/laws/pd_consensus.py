@@ -1,0 +1,58 @@
+"""A decentralized PD law with neighbour consensus, written only against mjbench's public law API.
+
+Each agent broadcasts its measured cart position y_i and steers towards the weighted average
+r_i of what it hears (its in-neighbours' last broadcasts and, if it hears the leader, y0):
+
+    r_i = (sum_j a_ij y_j + k_i y0) / (d_i + k_i)
+    u_i = -K1 (x_i - C^T r_i) - ki * z_i,     z_i' = y_i - r_i    (an optional integral term)
+
+K1 is the scenario's nominal state gain (Table 2.4 for the thesis carts: it keeps the pendulums
+up), so the "PD" is the position and velocity part of that state feedback; ``integral_gain``
+(V per m s, default 0: a pure PD) adds an integrator on the consensus error.
+
+Run it:
+
+    mjbench run scenarios/paper.yaml --plugin examples/laws/pd_consensus.py --set controller.law=pd_consensus
+    mjbench compare scenarios/paper.yaml --plugin examples/laws/pd_consensus.py \\
+        --arms adaptive_off,adaptive_on,pd_consensus,pd_consensus:integral_gain=-20
+"""
+
+import math
+
+from mjbench.laws import Command, Law, LogField
+
+
+class PDConsensus(Law):
+    name = "pd_consensus"
+    summary = "example: decentralized PD towards the neighbours' average position (examples/laws/pd_consensus.py)"
+    fields = (LogField("r_m", "m", "consensus target r_i"), LogField("z", "m s", "integral of y_i - r_i"))
+
+    def __init__(self, integral_gain: float = 0.0):
+        if not math.isfinite(integral_gain):
+            raise ValueError("integral_gain must be a finite number (V per m s)")
+        self.integral_gain = float(integral_gain)
+
+    def setup(self, context):
+        self.context = context
+        self.k = [float(v) for v in context.K1[0]]      # V per state unit
+        self.c = [float(v) for v in context.C[0]]       # picks the cart position
+        self.weights = list(context.in_weights)
+        self.total = sum(self.weights) + context.leader_gain
+        self.dt = context.period_s
+        self.r = 0.0
+        self.z = 0.0
+
+    def step(self, inputs):
+        acc = sum(a * m for a, m in zip(self.weights, inputs.neighbour_messages))
+        if inputs.leader_message is not None:
+            acc += inputs.leader_message
+        r = acc / self.total
+        x = inputs.measurement
+        y = sum(c * v for c, v in zip(self.c, x))
+        u = -sum(k * (v - c * r) for k, c, v in zip(self.k, self.c, x)) - self.integral_gain * self.z
+        self.z += self.dt * (y - r)
+        self.r = r
+        return Command(u, y, r)
+
+    def log(self):
+        return {"r_m": self.r, "z": self.z}

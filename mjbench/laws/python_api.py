@@ -1,0 +1,66 @@
+"""Run scenarios from scripts and notebooks, with a law given by name, class or instance.
+
+``run`` gives the same :class:`~mjbench.sim.runner.RunResult` and, with ``out``, the same run
+folder as ``mjbench run`` (run.mcap, metrics.json, timeseries.npz, design.json, scenario.yaml,
+run.json, figures/). ``compare`` gives the arms of ``mjbench compare``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def _scenario(scenario, overrides):
+    from mjbench.scenario import load_scenario
+    from mjbench.scenario.schema import Scenario
+
+    if isinstance(scenario, Scenario):
+        if overrides:
+            raise ValueError("overrides apply to a scenario file; pass the path, or change the Scenario with model_copy")
+        return scenario
+    return load_scenario(Path(scenario), list(overrides))
+
+
+def run(scenario, *, law=None, out=None, overrides=(), figures: bool = True, progress: bool | None = False):
+    """Run one scenario (a Scenario or a YAML path, with ``--set`` style ``overrides``).
+
+    Args:
+        law: a registered law name, a :class:`~mjbench.laws.api.Law` subclass (built with no
+            settings), or a configured instance (deep-copied for every agent, so it is never
+            changed and nothing leaks between runs); default the scenario's ``controller.law``.
+        out: a folder to write the run folder the CLI writes (with the MCAP log); None: no files.
+        figures: also write the figures (with ``out``).
+
+    Returns:
+        the RunResult (``metrics``, ``series`` with the law's fields, ``events``, ...).
+    """
+    from mjbench.sim.runner import run_scenario
+
+    scenario = _scenario(scenario, overrides)
+    if out is None:
+        return run_scenario(scenario, law=law, progress=progress)
+    from mjbench.io.logged import LOG_NAME
+    from mjbench.io.mcap_log import McapSink
+    from mjbench.sim.report import write_run
+
+    out = Path(out)
+    result = run_scenario(scenario, law=law, progress=progress, sinks=(McapSink(out / LOG_NAME),))
+    write_run(out, result, figures=figures)
+    return result
+
+
+def compare(scenario, *, arms=None, out=None, overrides=(), jobs: int = 2, figures: bool = True):
+    """The arms of ``mjbench compare`` (an ``--arms`` string or a list of
+    :class:`~mjbench.laws.arms.Arm`; default adaptive_off, adaptive_on) -> {label: RunResult};
+    with ``out`` also comparison.json and the folders and figures of the CLI."""
+    scenario = _scenario(scenario, overrides)
+    if out is None:
+        from mjbench.sim.runner import compare as compare_runs
+
+        return compare_runs(scenario, jobs=jobs, progress=False, arms=arms)
+    from mjbench.io.logged import compare_logged
+    from mjbench.sim.report import write_comparison
+
+    results = compare_logged(scenario, Path(out), jobs=jobs, progress=False, arms=arms)
+    write_comparison(Path(out), results, figures=figures)
+    return results

@@ -1,0 +1,56 @@
+"""``mjbench suite SUITE.yaml``: every law of a suite over every scenario, with seeds; a leaderboard."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from mjbench.errors import MjbenchInputError
+
+
+def register_suite_command(subparsers, add_plugin_argument) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "suite",
+        help="run every law of a suite over every scenario with seeds; write leaderboard.json/.csv/.md/.png",
+        description="Expand a suite file (scenarios x laws x seeds), run the runs not yet recorded in DIR "
+        "(local worker processes or Ray; DIR/runs.jsonl, resumable), then write DIR/leaderboard.json, "
+        "leaderboard.csv, leaderboard.md and leaderboard.png (docs/laws.md).",
+    )
+    parser.add_argument("suite", help="suite YAML file (see scenarios/suites/)")
+    parser.add_argument("--executor", default="local", choices=("local", "ray"))
+    parser.add_argument("--address", help="Ray cluster address; default: a local Ray")
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes or local Ray CPUs (default 2)")
+    parser.add_argument("--out", help="results folder (default runs/suites/NAME); rerunning resumes it")
+    parser.add_argument("--dry-run", action="store_true", help="print the runs and write nothing")
+    add_plugin_argument(parser)
+    parser.set_defaults(handler=command_suite)
+    return parser
+
+
+def command_suite(args: argparse.Namespace) -> int:
+    from mjbench.sweep.executors import check_executor
+    from mjbench.suite.plan import load_suite_plan
+
+    check_executor(args.executor, address=args.address, jobs=args.jobs)
+    if args.plugins:
+        from mjbench.laws.registry import load_plugins
+
+        load_plugins(args.plugins)
+    plan = load_suite_plan(args.suite)
+    out = Path(args.out or f"runs/suites/{plan.name}")
+    if out.exists() and not out.is_dir():
+        raise MjbenchInputError(f"--out {out}: exists and is not a folder; give a folder for the results")
+    scenarios = len(plan.suite.scenarios)
+    print(f"suite {plan.name}: {len(plan.runs)} runs ({scenarios} scenarios x {len(plan.arms)} laws, "
+          f"seeds {plan.suite.seeds} where they matter)")
+    if args.dry_run:
+        for run in plan.runs:
+            print(f"  {run.run_id}")
+        return 0
+    from mjbench.suite.leaderboard import build_leaderboard, leaderboard_markdown
+    from mjbench.suite.run import run_suite
+
+    records = run_suite(plan, out, executor=args.executor, jobs=args.jobs, address=args.address)
+    print(leaderboard_markdown(build_leaderboard(plan, records)))
+    print(f"wrote {out}/leaderboard.json, leaderboard.csv, leaderboard.md, leaderboard.png and runs.jsonl")
+    return 0

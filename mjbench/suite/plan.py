@@ -1,0 +1,121 @@
+"""Expand a suite into runs: scenario x law (arm) x seed, each a scenario with a stable id."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pydantic
+import yaml
+
+from mjbench.errors import MjbenchInputError
+from mjbench.laws.arms import Arm, arm_scenario, parse_arm
+from mjbench.suite.schema import Suite
+
+RANDOM_FAULTS = ("sensor_noise", "sensor_dropout", "link_loss")
+
+
+@dataclass(frozen=True)
+class SuiteRun:
+    """One run of the suite."""
+
+    run_id: str
+    scenario_name: str
+    arm: str
+    law: str
+    seed: int
+    scenario: object
+
+    def describe(self) -> dict:
+        return {"scenario_name": self.scenario_name, "arm": self.arm, "law": self.law, "seed": self.seed}
+
+
+@dataclass(frozen=True)
+class SuitePlan:
+    """The suite, its arms, and its runs in order."""
+
+    suite: Suite
+    path: Path
+    arms: tuple[Arm, ...]
+    runs: tuple[SuiteRun, ...]
+    seeded: dict  # scenario name -> whether its seeds differ (False: one run stands for every seed)
+
+    @property
+    def name(self) -> str:
+        return self.suite.name
+
+
+def read_suite(path: str | Path) -> Suite:
+    """The validated suite file; a clear MjbenchInputError otherwise."""
+    from mjbench.scenario.problems import located, problem_message
+    from mjbench.scenario.yaml_io import parse_yaml_mapping, read_yaml_file
+
+    path = Path(path)
+    text = read_yaml_file(path, what="suite", where="scenarios/suites/")
+    document = parse_yaml_mapping(text, source=str(path), what="suite", keys="name, scenarios, laws, seeds, ...")
+    try:
+        return Suite.model_validate(document)
+    except pydantic.ValidationError as error:
+        allowed = lambda: sorted(Suite.model_fields)  # noqa: E731
+        messages = list(dict.fromkeys(located(tuple(str(p) for p in item["loc"]), problem_message(item, allowed))
+                                      for item in error.errors(include_url=False)))
+        more = f" (and {len(messages) - 1} more problems)" if len(messages) > 1 else ""
+        raise MjbenchInputError(f"{path}: {messages[0]}{more}".replace("\n", " ")) from None
+
+
+def load_suite_plan(path: str | Path) -> SuitePlan:
+    """Read the suite and expand it (every scenario and law checked before anything runs)."""
+    from mjbench.scenario import load_scenario
+
+    path = Path(path)
+    suite = read_suite(path)
+    arms = tuple(parse_arm(spec) for spec in suite.laws)
+    labels = [a.label for a in arms]
+    if len(set(labels)) != len(labels):
+        raise MjbenchInputError(f"{path}: laws: an arm appears twice ({labels})")
+    if suite.baseline not in labels:
+        raise MjbenchInputError(f"{path}: baseline {suite.baseline!r} is not one of the laws ({', '.join(labels)})")
+    runs, seeded = [], {}
+    for entry in suite.scenarios:
+        scenario_path = (path.parent / entry.scenario).resolve()
+        overrides = [f"{key}={yaml.safe_dump(value, default_flow_style=True).strip()}" if not isinstance(value, str)
+                     else f"{key}={value}" for key, value in entry.set.items()]
+        overrides = [o[:-4] if o.endswith("\n...") else o for o in overrides]
+        if suite.duration is not None:
+            overrides.append(f"duration={suite.duration!r}")
+        try:
+            base = load_scenario(scenario_path, overrides)
+        except MjbenchInputError as error:
+            raise MjbenchInputError(f"{path}: scenario {entry.name!r}: {error}") from None
+        random_faults = any(f.kind in RANDOM_FAULTS for f in base.faults)
+        jitter = suite.initial_angle_jitter_rad
+        seeded[entry.name] = bool(random_faults or jitter > 0.0)
+        seeds = suite.seeds if seeded[entry.name] else suite.seeds[:1]
+        for seed in seeds:
+            seeded_scenario = with_seed(base, seed, jitter)
+            for arm in arms:
+                scenario = arm_scenario(seeded_scenario, arm)
+                scenario = scenario.model_copy(update={"name": _name(entry.name, arm.label)})
+                runs.append(SuiteRun(f"{entry.name}__{arm.label}__s{seed}", entry.name, arm.label, arm.law, seed, scenario))
+    return SuitePlan(suite, path, arms, tuple(runs), seeded)
+
+
+def with_seed(scenario, seed: int, jitter_rad: float):
+    """The scenario with ``seed``; with ``jitter_rad`` > 0 each pendulum cart starts at an angle
+    drawn uniformly in +/- jitter_rad (numpy default_rng(seed), carts in order)."""
+    update = {"seed": int(seed)}
+    if jitter_rad > 0.0:
+        rng = np.random.default_rng(int(seed))
+        carts = []
+        for cart in scenario.platform.carts:
+            draw = float(rng.uniform(-jitter_rad, jitter_rad))
+            if cart.pendulum != "none":
+                cart = cart.model_copy(update={"initial_angle_rad": cart.initial_angle_rad + draw})
+            carts.append(cart)
+        update["platform"] = scenario.platform.model_copy(update={"carts": tuple(carts)})
+    return scenario.model_copy(update=update)
+
+
+def _name(scenario_name: str, label: str) -> str:
+    return f"{scenario_name}-{label}"[:64]
