@@ -17,7 +17,10 @@ file                         content (thesis figure)
                              (Figs. 2.5, 2.6, 2.7 for agents 1, 2, 3)
 ``angles.png``               pendulum angles theta_i (Fig. 2.8)
 ``voltages.png``             motor voltages u_i with the +/-10 V limit (Fig. 2.9)
-``weight_norms.png``         ||What_i|| with the W_max line (Fig. 2.10)
+``weight_norms.png``         ||What_i|| with the W_max line (Fig. 2.10); only for laws with
+                             adaptive weights
+``law_fields.png``           every scalar field a law other than the thesis' declares
+                             (:attr:`mjbench.laws.Law.fields`), one row per agent and field
 ``rms_bars.png``             (comparison only) RMS values per agent, off vs on
 ==========================  =========================================================
 """
@@ -353,8 +356,47 @@ def write_figures(
     if angles is not None:
         files.append(angles)
     files.append(voltages_figure(plt, arms, out / "voltages.png", title, voltage_limit_v, events))
-    files.append(weight_norms_figure(plt, arms, out / "weight_norms.png", title, w_max, events))
+    if any(not np.isnan(series.weight_norm).all() for series in arms.values()):
+        files.append(weight_norms_figure(plt, arms, out / "weight_norms.png", title, w_max, events))
+    fields = law_fields_figure(plt, arms, out / "law_fields.png", title, events)
+    if fields is not None:
+        files.append(fields)
     return files
+
+
+MAX_FIELD_ROWS = 12
+
+
+def law_fields_figure(plt, arms: dict, path: Path, title: str, events: dict | None = None) -> Path | None:
+    """The scalar fields declared by laws other than the thesis' (one row per agent and field,
+    one column per arm), or None when there are none."""
+    rows = []
+    for series in arms.values():
+        if series.law == "thesis":
+            continue
+        for key, values in series.fields.items():
+            if values.ndim == 1 and key not in rows and np.isfinite(values).any():
+                rows.append(key)
+    rows = rows[:MAX_FIELD_ROWS]
+    if not rows:
+        return None
+    figure, axes = _grid(plt, len(rows), len(arms), f"{title}: the law's logged fields")
+    events = events or {}
+    for column, (arm, series) in enumerate(arms.items()):
+        step = max(1, series.time_s.size // 4000)
+        for row, key in enumerate(rows):
+            ax = axes[row, column]
+            agent, name = key.split("/", 1)
+            _shade(ax, series)
+            _mark(ax, series, events.get(arm), agent)
+            values = series.fields.get(key)
+            if values is not None:
+                k = series.agents.index(agent) if agent in series.agents else 0
+                ax.plot(series.time_s[::step], values[::step], color=AGENT_COLORS[k % len(AGENT_COLORS)], lw=0.9)
+            if column == 0:
+                unit = series.field_units.get(key, "")
+                ax.set_ylabel(f"{agent}\n{name}" + (f" [{unit}]" if unit else ""), fontsize=8)
+    return _finish(plt, figure, axes, arms, [], path, events)
 
 
 RMS_PANELS = (

@@ -69,7 +69,7 @@ def parse_arms(text: str | None) -> list[Arm]:
 def _label(name: str, settings: dict) -> str:
     if not settings:
         return name
-    parts = [name] + [f"{k}-{v}" for k, v in settings.items()]
+    parts = [name] + [f"{k}{v}" for k, v in settings.items()]
     return re.sub(r"[^A-Za-z0-9_.-]", "", "_".join(parts))[:100]
 
 

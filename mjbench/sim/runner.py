@@ -15,6 +15,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import mujoco
+import numpy as np
 
 from mjbench.adverse.monitors import Event, RunMonitor
 from mjbench.control.from_scenario import communication_graph, design_report
@@ -215,7 +216,7 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
                 if interrupted or getattr(dispatcher, "interrupted", False):
                     raise KeyboardInterrupt  # Ctrl-C / SIGTERM arrived during the chunk
                 if chunk == check_every:
-                    new = monitor.check(round(float(data.time), 9), data)
+                    new = monitor.check(round(float(data.time), 9), data) + _nonfinite_commands(dispatcher, law_name)
                     if dispatcher.faults is not None and len(dispatcher.faults.events) > faults_forwarded:
                         fresh = dispatcher.faults.events[faults_forwarded:]
                         faults_forwarded = len(dispatcher.faults.events)
@@ -255,6 +256,18 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     implementation = "reference" if isinstance(dispatcher, NetworkDispatcher) else "fast"
     return RunResult(scenario, series, metrics, design, wall, steps_taken, events, metrics["ended"], implementation,
                      law_name, law_settings)
+
+
+def _nonfinite_commands(dispatcher, law_name: str) -> list[Event]:
+    """A ``nonfinite`` event naming the law and agent whose latest voltage is NaN or inf (MuJoCo
+    would zero it with a warning; the run stops on it like on a non-finite state)."""
+    commanded = getattr(dispatcher.latest, "commanded_voltages_v", None)
+    if commanded is None or np.isfinite(commanded).all():
+        return []
+    k = int(np.flatnonzero(~np.isfinite(commanded))[0])
+    t = float(dispatcher.latest.time_s)
+    return [Event(round(t, 9), "nonfinite", dispatcher.names[k],
+                  f"law {law_name!r} returned voltage {commanded[k]} for agent {dispatcher.names[k]!r} at t = {t:.3f} s")]
 
 
 def summarize_run(scenario: Scenario, series: TimeSeries, events: list[Event], status: RunStatus,
@@ -305,7 +318,7 @@ def stop_reason_of(events: list[Event], safety) -> str:
     """The reason to stop now, or "" (a non-finite state always stops; others by ``safety``)."""
     for event in events:
         if event.kind == "nonfinite":
-            return f"non-finite plant state at t = {event.time_s:.3f} s"
+            return event.detail if event.agent else f"non-finite plant state at t = {event.time_s:.3f} s"
         if safety.on_failure == "stop" and event.kind in safety.failures:
             return f"{event.kind} {event.agent} at t = {event.time_s:.3f} s ({event.detail})".replace("  ", " ")
     return ""
