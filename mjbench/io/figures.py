@@ -173,12 +173,18 @@ def _column_titles(arms: dict) -> list[str]:
         if arm in ARM_TITLES:
             titles.append(ARM_TITLES[arm] + (f" (switched on at t = {switches[0]:g} s)" if switches else ""))
             continue
+        law = getattr(series, "law", "thesis")
+        prefix = "" if law == "thesis" else (f"{law}" if arm in ("run", law) else f"{arm} ({law})")
+        if prefix and not intervals:
+            titles.append(prefix)
+            continue
+        prefix = f"{prefix}: " if prefix else ""
         if not intervals:
             titles.append("adaptation off")
         elif switches:
-            titles.append(f"adaptation switched on at t = {switches[0]:g} s")
+            titles.append(f"{prefix}adaptation switched on at t = {switches[0]:g} s")
         else:
-            titles.append("adaptation on")
+            titles.append(f"{prefix}adaptation on")
     return titles
 
 

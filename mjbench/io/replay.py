@@ -98,7 +98,8 @@ class LoggedRun:
         return load_scenario_text(self.scenario_yaml, source=f"{self.path} (scenario metadata)")
 
     def w_max(self) -> dict:
-        return {name: float(values["W_max"][0]) if len(values["W_max"]) else math.nan for name, values in self.agent_signals.items()}
+        return {name: float(values["W_max"][0]) if len(values.get("W_max", ())) else math.nan
+                for name, values in self.agent_signals.items()}
 
     def analysis_window(self) -> tuple[float, float]:
         """The scenario's analysis window, cut at the last record when the run did not complete
