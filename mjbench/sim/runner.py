@@ -270,6 +270,30 @@ def _nonfinite_commands(dispatcher, law_name: str) -> list[Event]:
                   f"law {law_name!r} returned voltage {commanded[k]} for agent {dispatcher.names[k]!r} at t = {t:.3f} s")]
 
 
+def law_summary(series: TimeSeries, window: tuple[float, float]) -> dict:
+    """``{"name", "fields": {agent: {field: {"unit", "final", "max_abs"}}}}``: the law's declared
+    scalar fields over the analysis window (vector fields by their Euclidean norm)."""
+    import math
+
+    t0, t1 = window
+    mask = (series.time_s >= t0 - 1e-9) & (series.time_s <= t1 + 1e-9)
+    fields: dict = {}
+    for key, values in series.fields.items():
+        agent, name = key.split("/", 1)
+        part = values[mask]
+        if part.ndim == 2:
+            part = np.linalg.norm(part, axis=1)
+        finite = part[np.isfinite(part)]
+        final = float(finite[-1]) if finite.size else None
+        peak = float(np.max(np.abs(finite))) if finite.size else None
+        fields.setdefault(agent, {})[name] = {
+            "unit": series.field_units.get(key, ""),
+            "final": final if final is None or math.isfinite(final) else None,
+            "max_abs": peak,
+        }
+    return {"name": series.law, "fields": fields}
+
+
 def summarize_run(scenario: Scenario, series: TimeSeries, events: list[Event], status: RunStatus,
                   reached_s: float) -> tuple[dict, tuple[Event, ...]]:
     """The metrics object of a finished run (with its ``events`` and ``ended``) and its events
@@ -289,6 +313,7 @@ def summarize_run(scenario: Scenario, series: TimeSeries, events: list[Event], s
     metrics = compute_metrics(series, window, scenario.platform.motor.voltage_limit_v)
     metrics["events"] = [e.to_dict() for e in events]
     metrics["ended"] = {"state": status.state, "time_s": status.time_s, "reason": status.reason}
+    metrics["law"] = law_summary(series, window)
     return metrics, tuple(events)
 
 
