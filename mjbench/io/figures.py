@@ -422,7 +422,8 @@ def write_rms_bars(metrics_by_arm: dict, path, *, title: str) -> Path:
         colors = {arm: AGENT_COLORS[k % len(AGENT_COLORS)] for k, arm in enumerate(arms)}
     t0, t1 = metrics_by_arm[arms[0]]["window_s"]
     figure, axes = plt.subplots(1, len(RMS_PANELS), figsize=(10.0, 3.5), layout="constrained", dpi=DPI)
-    figure.suptitle(f"{title}: RMS over t = {t0:g} .. {t1:g} s, adaptation off vs on", fontsize=10)
+    what = "adaptation off vs on" if arms == ["adaptive_off", "adaptive_on"] else " vs ".join(arms)
+    figure.suptitle(f"{title}: RMS over t = {t0:g} .. {t1:g} s, {what}", fontsize=10)
     width = 0.8 / len(arms)
     x = np.arange(len(names))
     for ax, (key, label, scale) in zip(axes, RMS_PANELS):
