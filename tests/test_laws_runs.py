@@ -353,3 +353,24 @@ def test_a_small_suite_writes_a_leaderboard_and_resumes(tmp_path):
     assert "| consensus |" in (out / "leaderboard.md").read_text()
     again = cli("suite", suite, "--out", out, cwd=tmp_path)
     assert again.returncode == 0 and "ran 0 runs" in again.stdout and "12 already recorded" in again.stdout
+
+
+def test_a_sweep_can_vary_the_law_and_its_arms_keep_that_law(tmp_path):
+    from mjbench.sweep.plan import load_plan
+
+    folder = tmp_path / "scenarios" / "sweeps"
+    folder.mkdir(parents=True)
+    (tmp_path / "scenarios" / "paper.yaml").write_text(PAPER.read_text())
+    sweep = folder / "laws.yaml"
+    sweep.write_text(textwrap.dedent('''
+        name: laws
+        base: ../paper.yaml
+        duration: 12.0
+        axes:
+          - {name: law, key: controller.law, values: [thesis, sigma_mod, consensus]}
+        arms: [adaptive_off, adaptive_on]
+    '''))
+    plan = load_plan(sweep)
+    got = [(spec.scenario.controller.law, spec.arm, spec.scenario.adaptation.mode) for spec in plan.runs]
+    assert got == [(law, arm, mode) for law in ("thesis", "sigma_mod", "consensus")
+                   for arm, mode in (("adaptive_off", "off"), ("adaptive_on", "switch"))]

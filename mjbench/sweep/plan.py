@@ -36,7 +36,7 @@ from mjbench.scenario.loader import (
 from mjbench.scenario.problems import located, problem_message, strip_union_tags
 from mjbench.scenario.schema import Scenario
 from mjbench.scenario.yaml_io import parse_yaml_mapping, read_yaml_file
-from mjbench.sim.runner import comparison_arms
+from mjbench.sim.runner import with_adaptation
 from mjbench.sweep.schema import Axis, Sweep
 
 
@@ -176,7 +176,7 @@ def expand(sweep: Sweep, base_document: dict, path: Path) -> SweepPlan:
         scenario = _validate(point_document, where)
         for repetition, seed in enumerate(seeds):
             seeded = scenario.model_copy(update={"seed": seed})
-            arms = {"as_is": seeded} if sweep.arms == ["as_is"] else comparison_arms(seeded)
+            arms = {"as_is": seeded} if sweep.arms == ["as_is"] else adaptation_arms(seeded)
             for arm in sweep.arms:
                 arm_scenario = arms[arm]
                 run_id = run_id_of(arm_scenario, arm)
@@ -190,6 +190,13 @@ def expand(sweep: Sweep, base_document: dict, path: Path) -> SweepPlan:
                                     dict(params), arm_scenario))
     name = sweep.name or _safe_name(path.stem)
     return SweepPlan(path, sweep, name, tuple(a.label for a in sweep.axes), tuple(runs))
+
+
+def adaptation_arms(scenario: Scenario) -> dict[str, Scenario]:
+    """A sweep's arms: the scenario's own law (``controller.law``, which may be an axis) with
+    its adaptation off, and on as the scenario says (or from t = 0)."""
+    on_mode = scenario.adaptation.mode if scenario.adaptation.mode in ("on", "switch") else "on"
+    return {"adaptive_off": with_adaptation(scenario, "off"), "adaptive_on": with_adaptation(scenario, on_mode)}
 
 
 def run_id_of(scenario: Scenario, arm: str) -> str:
