@@ -210,6 +210,9 @@ def command_replay(args: argparse.Namespace) -> int:
     metrics = log.metrics()
     metrics["events"] = [e for e in log.events if e.get("kind") != "run_end"]
     metrics["ended"] = log.end if log.end is not None else {"state": "killed", "time_s": log.last_time_s, "reason": "log not finalized"}
+    from mjbench.sim.report import metrics_with_fields
+
+    metrics = metrics_with_fields({**metrics, "law": {"name": log.series.law}}, log.series)
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2, default=float) + "\n")
     write_text_atomic(out / "events.json", json.dumps(log.events, indent=2) + "\n")

@@ -238,7 +238,10 @@ def test_an_instance_is_copied_per_agent_and_run_so_nothing_leaks():
     total = a.series.fields["agent1/total"]  # agent1 hears the leader: it integrates -y0
     assert a.series.field_units["agent2/total"] == "m s"
     assert total.shape == a.series.time_s.shape and np.isfinite(total).all() and total[-1] != 0.0
-    summary = a.metrics["law"]
+    from mjbench.sim.report import metrics_with_fields
+
+    assert a.metrics["law"] == {"name": "counter"}
+    summary = metrics_with_fields(a.metrics, a.series)["law"]
     window = (a.series.time_s >= 1.0 - 1e-9) & (a.series.time_s <= 3.0 + 1e-9)
     assert summary["name"] == "counter"
     assert summary["fields"]["agent1"]["total"] == {"unit": "m s", "final": float(total[window][-1]),

@@ -3,6 +3,8 @@
 Same interface as :class:`mjbench.sim.dispatcher.NetworkDispatcher` (the readable reference,
 which it is tested against: same trajectory to round-off), but each control tick runs in C
 (``kernel.c``) inside MuJoCo's ``mj_forward``, without the Python interpreter or the GIL.
+Each agent runs the kernel's port of its law (thesis, sigma_mod, e_mod, friction_comp,
+consensus or lqr_centralized; :mod:`mjbench.fast.laws`).
 
 The dispatcher object *is* a ctypes function pointer to its C callback, so the runner's
 ``with control_callback(dispatcher):`` (``mujoco.set_mjcb_control(dispatcher)``) installs
@@ -15,8 +17,11 @@ the C function directly; the bindings then never enter Python for it. Calling
   state is kept in ``data.userdata``: ``mj_getState``/``mj_setState`` with
   ``mjSTATE_USERDATA`` (part of ``mjSTATE_INTEGRATION``) then save and restore the controller
   with the plant. Otherwise it lives in a buffer of the dispatcher.
-* ``last_tick``, ``latest`` (a :class:`~mjbench.sim.dispatcher.TickRecord`), ``weight_norms()``,
-  ``agents`` (views with ``xr``, ``zr``, ``z``, ``W_hat``, ``y_ref``), ``names``: as the reference.
+* ``last_tick``, ``latest`` (a :class:`~mjbench.sim.dispatcher.TickRecord`), ``weight_norms()``
+  (NaN for a law without adaptive weights), ``law_name``, ``names``, and ``agents``: views of
+  each agent's state in the kernel (:class:`AgentStateView`: the law's ``fields`` and ``log()``,
+  and its states: ``xr``, ``zr``, ``z``, ``W_hat``, ``y_ref`` for the thesis family, ``z``,
+  ``r`` for consensus, ``z`` (all N) for lqr_centralized), as the reference.
 * ``on_tick``: a Python hook called from the C callback after a tick (through a ctypes
   callback, ~1-2 us). To keep the loop fast it runs only on ticks ``k`` with
   ``k % on_tick_every == 0``; ``on_tick_every`` defaults to the scenario's record interval
@@ -45,7 +50,8 @@ import weakref
 import numpy as np
 
 from mjbench.fast.build import function_address, load_kernel
-from mjbench.fast.layout import InstanceStruct, NetworkParams, log_columns
+from mjbench.fast.laws import LAW_KINDS, THESIS_FAMILY
+from mjbench.fast.layout import InstanceStruct, NetworkParams, log_columns, reference_agent
 from mjbench.sim.dispatcher import AdaptationSchedule, TickRecord
 from mjbench.sim.metrics import TimeSeries
 
@@ -54,6 +60,7 @@ from mjbench.sim.metrics import TimeSeries
 load_kernel()
 
 _HAS_COMMANDED = "commanded_voltages_v" in getattr(TickRecord, "__dataclass_fields__", {})
+_HAS_MESSAGES = "messages" in getattr(TickRecord, "__dataclass_fields__", {})
 _CallbackProto = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
 _HookProto = ctypes.CFUNCTYPE(ctypes.c_int)
 _slots_lock = threading.Lock()
@@ -91,74 +98,146 @@ def record_interval(scenario) -> int:
 
 
 class AgentStateView:
-    """One agent's controller state inside the dispatcher's state vector (read and write)."""
+    """One agent's controller state inside the dispatcher's state vector (read and write).
+
+    It stands for the agent's Python law: ``fields`` are the law's declared fields
+    (:attr:`mjbench.laws.Law.fields`) and ``log()`` returns their present values computed as
+    the law's own ``log()`` does. The states, by law kind:
+
+    * thesis, sigma_mod, e_mod, friction_comp: ``xr`` (n,), ``zr``, ``z`` (m s), ``W_hat``
+      (s, 1) (V), ``y_ref`` = C x_r (m); friction_comp also ``u_friction_v`` (V);
+    * consensus: ``z`` (m s), ``r`` (m);
+    * lqr_centralized: ``z`` (N,) (m s, this agent's copies of every integrator).
+
+    Other attributes (constants: ``W_max``, ``Gamma``, ``K1``, ``context``, settings, ...) are
+    read from the thesis family's DistributedAdaptiveAgent, then from the law object.
+    """
 
     def __init__(self, dispatcher: "FastNetworkDispatcher", k: int):
         self._dispatcher = weakref.proxy(dispatcher)
         self._k = k
         self._layout = dispatcher.params.layout.agents[k]
-        self._C = dispatcher._reference_agents[k].C[0]
+        self._kind = dispatcher.params.kinds[k]
+        self._law = dispatcher._laws[k]
+        self._agent = reference_agent(self._law)  # None for consensus, lqr_centralized
+        self._C = self._agent.C[0] if self._agent is not None else None
 
     def _s(self) -> np.ndarray:
         return self._dispatcher.state
 
     def __getattr__(self, name):
-        # constants (W_max, eps, Gamma, K1, P, n_states, ...) are the reference agent's
+        # constants (W_max, eps, Gamma, K1, P, n_states, context, settings, ...) are the law's
         if name.startswith("_"):
             raise AttributeError(name)
-        return getattr(self._dispatcher._reference_agents[self._k], name)
+        if self._agent is not None and hasattr(self._agent, name):
+            return getattr(self._agent, name)
+        if self._law is not self._agent:
+            return getattr(self._law, name)
+        raise AttributeError(name)
+
+    def _thesis_only(self, name: str) -> None:
+        if self._kind not in THESIS_FAMILY:
+            raise AttributeError(f"law {self.law_name!r} has no {name}")
+
+    @property
+    def law_name(self) -> str:
+        from mjbench.laws.api import law_label
+
+        return "thesis" if self._law is self._agent and self._agent is not None else law_label(self._law)
 
     @property
     def xr(self) -> np.ndarray:
+        self._thesis_only("xr")
         L = self._layout
         return self._s()[L.xr : L.xr + L.n].copy()
 
     @xr.setter
     def xr(self, value) -> None:
+        self._thesis_only("xr")
         L = self._layout
         self._s()[L.xr : L.xr + L.n] = np.asarray(value, dtype=float).reshape(L.n)
 
     @property
     def zr(self) -> float:
+        self._thesis_only("zr")
         return float(self._s()[self._layout.zr])
 
     @zr.setter
     def zr(self, value: float) -> None:
+        self._thesis_only("zr")
         self._s()[self._layout.zr] = float(value)
 
     @property
-    def z(self) -> float:
-        return float(self._s()[self._layout.z])
+    def z(self):
+        """z (m s); for lqr_centralized the (N,) copies of every agent's integrator."""
+        L = self._layout
+        if self._kind == LAW_KINDS["lqr_centralized"]:
+            return self._s()[L.aux + 1 : L.aux + L.naux].copy()
+        return float(self._s()[L.z])
 
     @z.setter
-    def z(self, value: float) -> None:
-        self._s()[self._layout.z] = float(value)
+    def z(self, value) -> None:
+        L = self._layout
+        if self._kind == LAW_KINDS["lqr_centralized"]:
+            self._s()[L.aux + 1 : L.aux + L.naux] = np.asarray(value, dtype=float).reshape(L.naux - 1)
+        else:
+            self._s()[L.z] = float(value)
+
+    @property
+    def r(self) -> float:
+        """consensus: the target r_i of the latest tick (m)."""
+        if self._kind != LAW_KINDS["consensus"]:
+            raise AttributeError(f"law {self.law_name!r} has no r")
+        return float(self._s()[self._layout.aux + 1])
+
+    @property
+    def u_friction_v(self) -> float:
+        """friction_comp: the compensator's voltage of the latest tick (V)."""
+        if self._kind != LAW_KINDS["friction_comp"]:
+            raise AttributeError(f"law {self.law_name!r} has no u_friction_v")
+        return float(self._s()[self._layout.aux])
 
     @property
     def W_hat(self) -> np.ndarray:
+        self._thesis_only("W_hat")
         L = self._layout
         return self._s()[L.w : L.w + L.s].reshape(L.s, 1).copy()
 
     @W_hat.setter
     def W_hat(self, value) -> None:
+        self._thesis_only("W_hat")
         L = self._layout
         self._s()[L.w : L.w + L.s] = np.asarray(value, dtype=float).reshape(L.s)
 
     @property
     def y_ref(self) -> float:
+        self._thesis_only("y_ref")
         return float(self._C @ self.xr)
 
     @property
     def fields(self):
-        from mjbench.laws.thesis import THESIS_FIELDS
+        """The law's declared fields (the thesis law's for a bare DistributedAdaptiveAgent)."""
+        if self._law is self._agent:
+            from mjbench.laws.thesis import THESIS_FIELDS
 
-        return THESIS_FIELDS
+            return THESIS_FIELDS
+        return type(self._law).fields
 
     def log(self) -> dict:
-        """The thesis law's declared fields (:class:`mjbench.laws.thesis.ThesisLaw`), from the state."""
-        W = self.W_hat[:, 0]
-        return {"W_hat": W, "W_hat_norm": float(np.linalg.norm(W)), "W_max": self.W_max, "z": self.z,
-                "x_r": self.xr, "z_r": self.zr}
+        """The law's declared fields from the state, as the Python law's ``log()`` gives them."""
+        kind = self._kind
+        if kind == LAW_KINDS["consensus"]:  # ConsensusLaw.log
+            return {"z": self.z, "r_m": self.r}
+        if kind == LAW_KINDS["lqr_centralized"]:  # CentralizedLQRLaw.log
+            return {"z_all": self.z}
+        W = self.W_hat  # ThesisLaw.log and its subclasses'
+        values = {"W_hat": W[:, 0].copy(), "W_hat_norm": float(np.linalg.norm(W)), "W_max": self._agent.W_max,
+                  "z": self.z, "x_r": self.xr, "z_r": self.zr}
+        if kind in (LAW_KINDS["sigma_mod"], LAW_KINDS["e_mod"]):
+            values.pop("W_max")
+        if kind == LAW_KINDS["friction_comp"]:
+            values["u_friction_v"] = self.u_friction_v
+        return values
 
 
 class FastNetworkDispatcher(_CallbackProto):
@@ -166,12 +245,15 @@ class FastNetworkDispatcher(_CallbackProto):
 
     Args:
         scenario, plant, graph, agents, adaptation: as for
-            :class:`~mjbench.sim.dispatcher.NetworkDispatcher`. The agents' matrices and
-            present states are copied; the agent objects are not advanced.
+            :class:`~mjbench.sim.dispatcher.NetworkDispatcher`: ``agents`` are set-up laws the
+            kernel implements (:func:`mjbench.fast.laws.kernel_agents`) or bare
+            DistributedAdaptiveAgents (the thesis law on ``adaptation``). The laws' numbers
+            and present states are copied; the law objects are not advanced.
         on_tick_every: ticks between ``on_tick`` calls (default: the record interval).
 
     Raises:
-        ValueError: a controller the kernel does not implement (a custom basis, > 7 states).
+        ValueError: a controller the kernel does not implement (another law, a custom basis,
+            > 7 states).
         RuntimeError: more than 16 dispatchers alive at once.
 
     (Without a C compiler, importing this module already raises
@@ -199,7 +281,9 @@ class FastNetworkDispatcher(_CallbackProto):
         self.plant = plant
         self.graph = graph
         self.names = tuple(graph.names)
-        self._reference_agents = [agents[name] for name in self.names]
+        self._laws = [agents[name] for name in self.names]
+        # the DistributedAdaptiveAgent of each thesis-family law (None for the others)
+        self._reference_agents = [reference_agent(law) for law in self._laws]
         self.adaptation = adaptation if adaptation is not None else AdaptationSchedule("off")
         self.period_s = scenario.control.period_s
         self.voltage_limit_v = scenario.platform.motor.voltage_limit_v
@@ -207,15 +291,17 @@ class FastNetworkDispatcher(_CallbackProto):
         index = {name: k for k, name in enumerate(self.names)}
         self.in_neighbours = [tuple(index[j] for j in graph.in_neighbours(name)) for name in self.names]
         self.in_weights = [tuple(graph.in_weights(name)) for name in self.names]
-        self.leader_gains = [graph.leader_gain(name) for name in self.names]
-        self.params = NetworkParams(scenario, plant, graph, self._reference_agents, self.adaptation, self._lib.mjb_maxq())
+        self.params = NetworkParams(scenario, plant, graph, self._laws, self.adaptation, self._lib.mjb_maxq())
+        self.leader_gains = [1 if kind == LAW_KINDS["lqr_centralized"] else graph.leader_gain(name)
+                             for kind, name in zip(self.params.kinds, self.names)]
         self.faults = None  # the fault events so far, as the reference's FaultInjector has them
         if scenario.faults:
             from mjbench.fast.faults import FaultEventsSoFar
 
             self.faults = FaultEventsSoFar(self.params.fault_tables.events, lambda: self.last_tick)
         self.state_size = self.params.layout.size
-        self._weight_slices = tuple((a.w, a.w + a.s) for a in self.params.layout.agents)
+        self._weight_slices = tuple((a.w, a.w + a.s) if kind in THESIS_FAMILY else None
+                                    for a, kind in zip(self.params.layout.agents, self.params.kinds))
         self._magic = self._lib.mjb_magic()
         self._instance = InstanceStruct()
         self._instance.net = self.params.address
@@ -232,7 +318,7 @@ class FastNetworkDispatcher(_CallbackProto):
         self._hook = None
         self.hook_error: BaseException | None = None
         self.agents = [AgentStateView(self, k) for k in range(len(self.names))]
-        self.law_name = "thesis"
+        self.law_name = self.agents[0].law_name if self.agents else ""
         self._bind(None)
 
     # --- where the state lives -----------------------------------------------------
@@ -258,7 +344,7 @@ class FastNetworkDispatcher(_CallbackProto):
 
     def start(self, data) -> None:
         """A fresh run from ``data``; call after the plant's reset, before stepping."""
-        fresh = self.params.initial_state(self._reference_agents, data, self._magic, self._slot)
+        fresh = self.params.initial_state(self._laws, data, self._magic, self._slot)
         self._bind(data)
         self.state[:] = fresh
         self.hook_error = None
@@ -296,18 +382,26 @@ class FastNetworkDispatcher(_CallbackProto):
         if s[L.tick] < 0:
             return TickRecord()
         N = len(self.names)
-        record = s[L.rec_time : L.ucmd + N].copy()  # rec_time, rec_y0, rec_cmd, rec_adapt, msg, volt, ucmd
+        record = s[L.rec_time : L.ref + N].copy()  # rec_time, rec_y0, rec_cmd, rec_adapt, msg, volt, ucmd, ref
         measurements = tuple(s[a.meas : a.meas + a.n].copy() for a in L.agents)
         extra = {"commanded_voltages_v": record[4 + 2 * N : 4 + 3 * N]} if _HAS_COMMANDED else {}
+        if _HAS_MESSAGES:
+            extra["messages"] = record[4 : 4 + N]
         return TickRecord(
-            float(record[0]), measurements, record[4 : 4 + N], float(record[1]), float(record[2]),
+            float(record[0]), measurements, record[4 + 3 * N : 4 + 4 * N], float(record[1]), float(record[2]),
             record[4 + N : 4 + 2 * N], bool(record[3]), **extra,
         )
 
     def weight_norms(self) -> np.ndarray:
-        """||What_i|| (Frobenius) of every agent, shape (N,): sqrt(w . w), as np.linalg.norm computes it."""
+        """||What_i|| (Frobenius) of every agent whose law has adaptive weights (the thesis family),
+        NaN otherwise, shape (N,): sqrt(w . w), as np.linalg.norm computes it."""
         s = self.state
-        return np.array([math.sqrt(w.dot(w)) for w in (s[i:j] for i, j in self._weight_slices)])
+        out = np.full(len(self._weight_slices), math.nan)
+        for k, cut in enumerate(self._weight_slices):
+            if cut is not None:
+                w = s[cut[0] : cut[1]]
+                out[k] = math.sqrt(w.dot(w))
+        return out
 
     # --- the Python hook -----------------------------------------------------------
 
@@ -377,11 +471,12 @@ class FastNetworkDispatcher(_CallbackProto):
             raise RuntimeError("no log attached: call attach_log(n_rows, every) before stepping")
         tick = self.last_tick
         count = 0 if tick < 0 else min(self._log.shape[0], tick // self._log_every + 1)
-        return series_from_log(self._log[:count], self.names)
+        return series_from_log(self._log[:count], self.names, self.law_name)
 
 
-def series_from_log(rows: np.ndarray, names: tuple[str, ...]) -> TimeSeries:
-    """A TimeSeries from log rows (layout: :func:`mjbench.fast.layout.log_columns`)."""
+def series_from_log(rows: np.ndarray, names: tuple[str, ...], law: str = "thesis") -> TimeSeries:
+    """A TimeSeries from log rows (layout: :func:`mjbench.fast.layout.log_columns`); ``law``: the
+    law's registry name."""
     N = len(names)
     block = lambda b: rows[:, 4 + b * N : 4 + (b + 1) * N].copy()  # noqa: E731
     return TimeSeries(
@@ -395,6 +490,7 @@ def series_from_log(rows: np.ndarray, names: tuple[str, ...]) -> TimeSeries:
         voltage_v=block(3),
         weight_norm=block(4),
         adaptation_on=rows[:, 3].astype(bool),
+        law=law,
     )
 
 

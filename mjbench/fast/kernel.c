@@ -1,9 +1,20 @@
-/* mjbench fast path: the network controller of thesis Table 2.1 as a C mjcb_control.
+/* mjbench fast path: the network controller of thesis Table 2.1 (and the other built-in laws)
+ * as a C mjcb_control.
  *
  * This is a line-by-line port of the readable reference implementation
  * (mjbench/sim/dispatcher.py NetworkDispatcher, mjbench/platform/sensors.py,
  * mjbench/control/agent_law.py, mjbench/control/projection.py, mjbench/sim/leader.py,
  * mjbench/adverse/faults.py FaultInjector; the fault tables: mjbench/fast/faults.py).
+ * Each agent runs one law kind (mjbAgent.law; which Python class is which kind:
+ * mjbench/fast/laws.py), a port of that law's step():
+ *   L_THESIS           mjbench/laws/thesis.py ThesisLaw (Table 2.1, projection)
+ *   L_SIGMA_MOD        SigmaModificationLaw (exactly integrated sigma-modification leak)
+ *   L_E_MOD            EModificationLaw (exactly integrated e-modification leak)
+ *   L_FRICTION_COMP    FrictionCompensationLaw (nominal law + Coulomb compensator, optional
+ *                      projection-based adaptation)
+ *   L_CONSENSUS        mjbench/laws/consensus.py ConsensusLaw
+ *   L_LQR_CENTRALIZED  mjbench/laws/centralized.py CentralizedLQRLaw (global information)
+ * The faults act on the readings, the messages and the voltages, whatever the law.
  * Every floating-point operation is done in the order numpy does it, so that the
  * trajectory matches the reference to round-off (bit for bit where the BLAS order below
  * is the one numpy's OpenBLAS uses on the machine). Compiled with -ffp-contract=off: no
@@ -33,13 +44,23 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 7              /* bump when a struct below changes (checked from Python) */
+#define MJB_ABI 8              /* bump when a struct below changes (checked from Python) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
 
 /* ---------------------------------------------------------------- parameters */
 
+/* The law kinds (mjbench/fast/laws.py LAW_KINDS). */
+enum {
+  L_THESIS = 0, L_SIGMA_MOD = 1, L_E_MOD = 2, L_FRICTION_COMP = 3, L_CONSENSUS = 4, L_LQR_CENTRALIZED = 5
+};
+
+/* One agent. Its state (offsets into the state vector): xr[n] zr z W[s] meas[n] aux[...], where
+ * aux is [u_fc] (friction_comp), [out, r] (consensus), [out, z_all[N]] (lqr_centralized), with
+ * out the message it broadcast at the latest tick; consensus keeps its z in the z slot; the
+ * thesis slots a law does not use stay zero. */
 typedef struct {
+  int law;            /* L_* */
   int n;              /* plant states (4 pendulum cart, 2 bare cart) */
   int q;              /* n + 1: xi = [x; z] */
   int s;              /* basis size, sigma = [1, x] -> n + 1 */
@@ -64,6 +85,20 @@ typedef struct {
   int off_meas;       /* offset of this agent's latest measurement (n) */
   const int* in_link; /* (nin) faulty-link slot of in-neighbour j -> this agent, or -1 */
   int leader_link;    /* faulty-link slot of leader -> this agent, or -1 */
+  /* the law's own adaptation schedule (ThesisLaw.adaptation_on): 0 never (also a law without
+   * adaptive weights, or friction_comp with adaptive false), 1 on, 2 from switch_time on */
+  int adapt_mode;
+  double switch_time;
+  int has_weights;    /* the Python law has W_hat (else its weight norm is NaN) */
+  double leak;        /* sigma_mod: sigma_s; e_mod: sigma_e (1/s per unit of Gamma) */
+  double fc_gain;     /* friction_comp: F_c_hat / b_u (N * V/N = V), as coulomb_n * volts_per_newton */
+  double fc_speed;    /* friction_comp: v_s (m/s) */
+  int vel_index;      /* friction_comp: index of xdot in the measurement */
+  double feedforward; /* consensus: K1 C^T (V/m) */
+  int nrow;           /* lqr_centralized: n_total + N */
+  const double* row;  /* lqr_centralized: (nrow) this agent's row of the stacked gain K */
+  const double* C_all;/* lqr_centralized: (n_total) every agent's C, concatenated in agent order */
+  int off_aux;        /* the law's extra states (above) */
 } mjbAgent;
 
 /* A fault (mjbench/adverse/faults.py FaultInjector, one entry of the scenario's faults). */
@@ -117,15 +152,13 @@ typedef struct {
   double leader_decay;
   int cmd_kind;             /* 0 square, 1 step, 2 sine, 3 ramp, 4 constant */
   double cmd_amp, cmd_half, cmd_start, cmd_slope;
-  int adapt_mode;           /* 0 off, 1 on, 2 switch */
-  double switch_time;
   /* true-state indices for the log */
   const int* slide_qpos;    /* (nagent) */
   const int* hinge_qpos;    /* (nagent), -1 for a bare cart */
   /* state layout */
   int state_size;
   int off_tick, off_y0, off_prev, off_vel, off_prev2, off_vel2;
-  int off_rec_time, off_rec_y0, off_rec_cmd, off_rec_adapt, off_rec_msg, off_rec_volt, off_rec_ucmd;
+  int off_rec_time, off_rec_y0, off_rec_cmd, off_rec_adapt, off_rec_msg, off_rec_volt, off_rec_ucmd, off_rec_ref;
   /* faults (nfault = 0: none) */
   int nfault;
   const mjbFault* faults;
@@ -210,6 +243,34 @@ static double dot(const double* a, const double* b, int n) {
   double s = 0.0;
   for (int i = 0; i < n; i++) s = fma(a[i], b[i], s);
   return s;
+}
+
+/* numpy's x @ y of two contiguous 1-D arrays of any length n: OpenBLAS's ddot. Below 16 entries
+ * it is the fma chain of dot(). From 16 on, the first n & -16 entries go through OpenBLAS's
+ * SkylakeX micro-kernel (ddot_microk_skylakex-2.c, the one DYNAMIC_ARCH picks on an AVX-512
+ * CPU; this order was checked against numpy on such a machine for n = 1..69, 100, 129, 1000):
+ * 4 x 8 fma lanes over blocks of 32, folded to 4 x 4 lanes, 4 x 4 fma lanes over a last block
+ * of 16, the lanes summed, then the tail chained on. On a CPU where OpenBLAS picks another
+ * micro-kernel (Haswell, Zen: other lanes) the sum differs from numpy's by round-off only. */
+static double dot_blas(const double* x, const double* y, int n) {
+  int n1 = n & -16;
+  double d = 0.0;
+  if (n1) {
+    double wide[4][8] = {{0.0}}, lane[4][4], sum[4];
+    int i = 0, n32 = n1 & ~31;
+    for (; i < n32; i += 32)
+      for (int b = 0; b < 4; b++)
+        for (int l = 0; l < 8; l++) wide[b][l] = fma(x[i + 8 * b + l], y[i + 8 * b + l], wide[b][l]);
+    for (int b = 0; b < 4; b++)
+      for (int l = 0; l < 4; l++) lane[b][l] = wide[b][l] + wide[b][l + 4];
+    for (; i < n1; i += 16)
+      for (int b = 0; b < 4; b++)
+        for (int l = 0; l < 4; l++) lane[b][l] = fma(x[i + 4 * b + l], y[i + 4 * b + l], lane[b][l]);
+    for (int l = 0; l < 4; l++) sum[l] = ((lane[0][l] + lane[1][l]) + lane[2][l]) + lane[3][l];
+    d = (sum[0] + sum[2]) + (sum[1] + sum[3]);
+  }
+  for (int i = n1; i < n; i++) d = fma(y[i], x[i], d);
+  return d;
 }
 
 /* y = A x, A (n x n) row-major with leading dimension lda (numpy: A @ x). */
@@ -351,10 +412,11 @@ static double command_value(const mjbNet* net, double t) {
   return 0.0;
 }
 
-static int adaptation_on(const mjbNet* net, double t) {
-  if (net->adapt_mode == 0) return 0;
-  if (net->adapt_mode == 1) return 1;
-  return t >= net->switch_time - 1e-12;
+/* ThesisLaw.adaptation_on: the law is adaptive and its AdaptationSchedule.is_on(t). */
+static int adaptation_on(const mjbAgent* a, double t) {
+  if (a->adapt_mode == 0) return 0;
+  if (a->adapt_mode == 1) return 1;
+  return t >= a->switch_time - 1e-12;
 }
 
 /* ---------------------------------------------------------------- faults */
@@ -465,6 +527,142 @@ static double deliver(const mjbNet* net, double* st, double t, int slot, double 
   return value;
 }
 
+/* ---------------------------------------------------------------- the laws' steps */
+
+/* _LeakyAgent._advance_weights (mjbench/laws/thesis.py): each weight's leak ODE
+ * w_j' = Y_j - a_j w_j, Y held, integrated exactly over dt:
+ *   w_j+ = exp(-a_j dt) w_j + (-expm1(-a_j dt) / a_j) Y_j   (w_j + dt Y_j for a_j <= 0 or NaN),
+ * a_j = sigma_s Gamma_jj (sigma_mod) or sigma_e |xi~^T P Bbar| Gamma_jj (e_mod) (_LeakyAgent.leak_rates).
+ * exp and expm1 are libm's, as Python's math.exp and math.expm1. */
+static void leak_weights(const mjbAgent* a, double* W, const double* Y, double e_PB, double dt) {
+  int s = a->s;
+  double scale = a->law == L_SIGMA_MOD ? a->leak : a->leak * fabs(e_PB);
+  for (int j = 0; j < s; j++) {
+    double rate = scale * a->Gamma[(size_t)j * s + j];
+    if (rate > 0.0) W[j] = exp(-rate * dt) * W[j] + (-expm1(-rate * dt) / rate) * Y[j];
+    else W[j] = W[j] + dt * Y[j];
+  }
+}
+
+/* ThesisLaw.step and its subclasses SigmaModificationLaw, EModificationLaw,
+ * FrictionCompensationLaw (mjbench/laws/thesis.py):
+ *   u = DistributedAdaptiveAgent.control (eq. 2.17: -K1 x - K2 z - W^T sigma(x) when on)
+ *       + extra_voltage (friction_comp: compensation_voltage = F_c_hat / b_u tanh(xdot / v_s); else 0.0),
+ * then DistributedAdaptiveAgent.advance: x_r, z_r (eq. 2.6-2.7, the exact step Phi, Gam), z
+ * (eq. 2.19) and, when on, W (eq. 2.20 projection: advance_weights; the leaks: leak_weights).
+ * recv: the in-neighbours' messages y_rj as delivered, y0k the leader's (if k_i = 1).
+ * Returns u (V); the reference (C x_r at the start of the period) is the tick's message. */
+static double thesis_step(const mjbAgent* a, double* st, const double* x, const double* recv, double y0k, int on,
+                          double dt) {
+  int n = a->n, q = a->q, s = a->s;
+  double* xr = st + a->off_xr;
+  double* zr = st + a->off_zr;
+  double* z = st + a->off_z;
+  double* W = st + a->off_w;
+  double sigma[MJB_MAXQ];
+  sigma[0] = 1.0;
+  for (int i = 0; i < n; i++) sigma[i + 1] = x[i];
+
+  double u = -dot(a->K1, x, n) - a->K2 * (*z);
+  if (on) u = u - dot(W, sigma, s);
+  double extra = 0.0;
+  if (a->law == L_FRICTION_COMP) {
+    extra = a->fc_gain * tanh(x[a->vel_index] / a->fc_speed);
+    st[a->off_aux] = extra; /* FrictionCompensationLaw._u_fc */
+  }
+  u = u + extra;
+
+  /* mu = (sum_j a_ij y_rj + k_i y0) / (d_i + k_i) (DistributedAdaptiveAgent.mu) */
+  double total = numpy_sum(a->in_w, a->nin) + (double)a->k_leader;
+  double acc = 0.0;
+  for (int j = 0; j < a->nin; j++) acc = fma(a->in_w[j], recv[j], acc); /* a @ y_r (ddot) */
+  if (a->k_leader) acc = acc + y0k;
+  double mu = acc / total;
+
+  double Y[MJB_MAXQ], e_PB = 0.0;
+  if (on) {
+    double xi[MJB_MAXQ], v[MJB_MAXQ], Gs[MJB_MAXQ];
+    for (int i = 0; i < n; i++) xi[i] = x[i] - xr[i];
+    xi[n] = *z - *zr;
+    vecmat(xi, a->P, q, v);
+    e_PB = dot(v, a->Bbar, q);
+    matvec(a->Gamma, s, sigma, s, Gs);
+    for (int i = 0; i < s; i++) Y[i] = Gs[i] * e_PB;
+  }
+  double y = dot(a->C, x, n);
+  double xi_r[MJB_MAXQ], nxt[MJB_MAXQ];
+  for (int i = 0; i < n; i++) xi_r[i] = xr[i];
+  xi_r[n] = *zr;
+  matvec(a->Phi, q, xi_r, q, nxt);
+  for (int i = 0; i < q; i++) nxt[i] = nxt[i] + a->Gam[i] * mu;
+  for (int i = 0; i < n; i++) xr[i] = nxt[i];
+  *zr = nxt[n];
+  *z = *z + dt * (y - mu);
+  if (on) {
+    if (a->law == L_SIGMA_MOD || a->law == L_E_MOD) leak_weights(a, W, Y, e_PB, dt);
+    else advance_weights(a, W, Y, dt);
+  }
+  return u;
+}
+
+/* ConsensusLaw.step (mjbench/laws/consensus.py):
+ *   r = (sum_j a_ij y_j + k_i y0) / (d_i + k_i)   (neighbour_average: a Python loop, no fma)
+ *   u = -K1 x + (K1 C^T) r - K2 z,  z+ = z + T (y - r),  y = C x,
+ * broadcasting y; the reference is r. Returns u (V). */
+static double consensus_step(const mjbAgent* a, double* st, const double* x, const double* recv, double y0k,
+                             double dt, double* ref) {
+  int n = a->n;
+  double* z = st + a->off_z;
+  double total = numpy_sum(a->in_w, a->nin) + (double)a->k_leader; /* float(np.sum(weights)) + k_i */
+  double acc = 0.0;
+  for (int j = 0; j < a->nin; j++) acc = acc + a->in_w[j] * recv[j];
+  if (a->k_leader) acc = acc + y0k;
+  double r = acc / total;
+  double y = dot(a->C, x, n);
+  double u = -dot(a->K1, x, n) + a->feedforward * r - a->K2 * (*z);
+  *z = *z + dt * (y - r);
+  st[a->off_aux] = y;     /* the message (out) */
+  st[a->off_aux + 1] = r; /* ConsensusLaw.r */
+  *ref = r;
+  return u;
+}
+
+/* CentralizedLQRLaw.step (mjbench/laws/centralized.py): every agent's readings x_j and the
+ * leader's y0 (as delivered to this agent);
+ *   X = [x_1 - C_1^T y0, ..., x_N - C_N^T y0, z_1, ..., z_N],  u = -row . X,
+ *   z_j+ = z_j + T (C_j x_j - y0) for every j (this agent's copies),
+ * broadcasting its own y = C x; the reference is y0. Returns u (V).
+ * row . X is numpy's row @ X, OpenBLAS's ddot (dot_blas): bit for bit with 3 carts (13 entries,
+ * a plain fma chain) and, on a CPU with OpenBLAS's SkylakeX kernel, with any number; elsewhere
+ * u differs by round-off from 16 entries (4 carts) on (tests/test_fast_laws.py allows 1e-12). */
+static double lqr_step(const mjbNet* net, const mjbAgent* a, double* st, int index, double y0k, double dt,
+                       double* ref) {
+  int N = net->nagent;
+  double* z_all = st + a->off_aux + 1;
+  double X[a->nrow > 0 ? a->nrow : 1];
+  int p = 0, c = 0;
+  for (int j = 0; j < N; j++) {
+    const mjbAgent* b = net->agents + j;
+    const double* xj = st + b->off_meas;
+    for (int i = 0; i < b->n; i++) X[p++] = xj[i] - a->C_all[c + i] * y0k; /* x_j - C_j * y0 */
+    c += b->n;
+  }
+  for (int j = 0; j < N; j++) X[p++] = z_all[j];
+  double u = -dot_blas(a->row, X, a->nrow);
+  double own = 0.0;
+  c = 0;
+  for (int j = 0; j < N; j++) {
+    const mjbAgent* b = net->agents + j;
+    double yj = dot(a->C_all + c, st + b->off_meas, b->n);
+    if (j == index) own = yj;
+    z_all[j] = z_all[j] + dt * (yj - y0k);
+    c += b->n;
+  }
+  st[a->off_aux] = own; /* the message (out) */
+  *ref = y0k;
+  return u;
+}
+
 /* One control period starting at t: NetworkDispatcher.tick. */
 static void network_tick(const mjbInstance* inst, double* st, mjData* d, long long tick, double t) {
   const mjbNet* net = inst->net;
@@ -474,6 +672,7 @@ static void network_tick(const mjbInstance* inst, double* st, mjData* d, long lo
   double* msg = st + net->off_rec_msg;
   double* volt = st + net->off_rec_volt;
   double* ucmd = st + net->off_rec_ucmd;
+  double* ref = st + net->off_rec_ref;
 
   /* 1. sensors: quantized encoders, the sensor faults, Tustin derivative filter (CartSensors.measure) */
   int nchan = net->nchan;
@@ -514,66 +713,41 @@ static void network_tick(const mjbInstance* inst, double* st, mjData* d, long lo
     }
   }
 
-  /* 2. messages y_rj = C x_rj and the leader's y0, all at t */
+  /* 2. the messages every agent broadcast at the previous tick (the thesis family's y_rj = C x_rj,
+   * the others' stored out) and the leader's y0, all at t */
   for (int k = 0; k < N; k++) {
     const mjbAgent* a = net->agents + k;
-    msg[k] = dot(a->C, st + a->off_xr, a->n);
+    if (a->law == L_CONSENSUS || a->law == L_LQR_CENTRALIZED) msg[k] = st[a->off_aux];
+    else msg[k] = dot(a->C, st + a->off_xr, a->n);
   }
   double y0 = st[net->off_y0];
   double sent[N > 0 ? N : 1];
   if (net->nfault) send_messages(net, st, t, msg, y0, sent);
   else for (int k = 0; k < N; k++) sent[k] = msg[k];
-  int on = adaptation_on(net, t);
+  int any_on = 0;
   double dt = net->period;
 
-  /* 3-4. each agent: u (eq. 2.17), then x_r, z_r, z, W over the period */
+  /* 3-4. each agent: its in-neighbours' messages (and y0 if k_i = 1) through the link faults,
+   * then its law's step: u, and its states over the period */
   for (int k = 0; k < N; k++) {
     const mjbAgent* a = net->agents + k;
-    int n = a->n, q = a->q, s = a->s;
     const double* x = st + a->off_meas;
-    double* xr = st + a->off_xr;
-    double* zr = st + a->off_zr;
-    double* z = st + a->off_z;
-    double* W = st + a->off_w;
-    double sigma[MJB_MAXQ];
-    sigma[0] = 1.0;
-    for (int i = 0; i < n; i++) sigma[i + 1] = x[i];
-
-    double u = -dot(a->K1, x, n) - a->K2 * (*z);
-    if (on) u = u - dot(W, sigma, s);
-
-    /* mu = (sum_j a_ij y_rj + k_i y0) / (d_i + k_i) */
-    double total = numpy_sum(a->in_w, a->nin) + (double)a->k_leader;
-    double acc = 0.0;
+    double recv[a->nin > 0 ? a->nin : 1];
     for (int j = 0; j < a->nin; j++) {
       double m_j = sent[a->in_idx[j]];
       if (net->nfault && a->in_link[j] >= 0) m_j = deliver(net, st, t, a->in_link[j], m_j);
-      acc = fma(a->in_w[j], m_j, acc); /* a @ y_r (ddot) */
+      recv[j] = m_j;
     }
-    if (a->k_leader) acc = acc + ((net->nfault && a->leader_link >= 0) ? deliver(net, st, t, a->leader_link, y0) : y0);
-    double mu = acc / total;
-
-    double Y[MJB_MAXQ];
-    if (on) {
-      double xi[MJB_MAXQ], v[MJB_MAXQ], Gs[MJB_MAXQ];
-      for (int i = 0; i < n; i++) xi[i] = x[i] - xr[i];
-      xi[n] = *z - *zr;
-      vecmat(xi, a->P, q, v);
-      double e_PB = dot(v, a->Bbar, q);
-      matvec(a->Gamma, s, sigma, s, Gs);
-      for (int i = 0; i < s; i++) Y[i] = Gs[i] * e_PB;
-    }
-    double y = dot(a->C, x, n);
-    double xi_r[MJB_MAXQ], nxt[MJB_MAXQ];
-    for (int i = 0; i < n; i++) xi_r[i] = xr[i];
-    xi_r[n] = *zr;
-    matvec(a->Phi, q, xi_r, q, nxt);
-    for (int i = 0; i < q; i++) nxt[i] = nxt[i] + a->Gam[i] * mu;
-    for (int i = 0; i < n; i++) xr[i] = nxt[i];
-    *zr = nxt[n];
-    *z = *z + dt * (y - mu);
-    if (on) advance_weights(a, W, Y, dt);
+    double y0k = 0.0;
+    if (a->k_leader) y0k = (net->nfault && a->leader_link >= 0) ? deliver(net, st, t, a->leader_link, y0) : y0;
+    int on = adaptation_on(a, t);
+    any_on = any_on || on;
+    double u, reference = msg[k];
+    if (a->law == L_CONSENSUS) u = consensus_step(a, st, x, recv, y0k, dt, &reference);
+    else if (a->law == L_LQR_CENTRALIZED) u = lqr_step(net, a, st, k, y0k, dt, &reference);
+    else u = thesis_step(a, st, x, recv, y0k, on, dt);
     ucmd[k] = u;
+    ref[k] = reference;
   }
 
   /* the actuator faults, then the clip to the DAC range (np.clip keeps NaN), and hold */
@@ -594,7 +768,7 @@ static void network_tick(const mjbInstance* inst, double* st, mjData* d, long lo
   st[net->off_rec_time] = t;
   st[net->off_rec_y0] = y0;
   st[net->off_rec_cmd] = cmd;
-  st[net->off_rec_adapt] = (double)on;
+  st[net->off_rec_adapt] = (double)any_on;
   st[net->off_y0] = net->leader_decay * y0 + (1.0 - net->leader_decay) * cmd;
 
   /* the log row of this tick (the Recorder's fields) */
@@ -605,15 +779,15 @@ static void network_tick(const mjbInstance* inst, double* st, mjData* d, long lo
       r[0] = t;
       r[1] = y0;
       r[2] = cmd;
-      r[3] = (double)on;
+      r[3] = (double)any_on;
       for (int k = 0; k < N; k++) {
         const mjbAgent* a = net->agents + k;
         const double* W = st + a->off_w;
         r[4 + k] = d->qpos[net->slide_qpos[k]];
-        r[4 + N + k] = msg[k];
+        r[4 + N + k] = ref[k];
         r[4 + 2 * N + k] = net->hinge_qpos[k] >= 0 ? d->qpos[net->hinge_qpos[k]] : NAN;
         r[4 + 3 * N + k] = volt[k];
-        r[4 + 4 * N + k] = sqrt(dot(W, W, a->s));
+        r[4 + 4 * N + k] = a->has_weights ? sqrt(dot(W, W, a->s)) : NAN;
       }
     }
   }

@@ -1,33 +1,98 @@
 """Which laws the compiled kernel implements, and the kernel's view of them.
 
 The kernel (``kernel.c``) runs a law only if it implements *that* law exactly: each entry of
-:data:`KERNEL_LAWS` maps a built-in Law class (by identity, not by name, so a user's
+:func:`kernel_law_classes` maps a built-in Law class (by identity, not by name, so a user's
 subclass or a law that merely shares a name is never run as something else) to the kernel's
-law kind. Anything else runs in the Python dispatcher, which is the reference.
+law kind (:data:`LAW_KINDS`, the ``L_*`` of ``kernel.c``). Anything else runs in the Python
+dispatcher, which is the reference.
+
+A bare :class:`~mjbench.control.agent_law.DistributedAdaptiveAgent` (what
+:func:`mjbench.control.from_scenario.make_agents` builds; the batch, the benchmark and older
+scripts pass those) is the thesis law, as the reference dispatcher wraps it.
 """
 
 from __future__ import annotations
 
 from mjbench.control.agent_law import DistributedAdaptiveAgent
 
+# the kernel's law kinds (enum L_* in kernel.c), by the Python law's registry name
+LAW_KINDS = {"thesis": 0, "sigma_mod": 1, "e_mod": 2, "friction_comp": 3, "consensus": 4, "lqr_centralized": 5}
+THESIS_FAMILY = frozenset({0, 1, 2, 3})  # ThesisLaw and its subclasses: reference model, z, W_hat
+LEAKY = frozenset({1, 2})  # sigma_mod, e_mod: the leak instead of the projection
 
-def _kernel_law_classes() -> dict[type, int]:
-    from mjbench.laws.thesis import ThesisLaw
 
-    return {ThesisLaw: 0}
+def kernel_law_classes() -> dict[type, int]:
+    """{built-in Law class: kernel law kind}: exactly the classes the kernel implements."""
+    from mjbench.laws.centralized import CentralizedLQRLaw
+    from mjbench.laws.consensus import ConsensusLaw
+    from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
+
+    classes = (ThesisLaw, SigmaModificationLaw, EModificationLaw, FrictionCompensationLaw, ConsensusLaw,
+               CentralizedLQRLaw)
+    return {cls: LAW_KINDS[cls.name] for cls in classes}
+
+
+def law_kind(law) -> int:
+    """The kernel law kind of a law object (or of a bare DistributedAdaptiveAgent: the thesis law).
+
+    Raises:
+        ValueError: a law the kernel does not implement (see :func:`kernel_agents`).
+    """
+    if type(law) is DistributedAdaptiveAgent:
+        return LAW_KINDS["thesis"]
+    kind = kernel_law_classes().get(type(law))
+    if kind is None:
+        raise ValueError(f"the compiled kernel does not implement law {_label(law)!r}")
+    return kind
+
+
+def _label(law) -> str:
+    return getattr(type(law), "name", "") or type(law).__name__
+
+
+def _why_not(law) -> str:
+    """"" if the kernel can run this (set-up) law object exactly, else why not."""
+    from mjbench.sim.dispatcher import AdaptationSchedule
+
+    kind = kernel_law_classes().get(type(law))
+    if kind is None:
+        return f"the compiled kernel does not implement law {_label(law)!r}"
+    context = getattr(law, "context", None)
+    if context is None:
+        return f"law {_label(law)!r} is not set up (no context)"
+    if kind in THESIS_FAMILY:
+        from mjbench.control.agent_law import bias_and_state
+        from mjbench.laws.thesis import _LeakyAgent
+
+        agent = getattr(law, "agent", None)
+        if type(agent) is not (_LeakyAgent if kind in LEAKY else DistributedAdaptiveAgent):
+            return f"law {_label(law)!r}: its agent is a {type(agent).__name__}, not the one the kernel implements"
+        if agent.basis is not bias_and_state:
+            return f"law {_label(law)!r}: the kernel implements only the basis sigma = [1, x] (bias_and_state)"
+        if type(context.adaptation) is not AdaptationSchedule:
+            return f"law {_label(law)!r}: the kernel needs an AdaptationSchedule, got {type(context.adaptation).__name__}"
+    if kind == LAW_KINDS["lqr_centralized"] and not context.all_models:
+        return f"law {_label(law)!r} has no global context"
+    return ""
 
 
 def kernel_agents(agents: dict) -> tuple[dict | None, str]:
-    """(the DistributedAdaptiveAgents the kernel is built from, "") if the kernel implements
-    every agent's law exactly, else (None, why not)."""
-    known = _kernel_law_classes()
+    """(the laws the kernel is built from, "") if the kernel implements every agent's law
+    exactly, else (None, why not, naming the law and the agent).
+
+    The dict returned maps each agent name to its law object itself (or to the bare
+    DistributedAdaptiveAgent it was given): :class:`~mjbench.fast.dispatcher.FastNetworkDispatcher`
+    reads the law's kind, settings, matrices and present states from it."""
     out = {}
     for name, law in agents.items():
-        if isinstance(law, DistributedAdaptiveAgent):
+        if type(law) is DistributedAdaptiveAgent:
             out[name] = law
             continue
-        if type(law) not in known:
-            label = getattr(type(law), "name", "") or type(law).__name__
-            return None, f"the compiled kernel does not implement law {label!r} (agent {name!r}); it runs in Python"
-        out[name] = law.agent
+        if isinstance(law, DistributedAdaptiveAgent):
+            return None, (f"the compiled kernel does not implement {type(law).__name__} (a subclass of "
+                          f"DistributedAdaptiveAgent; agent {name!r}); it runs in Python")
+        why = _why_not(law)
+        if why:
+            return None, f"{why} (agent {name!r}); it runs in Python"
+        out[name] = law
     return out, ""

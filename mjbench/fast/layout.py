@@ -1,20 +1,27 @@
 """The kernel's parameter structs (mirrors of ``kernel.c``) and the controller-state layout.
 
 :class:`NetworkParams` turns what the reference dispatcher is built from (scenario, plant,
-graph, the :class:`~mjbench.control.agent_law.DistributedAdaptiveAgent` objects, the
-adaptation schedule) into the read-only C structs of one network. The matrices are taken
-from the agents themselves (``Phi``, ``Gam`` from ``agent._reference_step(T)``, ``P``,
-``Gamma``, ...), and the filter and leader constants from the reference classes, so both
-paths use the very same numbers.
+graph, one set-up law per agent, the adaptation schedule) into the read-only C structs of one
+network. A law is one of the built-in laws the kernel implements (:mod:`mjbench.fast.laws`),
+or a bare :class:`~mjbench.control.agent_law.DistributedAdaptiveAgent` (the thesis law, on the
+dispatcher's adaptation schedule). The numbers are taken from the law objects themselves
+(``Phi``, ``Gam`` from ``agent._reference_step(T)``, ``P``, ``Gamma``, the leak, the
+compensator's gain, consensus' ``feedforward``, the LQR's ``row``, ...), and the filter and
+leader constants from the reference classes, so both paths use the very same numbers.
 
 State vector of one network (doubles; :class:`StateLayout`)::
 
     [0] magic   [1] slot / instance   [2] last tick   [3] leader y0
     prev[nchan]  vel[nchan]  prev2[nchan]  vel2[nchan]   derivative-filter states (p[k-1], v[k-1],
                                                  and p[k-2], v[k-2] for the second-order filter)
-    per agent: xr[n]  zr  z  W[s]  meas[n]       controller states, latest measurement
-    rec_time rec_y0 rec_cmd rec_adapt msg[N] volt[N] ucmd[N]   the latest tick (TickRecord;
-                                                 volt applied = clipped, ucmd commanded)
+    per agent: xr[n]  zr  z  W[s]  meas[n]  aux[naux]   controller states, latest measurement,
+                                                 the law's other states (:func:`aux_size`):
+                                                 friction_comp [u_fc], consensus [out, r] (its
+                                                 z in the z slot), lqr_centralized [out, z_all[N]];
+                                                 out = the message it broadcast last
+    rec_time rec_y0 rec_cmd rec_adapt msg[N] volt[N] ucmd[N] ref[N]   the latest tick (TickRecord;
+                                                 msg the messages delivered at it, volt applied =
+                                                 clipped, ucmd commanded, ref each law's reference_m)
     per fault: used held has_held last has_last  per faulty link: last pos history[...]
                                                  (mjbench/fast/faults.py)
 """
@@ -27,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjbench.fast.build import ABI
+from mjbench.fast.laws import LAW_KINDS, LEAKY, THESIS_FAMILY, law_kind
 from mjbench.control.agent_law import DistributedAdaptiveAgent, bias_and_state
 from mjbench.platform.sensors import CartSensors, SecondOrderDerivativeFilter, velocity_filter
 from mjbench.sim.leader import Leader
@@ -41,12 +49,15 @@ LOG_FIXED_COLUMNS = 4  # time, y0, command, adaptation_on; then 5 blocks of N
 
 class AgentStruct(ctypes.Structure):
     _fields_ = [
-        ("n", _i), ("q", _i), ("s", _i), ("chan0", _i), ("nchan", _i), ("actuator", _i),
+        ("law", _i), ("n", _i), ("q", _i), ("s", _i), ("chan0", _i), ("nchan", _i), ("actuator", _i),
         ("nin", _i), ("in_idx", _p), ("in_w", _p), ("k_leader", _i),
         ("K1", _p), ("K2", _d), ("C", _p), ("Phi", _p), ("Gam", _p), ("P", _p), ("Bbar", _p), ("Gamma", _p),
         ("eps", _d), ("w_max", _d), ("substep_fraction", _d), ("max_substeps", _i),
         ("off_xr", _i), ("off_zr", _i), ("off_z", _i), ("off_w", _i), ("off_meas", _i),
         ("in_link", _p), ("leader_link", _i),
+        ("adapt_mode", _i), ("switch_time", _d), ("has_weights", _i), ("leak", _d),
+        ("fc_gain", _d), ("fc_speed", _d), ("vel_index", _i), ("feedforward", _d),
+        ("nrow", _i), ("row", _p), ("C_all", _p), ("off_aux", _i),
     ]
 
 
@@ -57,11 +68,11 @@ class NetStruct(ctypes.Structure):
         ("filt_a", _d), ("filt_b", _d), ("filt_order", _i), ("filt_b0", _d), ("filt_a1", _d), ("filt_a2", _d),
         ("period", _d), ("voltage_limit", _d),
         ("leader_decay", _d), ("cmd_kind", _i), ("cmd_amp", _d), ("cmd_half", _d), ("cmd_start", _d),
-        ("cmd_slope", _d), ("adapt_mode", _i), ("switch_time", _d), ("slide_qpos", _p), ("hinge_qpos", _p),
+        ("cmd_slope", _d), ("slide_qpos", _p), ("hinge_qpos", _p),
         ("state_size", _i), ("off_tick", _i), ("off_y0", _i), ("off_prev", _i), ("off_vel", _i),
         ("off_prev2", _i), ("off_vel2", _i),
         ("off_rec_time", _i), ("off_rec_y0", _i), ("off_rec_cmd", _i), ("off_rec_adapt", _i),
-        ("off_rec_msg", _i), ("off_rec_volt", _i), ("off_rec_ucmd", _i),
+        ("off_rec_msg", _i), ("off_rec_volt", _i), ("off_rec_ucmd", _i), ("off_rec_ref", _i),
         ("nfault", _i), ("faults", _p), ("nlink", _i), ("links", _p),
     ]
 
@@ -79,6 +90,8 @@ class AgentLayout:
     z: int
     w: int
     meas: int
+    aux: int = 0
+    naux: int = 0
 
 
 @dataclass(frozen=True)
@@ -97,6 +110,7 @@ class StateLayout:
     msg: int
     volt: int
     ucmd: int
+    ref: int = 0
     prev2: int = 0
     vel2: int = 0
     magic: int = 0
@@ -105,30 +119,45 @@ class StateLayout:
     y0: int = 3
 
 
-def state_layout(sizes: list[tuple[int, int]], nchan: int) -> StateLayout:
-    """Layout for agents of (n, s) and ``nchan`` sensor channels."""
+def aux_size(kind: int, n_agents: int) -> int:
+    """Doubles of a law kind's other states (module docstring)."""
+    if kind == LAW_KINDS["friction_comp"]:
+        return 1
+    if kind == LAW_KINDS["consensus"]:
+        return 2
+    if kind == LAW_KINDS["lqr_centralized"]:
+        return 1 + n_agents
+    return 0
+
+
+def state_layout(sizes: list[tuple], nchan: int) -> StateLayout:
+    """Layout for agents of (n, s) or (n, s, naux) and ``nchan`` sensor channels."""
     offset = HEADER
     prev, offset = offset, offset + nchan
     vel, offset = offset, offset + nchan
     prev2, offset = offset, offset + nchan
     vel2, offset = offset, offset + nchan
     agents = []
-    for n, s in sizes:
+    for size in sizes:
+        n, s = size[0], size[1]
+        naux = size[2] if len(size) > 2 else 0
         xr = offset
         zr = xr + n
         z = zr + 1
         w = z + 1
         meas = w + s
-        offset = meas + n
-        agents.append(AgentLayout(n, s, xr, zr, z, w, meas))
+        aux = meas + n
+        offset = aux + naux
+        agents.append(AgentLayout(n, s, xr, zr, z, w, meas, aux, naux))
     N = len(sizes)
     rec_time, rec_y0, rec_cmd, rec_adapt = offset, offset + 1, offset + 2, offset + 3
     msg = offset + 4
     volt = msg + N
     ucmd = volt + N
-    size = ucmd + N
+    ref = ucmd + N
+    size = ref + N
     return StateLayout(size, nchan, prev, vel, tuple(agents), rec_time, rec_y0, rec_cmd, rec_adapt, msg, volt, ucmd,
-                       prev2=prev2, vel2=vel2)
+                       ref=ref, prev2=prev2, vel2=vel2)
 
 
 def log_columns(n_agents: int) -> int:
@@ -136,19 +165,49 @@ def log_columns(n_agents: int) -> int:
     return LOG_FIXED_COLUMNS + 5 * n_agents
 
 
+def reference_agent(law) -> DistributedAdaptiveAgent | None:
+    """The DistributedAdaptiveAgent behind a thesis-family law (or the bare agent itself); None
+    for consensus and lqr_centralized."""
+    if isinstance(law, DistributedAdaptiveAgent):
+        return law
+    return law.agent if law_kind(law) in THESIS_FAMILY else None
+
+
+def law_schedule(law, adaptation):
+    """The (mode, switch time) on which a law's adaptive part runs (``ThesisLaw.adaptation_on``):
+    a bare agent follows the dispatcher's ``adaptation``, a law its context's schedule, and a
+    law without adaptation (consensus, lqr_centralized, friction_comp with adaptive false) never."""
+    if isinstance(law, DistributedAdaptiveAgent):
+        return adaptation.mode, adaptation.switch_time_s
+    if law_kind(law) not in THESIS_FAMILY or not law.adaptive:
+        return "off", 0.0
+    schedule = law.context.adaptation
+    return schedule.mode, schedule.switch_time_s
+
+
+def law_states(law) -> int:
+    """n: the agent's plant states."""
+    agent = reference_agent(law)
+    return agent.n_states if agent is not None else int(law.context.n_states)
+
+
 class NetworkParams:
     """The read-only C parameters of one network, with the numpy arrays they point into.
 
     Args:
-        scenario, plant, graph, agents, adaptation: as for
-            :class:`~mjbench.sim.dispatcher.NetworkDispatcher` (``agents`` in graph order).
+        scenario, plant, graph, adaptation: as for
+            :class:`~mjbench.sim.dispatcher.NetworkDispatcher`.
+        agents: one set-up law per agent, in graph order: a law the kernel implements
+            (:func:`mjbench.fast.laws.kernel_agents`) or a bare DistributedAdaptiveAgent (the
+            thesis law on ``adaptation``).
         maxq: the kernel's largest n + 1.
 
     Raises:
-        ValueError: something the kernel does not implement (a custom basis, too many states).
+        ValueError: something the kernel does not implement (another law, a custom basis, too
+            many states).
     """
 
-    def __init__(self, scenario, plant, graph, agents: list[DistributedAdaptiveAgent], adaptation, maxq: int):
+    def __init__(self, scenario, plant, graph, agents: list, adaptation, maxq: int):
         names = tuple(graph.names)
         period = scenario.control.period_s
         self.names = names
@@ -169,17 +228,18 @@ class NetworkParams:
                 resolution.append(cfg.pendulum_encoder_rad_per_count)
         nchan = len(qpos_adr)
         sizes = []
-        for name, agent, cart in zip(names, agents, carts):
-            if agent.basis is not bias_and_state:
+        self.kinds = tuple(law_kind(law) for law in agents)  # ValueError for a law the kernel lacks
+        for name, law, kind, cart in zip(names, agents, self.kinds, carts):
+            agent = reference_agent(law)
+            n = law_states(law)
+            if agent is not None and agent.basis is not bias_and_state:
                 raise ValueError(f"agent {name!r}: the fast controller implements only sigma = [1, x] (bias_and_state)")
-            if agent.n_states + 1 > maxq:
-                raise ValueError(f"agent {name!r}: {agent.n_states} states, the fast kernel handles at most {maxq - 1}")
+            if n + 1 > maxq:
+                raise ValueError(f"agent {name!r}: {n} states, the fast kernel handles at most {maxq - 1}")
             channels = 2 if cart.has_pendulum else 1
-            if agent.n_states != 2 * channels:
-                raise ValueError(
-                    f"agent {name!r}: {agent.n_states} controller states but the cart has {channels} encoder(s)"
-                )
-            sizes.append((agent.n_states, agent.n_basis))
+            if n != 2 * channels:
+                raise ValueError(f"agent {name!r}: {n} controller states but the cart has {channels} encoder(s)")
+            sizes.append((n, agent.n_basis if agent is not None else n + 1, aux_size(kind, len(names))))
         self.layout = state_layout(sizes, nchan)
         index = {name: k for k, name in enumerate(names)}
         from dataclasses import replace
@@ -193,10 +253,10 @@ class NetworkParams:
         self._keep.extend(self.fault_tables.keep)
 
         self._agent_structs = (AgentStruct * len(names))()
-        for k, (name, agent, cart, lay) in enumerate(zip(names, agents, carts, self.layout.agents)):
+        for k, (name, law, kind, cart, lay) in enumerate(zip(names, agents, self.kinds, carts, self.layout.agents)):
             a = self._agent_structs[k]
-            n, s = agent.n_states, agent.n_basis
-            Phi, Gam = agent._reference_step(float(period))
+            n, s = lay.n, lay.s
+            a.law = kind
             a.n, a.q, a.s = n, n + 1, s
             a.chan0, a.nchan = chan0[k], n // 2
             a.actuator = cart.actuator
@@ -204,20 +264,31 @@ class NetworkParams:
             a.nin = len(neighbours)
             a.in_idx = self._ints(neighbours)
             a.in_w = self._doubles(graph.in_weights(name))
-            a.k_leader = int(graph.leader_gain(name))
-            a.K1 = self._doubles(agent.K1[0])
-            a.K2 = float(agent.K2[0, 0])
-            a.C = self._doubles(agent.C[0])
-            a.Phi = self._doubles(Phi)
-            a.Gam = self._doubles(Gam[:, 0])
-            a.P = self._doubles(agent.P)
-            a.Bbar = self._doubles(agent.Bbar[:, 0])
-            a.Gamma = self._doubles(agent.Gamma)
-            a.eps, a.w_max = agent.eps, agent.W_max
-            a.substep_fraction, a.max_substeps = agent.weight_substep_fraction, agent.max_weight_substeps
+            # a global law always hears the leader (NetworkDispatcher.leader_gains)
+            a.k_leader = 1 if kind == LAW_KINDS["lqr_centralized"] else int(graph.leader_gain(name))
             a.off_xr, a.off_zr, a.off_z, a.off_w, a.off_meas = lay.xr, lay.zr, lay.z, lay.w, lay.meas
+            a.off_aux = lay.aux
             a.in_link = self._ints(self.fault_tables.in_link[k])
             a.leader_link = self.fault_tables.leader_link[k]
+            mode, switch = law_schedule(law, adaptation)
+            a.adapt_mode, a.switch_time = ADAPTATION_MODES[mode], float(switch)
+            a.has_weights = int(kind in THESIS_FAMILY)  # the Python law has W_hat (ThesisLaw.W_hat)
+            if kind in THESIS_FAMILY:
+                self._thesis_family(a, law, kind, period)
+            elif kind == LAW_KINDS["consensus"]:
+                # ConsensusLaw.setup's own arrays: K1 (n,), K2, C (n,), feedforward = K1 C^T
+                a.K1 = self._doubles(law.K1)
+                a.K2 = float(law.K2)
+                a.C = self._doubles(law.C)
+                a.feedforward = float(law.feedforward)
+            else:  # CentralizedLQRLaw.setup: its row of K and every agent's C
+                sizes_n = [lay_j.n for lay_j in self.layout.agents]
+                if [c.size for c in law.C] != sizes_n or law.row.size != sum(sizes_n) + len(names):
+                    raise ValueError(f"agent {name!r}: the law's stacked model does not match the plant's agents")
+                a.C = self._doubles(law.C[k])
+                a.nrow = int(law.row.size)
+                a.row = self._doubles(law.row)
+                a.C_all = self._doubles(np.concatenate(law.C))
 
         net = NetStruct()
         net.abi = ABI
@@ -246,8 +317,6 @@ class NetworkParams:
         net.cmd_amp, net.cmd_half, net.cmd_start, net.cmd_slope = (
             command.amplitude_m, command.half_period_s, command.start_s, command.slope_m_per_s,
         )
-        net.adapt_mode = ADAPTATION_MODES[adaptation.mode]
-        net.switch_time = adaptation.switch_time_s
         net.slide_qpos = self._ints([c.slide_qpos for c in carts])
         net.hinge_qpos = self._ints([c.hinge_qpos if c.has_pendulum else -1 for c in carts])
         L = self.layout
@@ -255,7 +324,7 @@ class NetworkParams:
         net.off_tick, net.off_y0, net.off_prev, net.off_vel = L.tick, L.y0, L.prev, L.vel
         net.off_prev2, net.off_vel2 = L.prev2, L.vel2
         net.off_rec_time, net.off_rec_y0, net.off_rec_cmd, net.off_rec_adapt = L.rec_time, L.rec_y0, L.rec_cmd, L.rec_adapt
-        net.off_rec_msg, net.off_rec_volt, net.off_rec_ucmd = L.msg, L.volt, L.ucmd
+        net.off_rec_msg, net.off_rec_volt, net.off_rec_ucmd, net.off_rec_ref = L.msg, L.volt, L.ucmd, L.ref
         tables = self.fault_tables
         net.nfault = len(scenario.faults)
         net.faults = ctypes.addressof(tables.faults) if tables.faults is not None else None
@@ -265,6 +334,29 @@ class NetworkParams:
         self.qpos_adr = np.array(qpos_adr)
         self.resolution = np.array(resolution)
         self.ideal = bool(cfg.ideal)
+
+    def _thesis_family(self, a: AgentStruct, law, kind: int, period: float) -> None:
+        """ThesisLaw and its subclasses: the DistributedAdaptiveAgent's matrices and the law's settings."""
+        agent = reference_agent(law)
+        Phi, Gam = agent._reference_step(float(period))
+        a.K1 = self._doubles(agent.K1[0])
+        a.K2 = float(agent.K2[0, 0])
+        a.C = self._doubles(agent.C[0])
+        a.Phi = self._doubles(Phi)
+        a.Gam = self._doubles(Gam[:, 0])
+        a.P = self._doubles(agent.P)
+        a.Bbar = self._doubles(agent.Bbar[:, 0])
+        a.Gamma = self._doubles(agent.Gamma)
+        a.eps, a.w_max = agent.eps, agent.W_max
+        a.substep_fraction, a.max_substeps = agent.weight_substep_fraction, agent.max_weight_substeps
+        if kind in LEAKY:  # what _LeakyAgent.leak_rates uses: its own leak_kind and leak_gain
+            a.law = LAW_KINDS["sigma_mod"] if agent.leak_kind == "sigma" else LAW_KINDS["e_mod"]
+            a.leak = float(agent.leak_gain)
+        if kind == LAW_KINDS["friction_comp"]:
+            # compensation_voltage: coulomb_n * volts_per_newton * tanh(v / v_s), left to right
+            a.fc_gain = law.coulomb_guess_n * law._volts_per_newton
+            a.fc_speed = law.smoothing_velocity_m_s
+            a.vel_index = int(law._velocity_index)
 
     def _doubles(self, values) -> int:
         array = np.ascontiguousarray(np.array(values, dtype=np.float64).reshape(-1))
@@ -280,8 +372,9 @@ class NetworkParams:
     def address(self) -> int:
         return ctypes.addressof(self.net)
 
-    def initial_state(self, agents: list[DistributedAdaptiveAgent], data, magic: float, owner: int) -> np.ndarray:
-        """A fresh state vector: the agents' present states, leader y0 = 0, filters at rest on ``data``."""
+    def initial_state(self, agents: list, data, magic: float, owner: int) -> np.ndarray:
+        """A fresh state vector: the laws' present states (and the messages they start with,
+        ``initial_message()``), leader y0 = 0, filters at rest on ``data``."""
         L = self.layout
         state = np.zeros(L.size)
         state[L.magic] = magic
@@ -295,9 +388,20 @@ class NetworkParams:
         state[L.vel : L.vel + L.nchan] = 0.0
         state[L.prev2 : L.prev2 + L.nchan] = positions  # SecondOrderDerivativeFilter.reset
         state[L.vel2 : L.vel2 + L.nchan] = 0.0
-        for agent, lay in zip(agents, L.agents):
-            state[lay.xr : lay.xr + lay.n] = agent.xr
-            state[lay.zr] = agent.zr
-            state[lay.z] = agent.z
-            state[lay.w : lay.w + lay.s] = agent.W_hat[:, 0]
+        for law, kind, lay in zip(agents, self.kinds, L.agents):
+            agent = reference_agent(law)
+            if agent is not None:
+                state[lay.xr : lay.xr + lay.n] = agent.xr
+                state[lay.zr] = agent.zr
+                state[lay.z] = agent.z
+                state[lay.w : lay.w + lay.s] = agent.W_hat[:, 0]
+                if kind == LAW_KINDS["friction_comp"]:
+                    state[lay.aux] = law._u_fc
+            elif kind == LAW_KINDS["consensus"]:
+                state[lay.z] = law.z
+                state[lay.aux] = float(law.initial_message())
+                state[lay.aux + 1] = law.r
+            else:  # lqr_centralized
+                state[lay.aux] = float(law.initial_message())
+                state[lay.aux + 1 : lay.aux + lay.naux] = law.z
         return state

@@ -45,11 +45,21 @@ def write_run(out: Path, result, *, figures: bool = True) -> list[Path]:
         "mjbench_version": __version__,
     }
     write_text_atomic(out / "run.json", _json(run_info))
-    write_text_atomic(out / "metrics.json", _json(result.metrics))
+    write_text_atomic(out / "metrics.json", _json(metrics_with_fields(result.metrics, result.series)))
     if not figures:
         return []
     return write_run_figures(out / "figures", {"run": result.series}, result.scenario,
                              events={"run": result.metrics.get("events", [])})
+
+
+def metrics_with_fields(metrics: dict, series) -> dict:
+    """The metrics object with the law's declared fields summarized (``law.fields``) when the
+    series recorded them (:func:`mjbench.sim.runner.law_summary`)."""
+    if not getattr(series, "fields", None):
+        return metrics
+    from mjbench.sim.runner import law_summary
+
+    return {**metrics, "law": law_summary(series, tuple(metrics["window_s"]))}
 
 
 def write_run_figures(folder: Path, arms: dict, scenario, events: dict | None = None) -> list[Path]:
@@ -74,7 +84,8 @@ def write_comparison(out: Path, results: dict, *, figures: bool = True) -> list[
     files = []
     for arm, result in results.items():
         files += write_run(out / arm, result, figures=figures)
-    write_text_atomic(out / "comparison.json", _json({"arms": {arm: r.metrics for arm, r in results.items()}}))
+    write_text_atomic(out / "comparison.json", _json({"arms": {arm: metrics_with_fields(r.metrics, r.series)
+                                                               for arm, r in results.items()}}))
     if figures:
         from mjbench.io.figures import write_rms_bars
 

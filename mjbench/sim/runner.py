@@ -250,6 +250,10 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
             sink.finish(status)
     wall = time.perf_counter() - start
     series = recorded()
+    if series.law != law_name:  # the compiled log does not know the law's name
+        import dataclasses
+
+        series = dataclasses.replace(series, law=law_name)
     if dispatcher.faults is not None:
         events.extend(Event(e.time_s, e.kind, e.target, e.fault) for e in dispatcher.faults.events)
     metrics, events = summarize_run(scenario, series, events, status, float(data.time))
@@ -272,7 +276,9 @@ def _nonfinite_commands(dispatcher, law_name: str) -> list[Event]:
 
 def law_summary(series: TimeSeries, window: tuple[float, float]) -> dict:
     """``{"name", "fields": {agent: {field: {"unit", "final", "max_abs"}}}}``: the law's declared
-    scalar fields over the analysis window (vector fields by their Euclidean norm)."""
+    fields over the analysis window (vector fields by their Euclidean norm). The in-memory
+    metrics of a run carry only ``name`` (they must not depend on whether the run was logged by
+    Python or by the compiled kernel); metrics.json of a logged run carries the fields too."""
     import math
 
     t0, t1 = window
@@ -313,7 +319,7 @@ def summarize_run(scenario: Scenario, series: TimeSeries, events: list[Event], s
     metrics = compute_metrics(series, window, scenario.platform.motor.voltage_limit_v)
     metrics["events"] = [e.to_dict() for e in events]
     metrics["ended"] = {"state": status.state, "time_s": status.time_s, "reason": status.reason}
-    metrics["law"] = law_summary(series, window)
+    metrics["law"] = {"name": series.law}  # the fields' summary is added where they were recorded (write_run)
     return metrics, tuple(events)
 
 
