@@ -46,7 +46,7 @@ LAWS = {
                                "controller.law_settings={adaptive: true, coulomb_guess_n: 0.8, smoothing_velocity_m_s: 0.02}"],
     "consensus": ["controller.law=consensus"],
     "lqr_centralized": ["controller.law=lqr_centralized",
-                        "controller.law_settings={formation_weight: 10.0, input_weight: 2.0}"],
+                        "controller.law_settings={max_formation_m: 0.1, max_voltage_v: 0.7}"],
 }
 ROWS = ("qpos", "qvel", "act", "ctrl", "commanded", "weight_norms", "references", "messages", "leader", "measurements")
 SERIES = ("time_s", "output_m", "reference_output_m", "leader_output_m", "command_m", "angle_rad", "voltage_v",

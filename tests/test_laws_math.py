@@ -17,7 +17,7 @@ import scipy.linalg
 
 from mjbench.laws import Command, Inputs
 from mjbench.laws.build import agent_contexts, make_laws
-from mjbench.laws.centralized import centralized_lqr_gain, stacked_discrete_model
+from mjbench.laws.centralized import bryson_state_weights, centralized_lqr_gain, stacked_discrete_model, stacked_weights
 from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
 from mjbench.scenario import load_scenario
 
@@ -206,29 +206,42 @@ def _augmented_single_agent_gain(A, B, C, T, q_x, q_z, r):
     n = A.shape[0]
     Phi = np.block([[Ad, np.zeros((n, 1))], [T * C, np.ones((1, 1))]])
     Gam = np.vstack([Bd, [[0.0]]])
-    Q = np.diag([q_x] * n + [q_z])
+    Q = np.diag(list(q_x) + [q_z])
     S = scipy.linalg.solve_discrete_are(Phi, Gam, Q, np.array([[r]]))
     return np.linalg.solve(r + Gam.T @ S @ Gam, Gam.T @ S @ Phi)
 
 
 def test_centralized_lqr_without_formation_cost_is_the_per_agent_lqr():
     contexts = agent_contexts(paper(), information="global")
-    models = next(iter(contexts.values())).all_models
+    first = next(iter(contexts.values()))
+    models = first.all_models
     T = 0.001
-    K = centralized_lqr_gain(models, T, state_weight=1.0, integrator_weight=100.0, formation_weight=0.0)
+    limits = {"max_position_m": 0.03, "max_angle_rad": 0.02, "max_velocity_m_s": 0.3, "max_angular_rate_rad_s": 1.0}
+    state_weights = bryson_state_weights(first.all_state_names, limits)
+    Q = stacked_weights(models, state_weights, 100.0, 0.0)
+    K = centralized_lqr_gain(models, T, Q, np.eye(3))
     ns = [np.asarray(A).shape[0] for A, _, _ in models]
     n_total = sum(ns)
     offset = 0
     for i, ((A, B, C), n) in enumerate(zip(models, ns)):
-        k = _augmented_single_agent_gain(np.asarray(A), np.asarray(B), np.asarray(C), T, 1.0, 100.0, 1.0)[0]
+        k = _augmented_single_agent_gain(np.asarray(A), np.asarray(B), np.asarray(C), T, state_weights[i], 100.0, 1.0)[0]
         row = K[i]
         assert np.allclose(row[offset : offset + n], k[:n], rtol=1e-6, atol=1e-9)
         assert row[n_total + i] == pytest.approx(k[n], rel=1e-6)
         others = np.delete(row, list(range(offset, offset + n)) + [n_total + i])
         assert np.max(np.abs(others)) < 1e-6 * np.max(np.abs(row))
         offset += n
-    coupled = centralized_lqr_gain(models, T, formation_weight=100.0)
+    coupled = centralized_lqr_gain(models, T, stacked_weights(models, state_weights, 100.0, 1e3), np.eye(3))
     assert np.max(np.abs(coupled[0, 4:6])) > 1e-3  # agent 1 now feeds back agent 2's state
+
+
+def test_bryson_weights_are_one_over_the_squared_limits():
+    contexts = agent_contexts(paper(), information="global")
+    names = next(iter(contexts.values())).all_state_names
+    assert names == (("x", "theta", "xdot", "thetadot"), ("x", "xdot"), ("x", "theta", "xdot", "thetadot"))
+    limits = {"max_position_m": 0.03, "max_angle_rad": 0.02, "max_velocity_m_s": 0.3, "max_angular_rate_rad_s": 1.0}
+    w = bryson_state_weights(names, limits)
+    assert np.allclose(w[1], [1 / 0.03**2, 1 / 0.3**2]) and np.allclose(w[0], [1 / 0.03**2, 1 / 0.02**2, 1 / 0.3**2, 1.0])
 
 
 def test_centralized_lqr_closed_loop_is_stable_and_tracks_the_leader():
@@ -236,9 +249,9 @@ def test_centralized_lqr_closed_loop_is_stable_and_tracks_the_leader():
     contexts = agent_contexts(scenario, information="global")
     models = next(iter(contexts.values())).all_models
     Phi, Gam = stacked_discrete_model(models, 0.001)
-    K = centralized_lqr_gain(models, 0.001)
-    assert max(abs(np.linalg.eigvals(Phi - Gam @ K))) < 1.0
     laws = make_laws(scenario, "lqr_centralized")
+    K = np.vstack([laws[name].row for name in contexts])
+    assert max(abs(np.linalg.eigvals(Phi - Gam @ K))) < 1.0
     assert all(c.hears_leader for c in contexts.values())
     history = simulate_network(laws, contexts, 0.1, 40.0, list(contexts))
     for name, y in history[-1].items():

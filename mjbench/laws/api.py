@@ -99,7 +99,7 @@ class AgentContext:
         force_per_volt_n: b_u, the motor force per volt at stall (N/V) of the nominal model.
         adaptation: the scenario's adaptation schedule (``is_on(t)``).
         all_agents: only for laws with ``information = "global"``: every agent's name, in
-            order, and their models as a tuple of (A, B, C); empty otherwise.
+            order, their models as a tuple of (A, B, C) and their state names; empty otherwise.
     """
 
     name: str
@@ -123,6 +123,7 @@ class AgentContext:
     adaptation: object
     all_agents: tuple[str, ...] = ()
     all_models: tuple = ()
+    all_state_names: tuple = ()
 
     @property
     def n_states(self) -> int:

@@ -71,6 +71,7 @@ def agent_contexts(scenario, *, information: str = "local") -> dict:
             adaptation=schedule,
             all_agents=names if global_view else (),
             all_models=tuple(tuple(_frozen(m) for m in abc) for abc in models) if global_view else (),
+            all_state_names=tuple(tuple(setups[n].model.state_names) for n in names) if global_view else (),
         )
     return contexts
 

@@ -1,7 +1,7 @@
 """Centralized full-information LQR on the stacked nominal model: what information buys.
 
 It BREAKS THE DISTRIBUTED RULE on purpose (``information = "global"``): every agent reads
-every agent's sensors and the leader. An upper bound for the distributed laws, labelled so in
+every agent's sensors and the leader. A reference for the distributed laws, labelled so in
 ``mjbench laws`` and the leaderboard.
 
 Stacked discrete model at the control period T (x_i the agents' states, z_i integrators):
@@ -9,14 +9,21 @@ Stacked discrete model at the control period T (x_i the agents' states, z_i inte
     x_i+ = A_d,i x_i + B_d,i u_i         (exact zero-order hold of the design model, eq. 2.21)
     z_i+ = z_i + T (y_i - y0),  y_i = C_i x_i
 
-Cost sum_k X^T Q X + u^T R u with X = [x~_1 .. x~_N, z_1 .. z_N], x~_i = x_i - C_i^T y0:
+Cost sum_k X^T Q X + u^T R u with X = [x~_1 .. x~_N, z_1 .. z_N], x~_i = x_i - C_i^T y0, the
+weights by Bryson's rule (Bryson and Ho, *Applied Optimal Control*, 1975, Sec. 5.4): each
+weight is 1 / (the largest acceptable value)^2,
 
-    Q = blockdiag(q_x I_n) (+ q_z on each z_i) + w_f sum_{i<j} (y_i - y_j)^2,  R = r I_N,
+    Q = diag(1/x_max^2, 1/theta_max^2, 1/xdot_max^2, 1/thetadot_max^2 per agent, 1/z_max^2 per z)
+        + (1/d_max^2) sum_{i<j} (y_i - y_j)^2,        R = (1/u_max^2) I_N,
 
 and u = -K X with K from the discrete algebraic Riccati equation (scipy's
-``solve_discrete_are``). With ``formation_weight = 0`` the problem decouples and K is block
-diagonal, each block the single-agent discrete LQR (a property the tests check). Every agent's
-instance keeps all N integrators (identical copies) and applies its own row of K.
+``solve_discrete_are``). Defaults: x_max = 3 cm, theta_max = 0.02 rad (1.1 deg), xdot_max =
+0.3 m/s, thetadot_max = 1 rad/s, z_max = 0.03 m s, d_max = 3 cm, u_max = 1 V. (Two designs were
+tried on the paper scenario: u_max = 5 V with 1 cm / 0.1 m/s / 0.5 rad/s kept agents 1 and 3 at
+the voltage limit 76-85 % of the time; these round numbers are the second, and were not tuned
+further.) Without the formation term the problem decouples and K is block diagonal, each
+block the single-agent discrete LQR (a property the tests check). Every agent's instance
+keeps all N integrators (identical copies) and applies its own row of K.
 """
 
 from __future__ import annotations
@@ -47,12 +54,13 @@ def stacked_discrete_model(models, period_s: float):
     return Phi, Gam
 
 
-def stacked_weights(models, state_weight: float, integrator_weight: float, formation_weight: float) -> np.ndarray:
-    """Q of the module docstring."""
+def stacked_weights(models, state_weights, integrator_weight: float, formation_weight: float) -> np.ndarray:
+    """Q of the module docstring: ``state_weights[i]`` (n_i,) the diagonal weights of agent i's
+    states, ``integrator_weight`` of each z_i, ``formation_weight`` of each (y_i - y_j)^2."""
     ns = [np.asarray(A).shape[0] for A, _, _ in models]
     n_total, N = sum(ns), len(models)
     Q = np.zeros((n_total + N, n_total + N))
-    Q[:n_total, :n_total] = state_weight * np.eye(n_total)
+    Q[:n_total, :n_total] = np.diag(np.concatenate([np.asarray(w, dtype=float).reshape(n) for w, n in zip(state_weights, ns)]))
     Q[n_total:, n_total:] = integrator_weight * np.eye(N)
     outputs = np.zeros((N, n_total + N))  # y = Cy X
     offset = 0
@@ -66,12 +74,18 @@ def stacked_weights(models, state_weight: float, integrator_weight: float, forma
     return Q
 
 
-def centralized_lqr_gain(models, period_s: float, state_weight: float = 1.0, integrator_weight: float = 100.0,
-                         formation_weight: float = 100.0, input_weight: float = 1.0) -> np.ndarray:
-    """K (N, n_total + N) of u = -K X (module docstring)."""
+BRYSON_STATE_SETTINGS = {"x": "max_position_m", "theta": "max_angle_rad", "xdot": "max_velocity_m_s",
+                         "thetadot": "max_angular_rate_rad_s"}
+
+
+def bryson_state_weights(state_names, limits: dict) -> list[np.ndarray]:
+    """1 / limit^2 for every state of every agent (``limits`` keyed by BRYSON_STATE_SETTINGS' values)."""
+    return [np.array([1.0 / limits[BRYSON_STATE_SETTINGS[name]] ** 2 for name in names]) for names in state_names]
+
+
+def centralized_lqr_gain(models, period_s: float, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """K (N, n_total + N) of u = -K X (module docstring) for the weights Q, R."""
     Phi, Gam = stacked_discrete_model(models, period_s)
-    Q = stacked_weights(models, state_weight, integrator_weight, formation_weight)
-    R = input_weight * np.eye(len(models))
     S = scipy.linalg.solve_discrete_are(Phi, Gam, Q, R)
     return np.linalg.solve(R + Gam.T @ S @ Gam, Gam.T @ S @ Phi)
 
@@ -79,8 +93,9 @@ def centralized_lqr_gain(models, period_s: float, state_weight: float = 1.0, int
 class CentralizedLQRLaw(Law):
     """Centralized discrete LQR on the stacked nominal model (module docstring).
 
-    Settings (weights of the cost): state_weight q_x (default 1), integrator_weight q_z
-    (default 100), formation_weight w_f (default 100), input_weight r (default 1).
+    Settings (Bryson's rule, the largest acceptable values): max_position_m (0.03),
+    max_angle_rad (0.02), max_velocity_m_s (0.3), max_angular_rate_rad_s (1.0),
+    max_integral_m_s (0.03), max_formation_m (0.03), max_voltage_v (1.0).
     """
 
     name = "lqr_centralized"
@@ -88,29 +103,33 @@ class CentralizedLQRLaw(Law):
     information = "global"
     fields = (LogField("z_all", "m s", "every agent's integrator of y_j - y0 (this agent's copy)", "N"),)
 
-    def __init__(self, state_weight: float = 1.0, integrator_weight: float = 100.0, formation_weight: float = 100.0,
-                 input_weight: float = 1.0):
-        for key, value in (("state_weight", state_weight), ("integrator_weight", integrator_weight),
-                           ("formation_weight", formation_weight)):
-            if not (isinstance(value, (int, float)) and value >= 0.0):
-                raise ValueError(f"{key} must be a number >= 0, got {value!r}")
-        if not (isinstance(input_weight, (int, float)) and input_weight > 0.0):
-            raise ValueError(f"input_weight must be > 0, got {input_weight!r}")
-        self.weights = dict(state_weight=float(state_weight), integrator_weight=float(integrator_weight),
-                            formation_weight=float(formation_weight), input_weight=float(input_weight))
-        self._settings = dict(self.weights)
+    def __init__(self, max_position_m: float = 0.03, max_angle_rad: float = 0.02, max_velocity_m_s: float = 0.3,
+                 max_angular_rate_rad_s: float = 1.0, max_integral_m_s: float = 0.03, max_formation_m: float = 0.03,
+                 max_voltage_v: float = 1.0):
+        limits = dict(max_position_m=max_position_m, max_angle_rad=max_angle_rad, max_velocity_m_s=max_velocity_m_s,
+                      max_angular_rate_rad_s=max_angular_rate_rad_s, max_integral_m_s=max_integral_m_s,
+                      max_formation_m=max_formation_m, max_voltage_v=max_voltage_v)
+        for key, value in limits.items():
+            if not (isinstance(value, (int, float)) and value > 0.0 and np.isfinite(value)):
+                raise ValueError(f"{key} must be a finite number > 0, got {value!r}")
+        self.limits = {k: float(v) for k, v in limits.items()}
+        self._settings = dict(self.limits)
 
     def setup(self, context: AgentContext) -> None:
         self.context = context
         if not context.all_models:
             raise LawError(f"law {self.name!r}, agent {context.name!r}: needs the global context (information = 'global')")
+        L = self.limits
+        N = len(context.all_models)
         try:
-            K = centralized_lqr_gain(context.all_models, context.period_s, **self.weights)
+            Q = stacked_weights(context.all_models, bryson_state_weights(context.all_state_names, L),
+                                1.0 / L["max_integral_m_s"] ** 2, 1.0 / L["max_formation_m"] ** 2)
+            K = centralized_lqr_gain(context.all_models, context.period_s, Q, np.eye(N) / L["max_voltage_v"] ** 2)
         except (np.linalg.LinAlgError, ValueError) as error:
             raise LawError(f"law {self.name!r}: the discrete Riccati equation has no stabilizing solution ({error})") from None
         self.row = K[context.index].copy()
         self.C = [np.asarray(C, dtype=float).reshape(-1) for _, _, C in context.all_models]
-        self.z = np.zeros(len(context.all_models))
+        self.z = np.zeros(N)
 
     def step(self, inputs: Inputs) -> Command:
         y0 = float(inputs.leader_message)
