@@ -392,6 +392,12 @@ class FastNetworkDispatcher(_CallbackProto):
             record[4 + N : 4 + 2 * N], bool(record[3]), **extra,
         )
 
+    def commanded_voltages(self) -> np.ndarray:
+        """The voltages the laws asked for at the latest tick (V, shape (N,)): a view of the state,
+        cheaper than building ``latest``."""
+        L = self.params.layout
+        return self.state[L.ucmd : L.ucmd + len(self.names)]
+
     def weight_norms(self) -> np.ndarray:
         """||What_i|| (Frobenius) of every agent whose law has adaptive weights (the thesis family),
         NaN otherwise, shape (N,): sqrt(w . w), as np.linalg.norm computes it."""

@@ -265,7 +265,8 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
 def _nonfinite_commands(dispatcher, law_name: str) -> list[Event]:
     """A ``nonfinite`` event naming the law and agent whose latest voltage is NaN or inf (MuJoCo
     would zero it with a warning; the run stops on it like on a non-finite state)."""
-    commanded = getattr(dispatcher.latest, "commanded_voltages_v", None)
+    fast_view = getattr(dispatcher, "commanded_voltages", None)
+    commanded = fast_view() if fast_view is not None else getattr(dispatcher.latest, "commanded_voltages_v", None)
     if commanded is None or np.isfinite(commanded).all():
         return []
     k = int(np.flatnonzero(~np.isfinite(commanded))[0])
