@@ -14,6 +14,12 @@ timed steps exercise the whole law):
 * ``fast_*``: the compiled controller (C ``mjcb_control``): logging off, logging into C
   buffers, and the runner's own loop shape (one ``mj_step`` per Python iteration with the
   Python :class:`~mjbench.sim.recorder.Recorder` on the ``on_tick`` hook);
+* ``python_law`` (:func:`bench_python_laws`): what a law written in Python costs, run by the
+  Python dispatcher (:class:`~mjbench.sim.dispatcher.NetworkDispatcher`): the dispatcher's own
+  overhead (a :class:`TrivialLaw` returning ``Command(0.0, 0.0)``, minus ``mj_step`` of the
+  same, bit-identical, physics) and an example law's own cost (:class:`ExamplePDLaw`, a PD
+  towards the neighbours' average, minus a replay of its own voltages through the dispatcher:
+  the same physics and dispatcher work); also the same law written the plain numpy way;
 * ``batch``: ``mujoco.batch`` of ``--nsim`` runs, raw (zero control) against the controlled
   Monte Carlo batch (:mod:`mjbench.batch`);
 * scaling with the number of carts (``--carts``) and of simulations (``--sims``).
@@ -37,6 +43,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from mjbench.laws.api import Command, Law
 from mjbench.sim.blas import limit_blas_threads
 
 BENCH_OVERRIDES = ("adaptation.mode=on", "leader.command.start_s=0.0", "analysis.window_start_s=0.0")
@@ -229,6 +236,174 @@ def bench_single(scenario, steps: int, repeat: int, reference_steps: int, *, dm_
     return results
 
 
+class TrivialLaw(Law):
+    """Zero volts, zero message: a run with it costs the physics plus the dispatcher's own work."""
+
+    name = "bench_trivial"
+    summary = "benchmark: returns Command(0.0, 0.0)"
+
+    def step(self, inputs):
+        return Command(0.0, 0.0)
+
+
+class ExamplePDLaw(Law):
+    """A small realistic law, written to be cheap in Python (docs/performance.md): each agent
+    broadcasts its cart position y and steers towards the weighted average of what it hears,
+
+        r = (sum_j a_ij y_j + k_i y0) / (sum_j a_ij + k_i),    u = -k1 (y - r) - k2 ydot.
+
+    Everything that does not change is worked out in ``setup``; a step is Python float
+    arithmetic (``x.item(i)`` reads a reading as a float), no numpy call.
+    """
+
+    name = "bench_example_pd"
+    summary = "benchmark: PD towards the neighbours' average, Python floats"
+
+    def __init__(self, k1: float = 8.0, k2: float = 2.0):
+        self.k1, self.k2 = float(k1), float(k2)
+
+    def setup(self, context):
+        self.context = context
+        half = context.n_states // 2  # [positions..., velocities...]
+        self.position = int(np.flatnonzero(context.C[0, :half])[0])  # y = C x picks the cart position
+        self.velocity = self.position + half
+        self.weights = tuple(float(a) for a in context.in_weights)
+        self.leader_weight = float(context.leader_gain)
+        self.total = sum(self.weights) + self.leader_weight
+
+    def step(self, inputs):
+        x = inputs.measurement
+        y, ydot = x.item(self.position), x.item(self.velocity)
+        heard = 0.0
+        for a, message in zip(self.weights, inputs.neighbour_messages):
+            heard += a * message
+        if inputs.leader_message is not None:
+            heard += self.leader_weight * inputs.leader_message
+        r = heard / self.total if self.total else y
+        return Command(-self.k1 * (y - r) - self.k2 * ydot, y, r)
+
+
+class ExamplePDLawNumpy(ExamplePDLaw):
+    """:class:`ExamplePDLaw` written the first way that comes to mind: numpy on every step
+    (the "before" of docs/performance.md; the same control law, ~25x its cost)."""
+
+    name = "bench_example_pd_numpy"
+    summary = "benchmark: PD towards the neighbours' average, numpy per step"
+
+    def setup(self, context):
+        self.context = context
+        self.weights = np.array(context.in_weights + ((1.0,) if context.hears_leader else ()))
+
+    def step(self, inputs):
+        x = inputs.measurement
+        half = x.shape[0] // 2
+        C = self.context.C[0, :half]
+        y, ydot = float(C @ x[:half]), float(C @ x[half:])
+        heard = inputs.neighbour_messages + ((inputs.leader_message,) if inputs.leader_message is not None else ())
+        received = np.array(heard, dtype=float)
+        r = float(self.weights @ received / self.weights.sum()) if received.size else y
+        u = -self.k1 * (y - r) - self.k2 * ydot
+        return Command(float(u), y, r)
+
+
+class ReplayLaw(Law):
+    """Returns recorded voltages, one per tick (``voltages[agent index][tick]``, Python floats):
+    another law's physics, through the same dispatcher, at a trivial law's cost."""
+
+    name = "bench_replay"
+    summary = "benchmark: replays recorded voltages"
+
+    def __init__(self, voltages=()):
+        self.voltages = voltages
+
+    def setup(self, context):
+        self.mine = [float(u) for u in self.voltages[context.index]]
+        self.tick = 0
+
+    def step(self, inputs):
+        voltage = self.mine[self.tick]
+        self.tick += 1
+        return Command(voltage, 0.0)
+
+
+def _python_dispatcher_run(scenario, plant, graph, schedule, law, steps: int, *, on_tick=None):
+    """``steps`` physics steps under the Python dispatcher running ``law``: (data, dispatcher, clock)."""
+    from mjbench.laws.build import make_laws
+    from mjbench.sim.callbacks import control_callback
+    from mjbench.sim.dispatcher import NetworkDispatcher
+
+    dispatcher = NetworkDispatcher(scenario, plant, graph, make_laws(scenario, law), schedule)
+    data = plant.make_data()
+    dispatcher.start(data)
+    dispatcher.on_tick = on_tick
+    with control_callback(dispatcher), _Clock() as clock:
+        mujoco.mj_step(plant.model, data, nstep=steps)
+    return data, dispatcher, clock
+
+
+def recorded_voltages(scenario, plant, graph, schedule, law, steps: int) -> list[list[float]]:
+    """The voltages ``law`` commands at every tick of a ``steps``-step run, per agent (for :class:`ReplayLaw`)."""
+    ticks = []
+    _python_dispatcher_run(scenario, plant, graph, schedule, law, steps,
+                           on_tick=lambda d: ticks.append(d.latest.commanded_voltages_v.tolist()))
+    return [list(column) for column in zip(*ticks)]
+
+
+def _difference(timed: dict, minuend: str, subtrahend: str) -> dict:
+    """Per round ``minuend - subtrahend`` (us per step, wall and CPU); the median of the rounds."""
+    wall = [a - b for a, b in zip(timed[minuend]["repeats_us"], timed[subtrahend]["repeats_us"])]
+    cpu = [a - b for a, b in zip(timed[minuend]["repeats_cpu_us"], timed[subtrahend]["repeats_cpu_us"])]
+    return {
+        "us_per_step": statistics.median(wall),
+        "cpu_us_per_step": statistics.median(cpu),
+        "repeats_us": wall,
+        "repeats_cpu_us": cpu,
+        "measured_as": f"{minuend} - {subtrahend}",
+    }
+
+
+def bench_python_laws(scenario, steps: int, repeat: int) -> dict:
+    """What a Python law costs under the Python dispatcher, us per physics step.
+
+    ``python_dispatcher_overhead``: the :class:`TrivialLaw` run minus ``mj_step`` of the same
+    physics (zero control: the two trajectories are the same bit for bit, tested), i.e. the
+    dispatcher's own work for all agents: the callback, sensors, messages, inputs, calls,
+    checks, clip. ``example_python_law``: the :class:`ExamplePDLaw` run minus a
+    :class:`ReplayLaw` run of its own voltages (the same physics and dispatcher work), i.e. the
+    law's own ``step`` calls for all agents; ``example_python_law_numpy``: the same for
+    :class:`ExamplePDLawNumpy`. A user's law costs about raw + overhead + its own steps.
+    Every difference is taken within a round (all runs interleaved) and the median of the
+    rounds is reported; the runs themselves are kept too.
+    """
+    plant, graph, schedule = _prepare(scenario)
+    model = plant.model
+
+    def raw_mj_step():
+        d = plant.make_data()
+        with _Clock() as clock:
+            mujoco.mj_step(model, d, nstep=steps)
+        return clock
+
+    def closed_loop(law):
+        return lambda: _python_dispatcher_run(scenario, plant, graph, schedule, law, steps)[2]
+
+    plan = {"raw_mj_step": (raw_mj_step, steps), "trivial_law": (closed_loop(TrivialLaw), steps)}
+    for key, law in (("example_law", ExamplePDLaw), ("example_law_numpy", ExamplePDLawNumpy)):
+        replay = ReplayLaw(recorded_voltages(scenario, plant, graph, schedule, law, steps))
+        plan[key] = (closed_loop(law), steps)
+        plan[f"{key}_replay"] = (closed_loop(replay), steps)
+    timed = _round_robin(plan, repeat)
+    return {
+        "agents": len(graph.names),
+        "steps": steps,
+        "repeat": repeat,
+        "python_dispatcher_overhead": _difference(timed, "trivial_law", "raw_mj_step"),
+        "example_python_law": _difference(timed, "example_law", "example_law_replay"),
+        "example_python_law_numpy": _difference(timed, "example_law_numpy", "example_law_numpy_replay"),
+        "runs": timed,
+    }
+
+
 def bench_batch(scenario, nsim: int, nthread: int, steps: int, repeat: int) -> dict:
     """Per simulation-step cost of ``mujoco.batch``: raw (zero control) and with the controller."""
     from mujoco import batch as mjbatch
@@ -361,6 +536,8 @@ def run_benchmarks(
     }
     progress(f"single run: {steps} steps x {repeat} repeats ...")
     report["single"] = bench_single(scenario, steps, repeat, reference_steps)
+    progress(f"Python laws: {reference_steps} steps x {repeat} repeats ...")
+    report["python_law"] = bench_python_laws(scenario, reference_steps, repeat)
     progress(f"batch: {nsim} simulations on {nthread} threads ...")
     report["batch"] = bench_batch(scenario, nsim, nthread, max(500, steps // 3), repeat)
     if carts:
@@ -391,6 +568,16 @@ def format_report(report: dict) -> str:
             f"{name:34s} {e['us_per_step']:8.2f} {e['ratio_to_raw']:6.2f} {e['ratio_to_replay']:8.2f} "
             f"{e['cpu_us_per_step']:8.2f} {e['cpu_ratio_to_raw']:6.2f} {e['cpu_ratio_to_replay']:8.2f}"
         )
+    p = report.get("python_law")
+    if p:
+        lines.append("")
+        lines.append(f"{'Python law, ' + str(p['agents']) + ' agents (median of rounds)':50s} {'wall us':>8s} {'cpu us':>8s}   per step")
+        for key, label in (("python_dispatcher_overhead", "python dispatcher overhead"),
+                           ("example_python_law", "example Python law (PD, floats)"),
+                           ("example_python_law_numpy", "example Python law (PD, numpy)")):
+            e = p[key]
+            lines.append(f"{label:50s} {e['us_per_step']:8.2f} {e['cpu_us_per_step']:8.2f}   ({e['measured_as']})")
+        lines.append("a Python law costs about: raw physics + the dispatcher overhead + its own step() calls")
     b = report.get("batch")
     if b:
         lines.append("")

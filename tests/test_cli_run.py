@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 SHORT = ["--set", "duration=12", "--set", "analysis.window_start_s=2"]
 
@@ -23,6 +24,7 @@ def test_run_writes_the_metrics_object_and_time_series(tmp_path, repo_root):
     for name, values in metrics["agents"].items():
         assert set(values) == {
             "rms_tracking_error_m", "rms_reference_error_m", "rms_pendulum_angle_rad", "max_abs_voltage_v", "max_weight_norm",
+            "control_energy_v2_s", "saturated_fraction",
         }
         assert (values["rms_pendulum_angle_rad"] is None) == (name == "agent2")
     series = np.load(out / "timeseries.npz")
@@ -32,6 +34,11 @@ def test_run_writes_the_metrics_object_and_time_series(tmp_path, repo_root):
     window = (t >= 2.0 - 1e-9) & (t <= 12.0 + 1e-9)
     e = series["output_m"][window, 1] - series["leader_output_m"][window]
     assert np.sqrt(np.mean(e**2)) == metrics["agents"]["agent2"]["rms_tracking_error_m"]
+    for k, name in enumerate(("agent1", "agent2", "agent3")):  # energy and saturation, recomputed
+        u = series["voltage_v"][window, k]
+        assert metrics["agents"][name]["control_energy_v2_s"] == pytest.approx(float(np.sum(u * u)) * 0.01, rel=1e-12)
+        assert metrics["agents"][name]["saturated_fraction"] == float(np.count_nonzero(np.abs(u) >= 10.0 - 1e-9)) / u.size
+    assert metrics["law"]["name"] == "thesis" and metrics["law"]["fields"]["agent1"]["W_max"]["final"] == 2.0
     design = json.loads((out / "design.json").read_text())
     assert design["violations"] == [] and design["rho_FA"] == 0.0
     assert "mjbench" not in result.stderr or "Traceback" not in result.stderr

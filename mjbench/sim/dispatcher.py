@@ -24,7 +24,9 @@ closes its sinks (the log stays readable) and the CLI exits with code 2.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -119,6 +121,17 @@ class NetworkDispatcher:
         self.latest = TickRecord()
         self.on_tick = None  # optional hook(dispatcher) after each tick (recording)
         self.messages = [float(law.initial_message()) for law in self.laws]
+        # what each tick needs per agent, looked up once: (index, law, label, name, picker of its
+        # in-neighbours' messages, hears the leader, global view); the laws that report an
+        # adaptation switch; MuJoCo's ctrl array (per MjData: making the view costs a few us)
+        self._plan = tuple(
+            (k, law, law_label(law), name, _picker(self.in_neighbours[k]), bool(self.leader_gains[k]), self.global_view[k])
+            for k, (law, name) in enumerate(zip(self.laws, self.names))
+        )
+        self._any_global = any(self.global_view)
+        self._adaptive_laws = tuple(law for law in self.laws if hasattr(law, "adaptation_on"))
+        self._ctrl = (None, None)
+        self._actuator_indices = [int(i) for i in self.actuators]
 
     def weight_norms(self) -> np.ndarray:
         """||What_i|| (Frobenius) of every agent whose law has adaptive weights, NaN otherwise, shape (N,)."""
@@ -128,6 +141,24 @@ class NetworkDispatcher:
             if W is not None:
                 out[k] = np.linalg.norm(W)
         return out
+
+    @property
+    def latest(self) -> TickRecord:
+        """What the latest tick saw and did.
+
+        Built on first access, from the values the tick kept: the recorder reads one tick in
+        ``record_every``, and making its arrays costs more than the rest of a trivial law's tick.
+        """
+        if self._latest is None:
+            t, measurements, references, y0, applied, adaptation_on, commanded, messages = self._latest_values
+            rows = np.array((commanded, applied, references, messages))
+            self._latest = TickRecord(t, measurements, rows[2], y0, self.leader.command(t), rows[1], adaptation_on,
+                                      rows[0], rows[3])
+        return self._latest
+
+    @latest.setter
+    def latest(self, record: TickRecord) -> None:
+        self._latest = record
 
     def start(self, data) -> None:
         """Reset the sensors at the initial positions; call after the plant's reset, before stepping."""
@@ -167,64 +198,88 @@ class NetworkDispatcher:
     # --- the callback ----------------------------------------------------------------
 
     def __call__(self, model, data) -> None:
-        tick = int(math.floor(data.time / self.period_s + 1e-6))  # the period that contains data.time
+        tick = math.floor(data.time / self.period_s + 1e-6)  # the period that contains data.time (an int)
         if tick <= self.last_tick:
             return  # another mj_forward within the same control period: keep the held voltages
         self.last_tick = tick
         self.tick(data, tick * self.period_s)
 
+    def _ctrl_view(self, data) -> memoryview:
+        """``data.ctrl`` as a memoryview of MuJoCo's buffer (no numpy call per write), made once per MjData."""
+        self._ctrl = (data, data.ctrl.data)
+        return self._ctrl[1]
+
     def tick(self, data, t: float) -> None:
-        """One control period starting at ``t`` (see the module docstring)."""
+        """One control period starting at ``t`` (see the module docstring).
+
+        Written for a small per-tick cost (it runs every control period, in Python): the
+        per-agent lookups are done once in ``__init__``, the scalars stay Python floats, and
+        the tick makes one numpy array (the readings); the record's arrays are made when it is read.
+        """
         faults = self.faults
-        if faults is not None:
-            faults.begin_tick(t)
-            measurements = self.sensors.measure(data, corrupt=lambda readings: faults.corrupt_readings(t, readings))
-        else:
-            measurements = self.sensors.measure(data)
-        for x in measurements:
-            x.setflags(write=False)
-        messages = self.messages
         y0 = self.leader.output_m
-        sent = messages if faults is None else faults.sent_messages(t, messages, y0)
-        n = len(self.laws)
-        commanded = np.empty(n)
-        references = np.empty(n)
-        outgoing = [0.0] * n
-        everyone = tuple(measurements) if any(self.global_view) else None
-        for k, law in enumerate(self.laws):
+        messages = self.messages
+        if faults is None:
+            measurements = self.sensors.measure_readonly(data)
+            sent = messages
+        else:
+            faults.begin_tick(t)
+            measurements = self.sensors.measure_readonly(data, corrupt=partial(faults.corrupt_readings, t))
+            sent = faults.sent_messages(t, messages, y0)
+        everyone = measurements if self._any_global else None
+        commanded, outgoing, references = [], [], []
+        for k, law, label, name, pick_neighbours, hears_leader, global_view in self._plan:
             if faults is None:
-                neighbour_messages = tuple([sent[j] for j in self.in_neighbours[k]])
-                leader_message = y0 if self.leader_gains[k] else None
+                neighbour_messages = pick_neighbours(sent)
+                leader_message = y0 if hears_leader else None
             else:
-                receiver = self.names[k]
-                neighbour_messages = tuple([faults.deliver(t, self.names[j], receiver, sent[j]) for j in self.in_neighbours[k]])
-                leader_message = faults.deliver(t, "leader", receiver, y0) if self.leader_gains[k] else None
-            inputs = Inputs(t, measurements[k], neighbour_messages, leader_message,
-                            everyone if self.global_view[k] else None)
+                neighbour_messages = tuple([faults.deliver(t, self.names[j], name, sent[j]) for j in self.in_neighbours[k]])
+                leader_message = faults.deliver(t, "leader", name, y0) if hears_leader else None
+            inputs = _new_tuple(Inputs, (t, measurements[k], neighbour_messages, leader_message,
+                                         everyone if global_view else None))
             try:
                 command = law.step(inputs)
             except LawError:
                 raise
             except Exception as error:  # noqa: BLE001 - a law's bug, reported by name
                 raise LawError(
-                    f"law {law_label(law)!r}, agent {self.names[k]!r}, t = {t:.3f} s: step() raised "
-                    f"{type(error).__name__}: {error}"
+                    f"law {label!r}, agent {name!r}, t = {t:.3f} s: step() raised {type(error).__name__}: {error}"
                 ) from error
-            command = check_command(command, law_label(law), self.names[k], t)
-            commanded[k] = command[0]
-            outgoing[k] = command[1]
-            references[k] = math.nan if command[2] is None else command[2]
-        applied = commanded.copy() if faults is None else faults.actuate(t, commanded.copy())
-        np.clip(applied, -self.voltage_limit_v, self.voltage_limit_v, out=applied)
-        data.ctrl[self.actuators] = applied
-        command_m = self.leader.command(t)
-        adaptation_on = any(law.adaptation_on(t) for law in self.laws if hasattr(law, "adaptation_on"))
-        self.latest = TickRecord(t, tuple(measurements), references, y0, command_m, applied, adaptation_on, commanded,
-                                 np.array(messages, dtype=float))
+            if type(command) is not Command or type(command[0]) is not float or type(command[1]) is not float:
+                command = check_command(command, label, name, t)  # (its own fast path, tested here inline)
+            voltage, message, reference = command
+            commanded.append(voltage)
+            outgoing.append(message)
+            references.append(math.nan if reference is None else reference)
+        voltages = commanded if faults is None else faults.actuate(t, np.array(commanded)).tolist()
+        limit = self.voltage_limit_v
+        ctrl = self._ctrl[1] if self._ctrl[0] is data else self._ctrl_view(data)
+        applied = []
+        for i, u in zip(self._actuator_indices, voltages):
+            u = -limit if u < -limit else limit if u > limit else u  # np.clip's result (a NaN passes)
+            applied.append(u)
+            ctrl[i] = u
+        adaptation_on = any(law.adaptation_on(t) for law in self._adaptive_laws) if self._adaptive_laws else False
+        self._latest = None  # the TickRecord is built from these when it is read (see ``latest``)
+        self._latest_values = (t, measurements, references, y0, applied, adaptation_on, commanded, tuple(messages))
         self.messages = outgoing
         self.leader.advance(t)
         if self.on_tick is not None:
             self.on_tick(self)
+
+
+# _new_tuple(Inputs, fields) is Inputs(*fields) without the named tuple's Python-level __new__
+_new_tuple = tuple.__new__
+
+
+def _picker(indices: tuple[int, ...]):
+    """``values -> tuple(values[j] for j in indices)``, as one C call (operator.itemgetter) when it can."""
+    if len(indices) >= 2:
+        return operator.itemgetter(*indices)
+    if len(indices) == 1:
+        only = indices[0]
+        return lambda values: (values[only],)
+    return lambda values: ()
 
 
 def _as_law(agent, scenario, name: str, adaptation: AdaptationSchedule):
