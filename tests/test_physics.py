@@ -450,7 +450,8 @@ def _is_platform_scenario(path):
     from mjbench.scenario.yaml_io import parse_yaml
 
     document = parse_yaml(path.read_text())
-    return isinstance(document, dict) and document.get("kind") is None and "axes" not in document
+    return (isinstance(document, dict) and document.get("kind") is None and "axes" not in document
+            and "laws" not in document)  # not a network scenario, a sweep or a suite
 
 
 SCENARIO_FILES = sorted(p for p in (REPO / "scenarios").rglob("*.yaml") if _is_platform_scenario(p))
