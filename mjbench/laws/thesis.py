@@ -63,11 +63,15 @@ class ThesisLaw(Law):
         self._settings = {"reference_discretization": reference_discretization}
 
     def setup(self, context: AgentContext) -> None:
+        self.bind(context, self._make_agent(context))
+
+    def bind(self, context, agent: DistributedAdaptiveAgent) -> None:
+        """Drive ``agent`` (an existing Table 2.1 agent) with ``context``'s period, weights a_ij,
+        k_i and adaptation schedule; ``setup`` binds a freshly designed one."""
         self.context = context
-        self.agent = self._make_agent(context)
+        self.agent = agent
         self._a = tuple(context.in_weights)
         self._k = context.leader_gain
-        self._y_ref_at_tick = self.agent.y_ref
 
     def _make_agent(self, context: AgentContext) -> DistributedAdaptiveAgent:
         return DistributedAdaptiveAgent.from_design(
@@ -88,7 +92,6 @@ class ThesisLaw(Law):
                 self.adaptation_on(inputs.time_s))
         u = agent.control(*args) + self.extra_voltage(inputs)
         reference = agent.y_ref
-        self._y_ref_at_tick = reference
         agent.advance(self.context.period_s, *args)
         return Command(u, agent.y_ref, reference)
 

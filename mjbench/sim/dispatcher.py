@@ -96,7 +96,7 @@ class NetworkDispatcher:
         self.graph = graph
         self.names = tuple(graph.names)
         self.adaptation = adaptation
-        self.laws = [_as_law(agents[name], scenario, name, adaptation) for name in self.names]
+        self.laws = [_as_law(agents[name], graph, name, scenario.control.period_s, adaptation) for name in self.names]
         self.agents = self.laws  # the name the recorder, sinks and tests use
         self.law_name = law_label(self.laws[0]) if self.laws else ""
         self.period_s = scenario.control.period_s
@@ -155,6 +155,13 @@ class NetworkDispatcher:
             self._latest = TickRecord(t, measurements, rows[2], y0, self.leader.command(t), rows[1], adaptation_on,
                                       rows[0], rows[3])
         return self._latest
+
+    def commanded_voltages(self):
+        """The voltages the laws asked for at the latest tick (V, one per agent; None before the
+        first), without building ``latest``: the runner checks them every monitor period."""
+        if self._latest is not None:
+            return self._latest.commanded_voltages_v
+        return self._latest_values[6]
 
     @latest.setter
     def latest(self, record: TickRecord) -> None:
@@ -282,19 +289,13 @@ def _picker(indices: tuple[int, ...]):
     return lambda values: ()
 
 
-def _as_law(agent, scenario, name: str, adaptation: AdaptationSchedule):
+def _as_law(agent, graph: CommunicationGraph, name: str, period_s: float, adaptation: AdaptationSchedule):
     """A law object: a Law as it is, a bare DistributedAdaptiveAgent wrapped as the thesis law."""
     if isinstance(agent, DistributedAdaptiveAgent):
         from mjbench.laws.thesis import ThesisLaw
 
-        law = ThesisLaw.__new__(ThesisLaw)
-        law._settings = {}
-        law.reference_discretization = agent.reference_discretization
-        law.agent = agent
-        law.context = _WrappedContext(scenario, name, adaptation)
-        law._a = law.context.in_weights
-        law._k = law.context.leader_gain
-        law._y_ref_at_tick = agent.y_ref
+        law = ThesisLaw(agent.reference_discretization)
+        law.bind(_WrappedContext(graph, name, period_s, adaptation), agent)
         return law
     return agent
 
@@ -302,12 +303,9 @@ def _as_law(agent, scenario, name: str, adaptation: AdaptationSchedule):
 class _WrappedContext:
     """The little a wrapped DistributedAdaptiveAgent needs: period, schedule, graph weights."""
 
-    def __init__(self, scenario, name, adaptation):
-        from mjbench.control.from_scenario import communication_graph
-
-        graph = communication_graph(scenario)
+    def __init__(self, graph: CommunicationGraph, name: str, period_s: float, adaptation: AdaptationSchedule):
         self.name = name
-        self.period_s = scenario.control.period_s
+        self.period_s = period_s
         self.adaptation = adaptation
         self.in_weights = tuple(graph.in_weights(name))
         self.leader_gain = graph.leader_gain(name)

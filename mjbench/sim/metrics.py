@@ -110,12 +110,18 @@ def _rms_or_none(values: np.ndarray) -> float | None:
     return None if np.isnan(values).all() else _rms(values)
 
 
+def window_mask(time_s: np.ndarray, window_s: tuple[float, float]) -> np.ndarray:
+    """The samples inside the analysis window [t0, t1] (s), ends included to 1e-9 s."""
+    t0, t1 = window_s
+    return (time_s >= t0 - 1e-9) & (time_s <= t1 + 1e-9)
+
+
 def compute_metrics(series: TimeSeries, window_s: tuple[float, float], voltage_limit_v: float = 10.0) -> dict:
     """The metrics object ``{"window_s": [t0, t1], "agents": {name: {...}}}``.
 
     ``voltage_limit_v``: the DAC limit (V) for ``saturated_fraction``."""
     t0, t1 = window_s
-    mask = (series.time_s >= t0 - 1e-9) & (series.time_s <= t1 + 1e-9)
+    mask = window_mask(series.time_s, window_s)
     if not mask.any():
         raise ValueError(f"no samples in the analysis window [{t0}, {t1}] s")
     agents = {}
@@ -132,3 +138,25 @@ def compute_metrics(series: TimeSeries, window_s: tuple[float, float], voltage_l
             "saturated_fraction": _saturated(series.voltage_v[mask, column], voltage_limit_v),
         }
     return {"window_s": [float(t0), float(t1)], "agents": agents}
+
+
+def law_summary(series: TimeSeries, window_s: tuple[float, float]) -> dict:
+    """``{"name", "fields": {agent: {field: {"unit", "final", "max_abs"}}}}``: the law's declared
+    fields over the analysis window (vector fields by their Euclidean norm; None where a field
+    has no finite sample). The in-memory metrics of a run carry only ``name`` (they must not
+    depend on whether the run was logged by Python or by the compiled kernel); metrics.json of a
+    logged run carries the fields too (:func:`mjbench.sim.report.metrics_with_fields`)."""
+    mask = window_mask(series.time_s, window_s)
+    fields: dict = {}
+    for key, values in series.fields.items():
+        agent, name = key.split("/", 1)
+        part = values[mask]
+        if part.ndim == 2:
+            part = np.linalg.norm(part, axis=1)
+        finite = part[np.isfinite(part)]
+        fields.setdefault(agent, {})[name] = {
+            "unit": series.field_units.get(key, ""),
+            "final": float(finite[-1]) if finite.size else None,
+            "max_abs": float(np.max(np.abs(finite))) if finite.size else None,
+        }
+    return {"name": series.law, "fields": fields}

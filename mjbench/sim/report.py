@@ -10,6 +10,7 @@ import yaml
 
 from mjbench import __version__
 from mjbench.io.atomic import write_text_atomic
+from mjbench.sim.metrics import law_summary
 
 
 def _json(obj) -> str:
@@ -54,11 +55,9 @@ def write_run(out: Path, result, *, figures: bool = True) -> list[Path]:
 
 def metrics_with_fields(metrics: dict, series) -> dict:
     """The metrics object with the law's declared fields summarized (``law.fields``) when the
-    series recorded them (:func:`mjbench.sim.runner.law_summary`)."""
+    series recorded them (:func:`mjbench.sim.metrics.law_summary`)."""
     if not getattr(series, "fields", None):
         return metrics
-    from mjbench.sim.runner import law_summary
-
     return {**metrics, "law": law_summary(series, tuple(metrics["window_s"]))}
 
 

@@ -159,6 +159,7 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     ``law``: the control law (a registered name, a :class:`mjbench.laws.Law` subclass or a
     configured instance, deep-copied per agent); default the scenario's ``controller.law``.
     """
+    from mjbench.laws.api import law_label
     from mjbench.laws.build import make_laws
 
     design = check_design(scenario)
@@ -166,8 +167,6 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     graph = communication_graph(scenario)
     agents = make_laws(scenario, law)
     first = next(iter(agents.values()))
-    from mjbench.laws.api import law_label
-
     law_name, law_settings = law_label(first), first.settings()
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
     dispatcher = make_dispatcher(scenario, plant, graph, agents, schedule)
@@ -265,40 +264,13 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
 def _nonfinite_commands(dispatcher, law_name: str) -> list[Event]:
     """A ``nonfinite`` event naming the law and agent whose latest voltage is NaN or inf (MuJoCo
     would zero it with a warning; the run stops on it like on a non-finite state)."""
-    fast_view = getattr(dispatcher, "commanded_voltages", None)
-    commanded = fast_view() if fast_view is not None else getattr(dispatcher.latest, "commanded_voltages_v", None)
+    commanded = dispatcher.commanded_voltages()
     if commanded is None or np.isfinite(commanded).all():
         return []
     k = int(np.flatnonzero(~np.isfinite(commanded))[0])
     t = float(dispatcher.latest.time_s)
     return [Event(round(t, 9), "nonfinite", dispatcher.names[k],
                   f"law {law_name!r} returned voltage {commanded[k]} for agent {dispatcher.names[k]!r} at t = {t:.3f} s")]
-
-
-def law_summary(series: TimeSeries, window: tuple[float, float]) -> dict:
-    """``{"name", "fields": {agent: {field: {"unit", "final", "max_abs"}}}}``: the law's declared
-    fields over the analysis window (vector fields by their Euclidean norm). The in-memory
-    metrics of a run carry only ``name`` (they must not depend on whether the run was logged by
-    Python or by the compiled kernel); metrics.json of a logged run carries the fields too."""
-    import math
-
-    t0, t1 = window
-    mask = (series.time_s >= t0 - 1e-9) & (series.time_s <= t1 + 1e-9)
-    fields: dict = {}
-    for key, values in series.fields.items():
-        agent, name = key.split("/", 1)
-        part = values[mask]
-        if part.ndim == 2:
-            part = np.linalg.norm(part, axis=1)
-        finite = part[np.isfinite(part)]
-        final = float(finite[-1]) if finite.size else None
-        peak = float(np.max(np.abs(finite))) if finite.size else None
-        fields.setdefault(agent, {})[name] = {
-            "unit": series.field_units.get(key, ""),
-            "final": final if final is None or math.isfinite(final) else None,
-            "max_abs": peak,
-        }
-    return {"name": series.law, "fields": fields}
 
 
 def summarize_run(scenario: Scenario, series: TimeSeries, events: list[Event], status: RunStatus,

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pydantic
-import yaml
 
 from mjbench.errors import MjbenchInputError
 from mjbench.laws.arms import Arm, arm_scenario, parse_arm
 from mjbench.suite.schema import Suite
+from mjbench.sweep.plan import override_value  # the sweep's override text: JSON, parsed back exactly
 
 RANDOM_FAULTS = ("sensor_noise", "sensor_dropout", "link_loss")
 
@@ -79,11 +79,9 @@ def load_suite_plan(path: str | Path) -> SuitePlan:
     runs, seeded = [], {}
     for entry in suite.scenarios:
         scenario_path = (path.parent / entry.scenario).resolve()
-        overrides = [f"{key}={yaml.safe_dump(value, default_flow_style=True).strip()}" if not isinstance(value, str)
-                     else f"{key}={value}" for key, value in entry.set.items()]
-        overrides = [o[:-4] if o.endswith("\n...") else o for o in overrides]
+        overrides = [f"{key}={override_value(value)}" for key, value in entry.set.items()]
         if suite.duration is not None:
-            overrides.append(f"duration={suite.duration!r}")
+            overrides.append(f"duration={override_value(suite.duration)}")
         try:
             base = load_scenario(scenario_path, overrides)
         except MjbenchInputError as error:

@@ -157,7 +157,7 @@ def expand(sweep: Sweep, base_document: dict, path: Path) -> SweepPlan:
     """The deterministic list of runs (see the module docstring)."""
     common = list(sweep.overrides)
     if sweep.duration is not None:
-        common.append(f"duration={_yaml_value(sweep.duration)}")
+        common.append(f"duration={override_value(sweep.duration)}")
     try:
         document = apply_overrides(base_document, common, source=str(path))
     except MjbenchInputError as error:
@@ -167,7 +167,7 @@ def expand(sweep: Sweep, base_document: dict, path: Path) -> SweepPlan:
     runs: list[RunSpec] = []
     seen: dict[str, int] = {}
     for point_index, (axes_values, params) in enumerate(points):
-        settings = [f"{key}={_yaml_value(value)}" for key, value in params.items()]
+        settings = [f"{key}={override_value(value)}" for key, value in params.items()]
         where = f"{path}: point {point_index} ({_describe(axes_values)})"
         try:
             point_document = apply_overrides(document, settings, source=where)
@@ -261,7 +261,7 @@ def _unit_samples(method: str, n: int, d: int, seed: int) -> np.ndarray:
     return (strata + rng.random((n, d))) / n
 
 
-def _yaml_value(value) -> str:
+def override_value(value) -> str:
     """A value as override text: JSON is YAML, and the loader parses it back to the same value."""
     return json.dumps(value, allow_nan=False)
 
