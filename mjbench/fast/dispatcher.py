@@ -54,6 +54,7 @@ from mjbench.fast.laws import LAW_KINDS, THESIS_FAMILY
 from mjbench.fast.layout import InstanceStruct, NetworkParams, log_columns, reference_agent
 from mjbench.sim.dispatcher import AdaptationSchedule, TickRecord
 from mjbench.sim.metrics import TimeSeries
+from mjbench.sim.recorder import RecordBlock
 
 # Build (or load the cached) kernel at import: without a compiler the import raises
 # FastPathUnavailable, an ImportError, which the runner reports as "fast is not available".
@@ -222,6 +223,26 @@ class AgentStateView:
 
             return THESIS_FIELDS
         return type(self._law).fields
+
+    def log_block(self, span: np.ndarray, start: int, weight_norm: np.ndarray) -> dict:
+        """:meth:`log` over many rows at once: ``span`` (T, k) holds state[start : start + k] per
+        row (the kernel's full log rows), ``weight_norm`` (T,) the kernel's ||W|| column (the
+        same sqrt(w . w) as ``np.linalg.norm``). Returns {field: (T,) or (T, width)} (views)."""
+        L, kind = self._layout, self._kind
+        col = lambda i: span[:, i - start]  # noqa: E731
+        cut = lambda a, b: span[:, a - start : b - start]  # noqa: E731
+        if kind == LAW_KINDS["consensus"]:
+            return {"z": col(L.z), "r_m": col(L.aux + 1)}
+        if kind == LAW_KINDS["lqr_centralized"]:
+            return {"z_all": cut(L.aux + 1, L.aux + L.naux)}
+        values = {"W_hat": cut(L.w, L.w + L.s), "W_hat_norm": weight_norm,
+                  "W_max": np.full(span.shape[0], float(self._agent.W_max)), "z": col(L.z), "x_r": cut(L.xr, L.xr + L.n),
+                  "z_r": col(L.zr)}
+        if kind in (LAW_KINDS["sigma_mod"], LAW_KINDS["e_mod"]):
+            values.pop("W_max")
+        if kind == LAW_KINDS["friction_comp"]:
+            values["u_friction_v"] = col(L.aux)
+        return values
 
     def log(self) -> dict:
         """The law's declared fields from the state, as the Python law's ``log()`` gives them."""
@@ -455,29 +476,114 @@ class FastNetworkDispatcher(_CallbackProto):
 
     # --- C-side logging ------------------------------------------------------------
 
-    def attach_log(self, n_rows: int, every: int) -> np.ndarray:
-        """Log the recorder's signals every ``every`` ticks into ``n_rows`` rows (row = tick // every)."""
+    def attach_log(self, n_rows: int, every: int, *, full: bool = False) -> np.ndarray:
+        """Log the recorder's signals every ``every`` ticks into ``n_rows`` rows (row = tick // every).
+
+        ``full``: each row also holds the agents' states and the latest tick's record (a span of
+        the state vector) and MuJoCo's qpos, qvel, act, ctrl and qacc_warmstart: everything the
+        run log writes (:meth:`records`)."""
         every = max(1, int(every))
-        self._log = np.full((max(0, int(n_rows)), log_columns(len(self.names))), np.nan)
+        L = self.params.layout
+        N = len(self.names)
+        columns = log_columns(N)
+        self._span = (L.agents[0].xr if L.agents else L.rec_time, L.ref + N) if full else None
+        if full:
+            m = self.plant.model
+            columns += (self._span[1] - self._span[0]) + m.nq + 2 * m.nv + m.na + m.nu
+        self._log = np.full((max(0, int(n_rows)), columns), np.nan)
         self._log_every = every
         self._instance.log = self._log.ctypes.data if self._log.size else None
         self._instance.log_rows = self._log.shape[0]
         self._instance.log_every = every
         self._instance.log_cols = self._log.shape[1]
+        self._instance.span_start = self._span[0] if full else 0
+        self._instance.span_len = (self._span[1] - self._span[0]) if full else 0
         return self._log
 
     def detach_log(self) -> None:
         self._instance.log = None
         self._instance.log_rows = 0
+        self._instance.span_len = 0
         self._log = None
+
+    def _logged_rows(self) -> int:
+        tick = self.last_tick
+        return 0 if tick < 0 else min(self._log.shape[0], tick // self._log_every + 1)
 
     def log_series(self) -> TimeSeries:
         """The logged rows so far as a TimeSeries (the fields of :class:`~mjbench.sim.recorder.Recorder`)."""
         if self._log is None:
             raise RuntimeError("no log attached: call attach_log(n_rows, every) before stepping")
-        tick = self.last_tick
-        count = 0 if tick < 0 else min(self._log.shape[0], tick // self._log_every + 1)
-        return series_from_log(self._log[:count], self.names, self.law_name)
+        return series_from_log(self._log[: self._logged_rows()], self.names, self.law_name)
+
+    def records(self) -> "KernelRecords":
+        """The full log as a record store (:mod:`mjbench.sim.recorder`); needs ``attach_log(..., full=True)``."""
+        if self._log is None or getattr(self, "_span", None) is None:
+            raise RuntimeError("no full log attached: call attach_log(n_rows, every, full=True) before stepping")
+        return KernelRecords(self)
+
+
+class KernelRecords:
+    """The kernel's full log rows as a record store (``count``, ``block``, ``series``; see
+    :mod:`mjbench.sim.recorder`): the same values the Python :class:`~mjbench.sim.recorder.Recorder`
+    records (tested), written by the C callback."""
+
+    def __init__(self, dispatcher: FastNetworkDispatcher):
+        self._dispatcher = dispatcher
+        self.names = dispatcher.names
+        L = dispatcher.params.layout
+        N = len(self.names)
+        self._N = N
+        self._start, stop = dispatcher._span
+        base = log_columns(N)
+        self._base = base
+        m = dispatcher.plant.model
+        cut = base + (stop - self._start)
+        self._plant = {}
+        for name, size in (("qpos", m.nq), ("qvel", m.nv), ("act", m.na), ("ctrl", m.nu), ("qacc_warmstart", m.nv)):
+            self._plant[name] = (cut, cut + size)
+            cut += size
+        self._ucmd = base + (L.ucmd - self._start)
+        self._meas = [(base + a.meas - self._start, base + a.meas - self._start + a.n) for a in L.agents]
+
+    @property
+    def count(self) -> int:
+        return self._dispatcher._logged_rows()
+
+    def series(self) -> TimeSeries:
+        """The rows so far as a TimeSeries, with the laws' declared fields (as the Recorder keeps them)."""
+        import dataclasses
+
+        from mjbench.sim.recorder import field_widths
+
+        series = self._dispatcher.log_series()
+        count = series.time_s.size
+        block = self.block(0, count)
+        views = self._dispatcher.agents
+        fields, units = {}, {}
+        for name, view, values, widths in zip(self.names, views, block.fields, field_widths(views, self._N)):
+            for f in view.fields:
+                key = f"{name}/{f.name}"
+                width = widths[f.name]
+                shape = (count,) if width == 1 else (count, width)
+                value = values.get(f.name)
+                fields[key] = np.full(shape, np.nan) if value is None else np.array(value, dtype=float).reshape(shape)
+                units[key] = f.unit
+        return dataclasses.replace(series, fields=fields, field_units=units)
+
+    def block(self, start: int, stop: int) -> RecordBlock:
+        rows = self._dispatcher._log[start:stop]
+        N, base = self._N, self._base
+        cols = lambda b: rows[:, 4 + b * N : 4 + (b + 1) * N]  # noqa: E731
+        span = rows[:, base:]
+        weight_norm = cols(4)
+        fields = tuple(view.log_block(span, self._start, weight_norm[:, k]) for k, view in enumerate(self._dispatcher.agents))
+        plant = {name: rows[:, a:b] for name, (a, b) in self._plant.items()}
+        return RecordBlock(
+            rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3] != 0.0, cols(0), cols(1), cols(2), cols(3),
+            rows[:, self._ucmd : self._ucmd + N], weight_norm, tuple(rows[:, a:b] for a, b in self._meas), fields,
+            plant["qpos"], plant["qvel"], plant["act"], plant["ctrl"], plant["qacc_warmstart"],
+        )
 
 
 def series_from_log(rows: np.ndarray, names: tuple[str, ...], law: str = "thesis") -> TimeSeries:

@@ -44,7 +44,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 8              /* bump when a struct below changes (checked from Python) */
+#define MJB_ABI 9              /* bump when a struct below changes (checked from Python) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
 
@@ -172,6 +172,12 @@ typedef struct {
   long long log_rows;
   long long log_every;
   long long log_cols;
+  /* a full row (the run log's record, mjbench/fast/dispatcher.py attach_log(full=True)): after
+   * the 4 + 5 nagent columns, state[span_start .. span_start + span_len) (the agents' states and
+   * the latest tick's record), then qpos[nq] qvel[nv] act[na] ctrl[nu] qacc_warmstart[nv];
+   * span_len <= 0 (a zeroed struct): not a full row */
+  long long span_start;
+  long long span_len;
 } mjbInstance;
 
 /* ---------------------------------------------------------------- registry */
@@ -664,7 +670,7 @@ static double lqr_step(const mjbNet* net, const mjbAgent* a, double* st, int ind
 }
 
 /* One control period starting at t: NetworkDispatcher.tick. */
-static void network_tick(const mjbInstance* inst, double* st, mjData* d, long long tick, double t) {
+static void network_tick(const mjbInstance* inst, double* st, const mjModel* m, mjData* d, long long tick, double t) {
   const mjbNet* net = inst->net;
   int N = net->nagent;
   double* prev = st + net->off_prev;
@@ -789,6 +795,23 @@ static void network_tick(const mjbInstance* inst, double* st, mjData* d, long lo
         r[4 + 3 * N + k] = volt[k];
         r[4 + 4 * N + k] = a->has_weights ? sqrt(dot(W, W, a->s)) : NAN;
       }
+      if (inst->span_len > 0) {
+        long long need = 4 + 5 * N + inst->span_len + m->nq + 2 * m->nv + m->na + m->nu;
+        if (inst->log_cols >= need) {
+          double* o = r + 4 + 5 * N;
+          memcpy(o, st + inst->span_start, (size_t)inst->span_len * sizeof(double));
+          o += inst->span_len;
+          memcpy(o, d->qpos, (size_t)m->nq * sizeof(double));
+          o += m->nq;
+          memcpy(o, d->qvel, (size_t)m->nv * sizeof(double));
+          o += m->nv;
+          if (m->na) memcpy(o, d->act, (size_t)m->na * sizeof(double));
+          o += m->na;
+          memcpy(o, d->ctrl, (size_t)m->nu * sizeof(double));
+          o += m->nu;
+          memcpy(o, d->qacc_warmstart, (size_t)m->nv * sizeof(double));
+        }
+      }
     }
   }
 }
@@ -803,7 +826,7 @@ static int tick_if_due(const mjbInstance* inst, double* st, const mjModel* m, mj
   long long tick = (long long)floor(d->time / net->period + 1e-6);
   if ((double)tick <= st[net->off_tick]) return 0; /* same period: keep the held voltages */
   st[net->off_tick] = (double)tick;
-  network_tick(inst, st, d, tick, (double)tick * net->period);
+  network_tick(inst, st, m, d, tick, (double)tick * net->period);
   *tick_out = tick;
   return 1;
 }

@@ -78,7 +78,8 @@ class NetStruct(ctypes.Structure):
 
 
 class InstanceStruct(ctypes.Structure):
-    _fields_ = [("net", _p), ("log", _p), ("log_rows", _ll), ("log_every", _ll), ("log_cols", _ll)]
+    _fields_ = [("net", _p), ("log", _p), ("log_rows", _ll), ("log_every", _ll), ("log_cols", _ll),
+                ("span_start", _ll), ("span_len", _ll)]
 
 
 @dataclass(frozen=True)

@@ -90,6 +90,62 @@ class AppliedForces:
         mujoco.mj_fwdConstraint(model, scratch)
         return self.friction(scratch), self.cable(scratch)
 
+    def evaluate_rows(self, time_s, qpos, qvel, act, ctrl, qacc_warmstart, *, on_row=None):
+        """(friction (T, N), cable (T, N)) for T states recorded inside the control callback
+        (:class:`mjbench.sim.recorder.RecordBlock`): the same numbers :meth:`evaluate` gives on
+        the live ``data`` (tested), since the stages it runs read only these (the constraint
+        solver starts from ``qacc_warmstart``). ``on_row(r, scratch)`` is called with the
+        forwarded scratch data of each row (contacts, geom poses)."""
+        model, scratch = self.model, self.scratch
+        T = len(time_s)
+        n = len(self.carts)
+        voltage = np.empty((T, n))
+        speed = np.empty((T, n))
+        actuator = np.empty((T, n))
+        tendons = self._cable_tendons
+        length = np.empty((T, tendons.size))
+        velocity = np.empty((T, tendons.size))
+        dry = np.zeros((T, tendons.size))
+        friction_tendon = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON)
+        stages = (mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity, mujoco.mj_fwdActuation, mujoco.mj_fwdAcceleration,
+                  mujoco.mj_fwdConstraint)
+        for r in range(T):
+            scratch.time = time_s[r]
+            scratch.qpos[:] = qpos[r]
+            scratch.qvel[:] = qvel[r]
+            if model.na:
+                scratch.act[:] = act[r]
+            scratch.ctrl[:] = ctrl[r]
+            scratch.qacc_warmstart[:] = qacc_warmstart[r]
+            for stage in stages:
+                stage(model, scratch)
+            actuator[r] = scratch.actuator_force[self.actuators]
+            if tendons.size:
+                length[r] = scratch.ten_length[tendons]
+                velocity[r] = scratch.ten_velocity[tendons]
+                nefc = scratch.nefc
+                if nefc:
+                    rows = np.flatnonzero(scratch.efc_type[:nefc] == friction_tendon)
+                    for row in rows.tolist():
+                        slot = self._slot_of_tendon.get(int(scratch.efc_id[row]))
+                        if slot is not None:
+                            dry[r, slot] += scratch.efc_force[row]
+            if on_row is not None:
+                on_row(r, scratch)
+        voltage[:] = ctrl[:, self.actuators]
+        speed[:] = qvel[:, self.dofs]
+        low, high = model.actuator_ctrlrange[self.actuators].T
+        limited = model.actuator_ctrllimited[self.actuators].astype(bool)
+        voltage = np.where(limited, np.clip(voltage, low, high), voltage)
+        electrical = self.gears * self.k * (voltage - self.k * self.gears * speed) / self.resistance
+        friction = np.where(self.has_friction, self.gears * actuator - electrical, 0.0)
+        cable = np.zeros((T, n))
+        if tendons.size:
+            spring = -self._stiffness * (np.maximum(length - self._spring_high, 0.0) + np.minimum(length - self._spring_low, 0.0))
+            damper = -self._damping * velocity
+            cable[:, self._cabled] = self._coefficients * (spring + damper + dry)
+        return friction, cable
+
     def friction(self, data) -> np.ndarray:
         """LuGre friction on each cart from a fully forwarded ``data`` (0 where the cart has none)."""
         model = self.model

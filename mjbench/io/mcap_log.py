@@ -44,13 +44,14 @@ from pathlib import Path
 import numpy as np
 
 from mjbench import __version__
+from mjbench.io.cdr import Field, MessageLayout, msg_field_name
+from mjbench.io.mcap_writer import BlockWriter
 
-SCHEMA_VERSION = "1"
+SCHEMA_VERSION = "2"  # 1: JSON messages on every channel (mjbench before issue 11)
 PENDULUM_LIMIT_DEG = 20.0  # Quanser's own safety limit for the IP02 pendulums (REFERENCE.md Sec. 1)
 PENDULUM_LIMIT_RAD = math.radians(PENDULUM_LIMIT_DEG)
 FLUSH_PERIOD_S = 1.0  # close a chunk and flush the file at least this often (simulation time)
 SCENE_PERIOD_S = 0.05  # 20 Hz 3-D scene for Foxglove
-CHUNK_SIZE_BYTES = 8 * 1024 * 1024  # large: chunks are closed by FLUSH_PERIOD_S, not by size
 
 TOPIC_LEADER = "/leader"
 TOPIC_STATE = "/plant/state"
@@ -112,70 +113,6 @@ def _object(title: str, description: str, properties: dict) -> dict:
         "required": list(properties),
     }
 
-
-AGENT_SCHEMA = _object(
-    "mjbench.AgentState",
-    "One agent at a record instant (SI units: m, rad, V, N)",
-    {
-        "timestamp": _TIME,
-        "time_s": _number("simulation time (s)"),
-        "y_m": _number("output y_i: cart displacement from its start (m), MuJoCo's true state"),
-        "y_ref_m": _number("reference-model output y_ri (m)"),
-        "e_m": _number("tracking error e_i = y_i - y0 (m)"),
-        "y_tilde_m": _number("reference-model error y~_i = y_i - y_ri (m, eq. 2.16)"),
-        "theta_rad": _nullable_number("pendulum angle (rad, 0 upright); null for a bare cart"),
-        "u_v": _number("motor voltage applied (V, after the +/-10 V limit)"),
-        "u_commanded_v": _nullable_number("voltage the controller asked for (V), when the dispatcher reports it"),
-        "W_hat": _array(_number(), "estimated weights What_i (column)"),
-        "W_hat_norm": _number("||What_i|| (Frobenius)"),
-        "W_max": _number("projection bound W_max"),
-        "z": _number("distributed integrator state z_i (m s)"),
-        "x_r": _array(_number(), "reference-model state x_ri"),
-        "z_r": _number("reference-model integrator state z_ri (m s)"),
-        "x_measured": _array(_number(), "the state the controller measured (encoders, filtered velocities)"),
-        "friction_n": _number("LuGre friction force on the cart (N, +x)"),
-        "cable_n": _number("cable force on the cart: spring + damper + dry drag (N, +x)"),
-        "adaptation_on": {"type": "boolean", "description": "adaptive augmentation active"},
-    },
-)
-
-_BASE_AGENT_KEYS = ("timestamp", "time_s", "y_m", "y_ref_m", "e_m", "y_tilde_m", "theta_rad", "u_v", "u_commanded_v",
-                    "x_measured", "friction_n", "cable_n", "adaptation_on")
-
-
-def agent_schema(law_fields=None) -> dict:
-    """The ``/agents/NAME`` schema: the plant's and dispatcher's signals plus the law's declared
-    fields (:attr:`mjbench.laws.Law.fields`; the thesis law's by default, i.e. AGENT_SCHEMA)."""
-    if law_fields is None:
-        return AGENT_SCHEMA
-    properties = {key: AGENT_SCHEMA["properties"][key] for key in _BASE_AGENT_KEYS}
-    properties["y_ref_m"] = _nullable_number("the reference y_ri the law tracks (m); null if it reports none")
-    properties["y_tilde_m"] = _nullable_number("y~_i = y_i - y_ri (m); null if the law reports no reference")
-    for f in law_fields:
-        unit = f" ({f.unit})" if f.unit else ""
-        description = f"law field: {f.description}{unit}"
-        properties[f.name] = _array(_number(), description) if f.size != 1 else _nullable_number(description)
-    return _object("mjbench.AgentState", "One agent at a record instant (SI units: m, rad, V, N)", properties)
-
-
-LEADER_SCHEMA = _object(
-    "mjbench.Leader",
-    "The leader at a record instant",
-    {"timestamp": _TIME, "time_s": _number(), "y0_m": _number("leader output y0 (m)"), "c_m": _number("command c (m)")},
-)
-
-STATE_SCHEMA = _object(
-    "mjbench.PlantState",
-    "MuJoCo state at a record instant (before the step from time_s)",
-    {
-        "timestamp": _TIME,
-        "time_s": _number(),
-        "qpos": _array(_number(), "data.qpos"),
-        "qvel": _array(_number(), "data.qvel"),
-        "act": _array(_number(), "data.act (LuGre bristle states)"),
-        "ctrl": _array(_number(), "data.ctrl (motor voltages held over the step)"),
-    },
-)
 
 EVENT_SCHEMA = _object(
     "mjbench.Event",
@@ -432,8 +369,76 @@ class _SceneBuilder:
         return {"deletions": [], "entities": [entity]}
 
 
-def _is_thesis_layout(fields) -> bool:
-    return tuple(f.name for f in fields) == ("W_hat", "W_hat_norm", "W_max", "z", "x_r", "z_r")
+# --------------------------------------------------------------------------------------
+# the high-rate channels: fixed-layout CDR (mjbench.io.cdr)
+
+AGENT_TYPE = "mjbench_msgs/msg/AgentState"
+LEADER_TYPE = "mjbench_msgs/msg/Leader"
+STATE_TYPE = "mjbench_msgs/msg/PlantState"
+
+_AGENT_HEAD = (
+    Field("timestamp", "time", comment="simulation time"),
+    Field("time_s", "float64", comment="simulation time (s)"),
+    Field("y_m", "float64", comment="output y_i: cart displacement from its start (m), MuJoCo's true state"),
+    Field("y_ref_m", "float64", comment="the reference y_ri the law tracks (m); NaN if it reports none"),
+    Field("e_m", "float64", comment="tracking error e_i = y_i - y0 (m)"),
+    Field("y_tilde_m", "float64", comment="y~_i = y_i - y_ri (m, eq. 2.16); NaN if the law reports no reference"),
+    Field("theta_rad", "float64", comment="pendulum angle (rad, 0 upright); NaN for a bare cart"),
+    Field("u_v", "float64", comment="motor voltage applied (V, after the voltage limit)"),
+    Field("u_commanded_v", "float64", comment="voltage the law asked for (V)"),
+)
+_AGENT_TAIL = (
+    Field("x_measured", "float64[]", comment="the state the law measured (encoders, filtered velocities)"),
+    Field("friction_n", "float64", comment="LuGre friction force on the cart (N, +x)"),
+    Field("cable_n", "float64", comment="cable force on the cart: spring + damper + dry drag (N, +x)"),
+    Field("adaptation_on", "bool", comment="adaptive augmentation active"),
+)
+_BASE_KEYS = {f.name for f in _AGENT_HEAD + _AGENT_TAIL}
+
+
+def law_field_keys(fields) -> dict[str, str]:
+    """{law field name: its name in the ``/agents`` messages} (:func:`mjbench.io.cdr.msg_field_name`:
+    ``W_hat`` -> ``w_hat``); a clash with another field is refused."""
+    keys: dict[str, str] = {}
+    for f in fields:
+        key = msg_field_name(f.name)
+        clash = [name for name, k in keys.items() if k == key]
+        if key in _BASE_KEYS or clash:
+            other = clash[0] if clash else key
+            raise ValueError(f"the law's field {f.name!r} would be logged as {key!r}, which {other!r} already is: "
+                             "rename one of them")
+        keys[f.name] = key
+    return keys
+
+
+def agent_layout(fields, widths: dict[str, int], n_measured: int) -> MessageLayout:
+    """The ``/agents/NAME`` messages of one agent: the plant's and the dispatcher's signals plus
+    its law's declared fields (``widths``: their sizes; 1 is a float64, else float64[])."""
+    keys = law_field_keys(fields)
+    law = []
+    for f in fields:
+        unit = f" ({f.unit})" if f.unit else ""
+        width = widths.get(f.name, 1)
+        scalar = f.size == 1
+        law.append(Field(keys[f.name], "float64" if scalar else "float64[]", 0 if scalar else width,
+                         comment=f"law field {f.name}: {f.description}{unit}".replace("\n", " ")))
+    tail = (Field("x_measured", "float64[]", n_measured, _AGENT_TAIL[0].comment),) + _AGENT_TAIL[1:]
+    return MessageLayout(AGENT_TYPE, list(_AGENT_HEAD) + law + list(tail))
+
+
+def leader_layout() -> MessageLayout:
+    return MessageLayout(LEADER_TYPE, [Field("timestamp", "time"), Field("time_s", "float64"),
+                                       Field("y0_m", "float64", comment="leader output y0 (m)"),
+                                       Field("c_m", "float64", comment="command c (m)")])
+
+
+def state_layout(model) -> MessageLayout:
+    """``/plant/state``: MuJoCo's state at the record instant, inside the control callback."""
+    return MessageLayout(STATE_TYPE, [
+        Field("timestamp", "time"), Field("time_s", "float64"),
+        Field("qpos", "float64[]", model.nq, "data.qpos"), Field("qvel", "float64[]", model.nv, "data.qvel"),
+        Field("act", "float64[]", model.na, "data.act (LuGre bristle states)"),
+        Field("ctrl", "float64[]", model.nu, "data.ctrl (motor voltages held over the step)")])
 
 
 _LOG_LEVELS = {"run_end": 2, "adaptation_on": 2, "adaptation_off": 2}
@@ -441,6 +446,10 @@ _LOG_LEVELS = {"run_end": 2, "adaptation_on": 2, "adaptation_off": 2}
 
 class McapSink:
     """Write DIR/run.mcap as the run goes (see the module docstring).
+
+    The runner gives it a record store (:mod:`mjbench.sim.recorder`) through ``advance``; it
+    encodes FLUSH_PERIOD_S of rows at a time into one chunk. ``record(dispatcher, data)``
+    records one instant itself (for a plant stepped by hand).
 
     Args:
         path: the MCAP file to write (its folder is created at ``start``).
@@ -467,24 +476,27 @@ class McapSink:
         self._writer = None
         self._stream = None
         self._finished = False
+        self._store = None
+        self._own = None
+        self._pending: list[tuple] = []  # (channel, log_time, bytes) written before the next chunk's rows
 
     # ----------------------------------------------------------------- protocol
 
     def start(self, context) -> None:
         import mujoco
-        from mcap.writer import CompressionType, Writer
 
         from mjbench.io.forces import AppliedForces
+        from mjbench.sim.recorder import field_widths
         from mjbench.sim.report import scenario_yaml
 
         scenario, plant, names = context.scenario, context.plant, tuple(context.names)
         self.names = names
+        self._plant = plant
         if self.pendulum_limit_rad is None:  # the scenario's safety limit where it has one, else Quanser's 20 deg
             safety = getattr(scenario, "safety", None)
             self.pendulum_limit_rad = float(getattr(safety, "pendulum_limit_rad", PENDULUM_LIMIT_RAD))
         carts = [plant.cart(name) for name in names]
-        self._slides = np.array([c.slide_qpos for c in carts])
-        self._hinges = [c.hinge_qpos for c in carts]
+        self._hinges = np.array([-1 if c.hinge_qpos is None else c.hinge_qpos for c in carts])
         self._cart_of_geom = {c.cart_geom: name for name, c in zip(names, carts)}
         self._stop_geoms = set(int(g) for g in plant.stop_geoms)
         self._stop_side = {int(plant.stop_geoms[0]): "left", int(plant.stop_geoms[-1]): "right"}
@@ -494,16 +506,26 @@ class McapSink:
         self._adaptation_on: bool | None = None
         period = scenario.control.period_s * context.record_every
         self.record_period_s = period
+        self._record_every = context.record_every
         self._scene_every = max(1, int(round(self.scene_period_s / period))) if self.scene_period_s else 0
         self._flush_every = max(1, int(round(self.flush_period_s / period)))
 
+        laws = list(getattr(context, "laws", ()) or ())
+        self._laws = laws
+        self._law_fields = tuple(getattr(laws[0], "fields", ()) or ()) if laws else ()
+        widths = field_widths(laws, len(names)) if laws else [{} for _ in names]
+        self._field_keys = law_field_keys(self._law_fields)
+        measured = [int(getattr(getattr(law, "context", None), "n_states", 0) or getattr(law, "n_states", 0) or 0)
+                    for law in laws] if laws else [0] * len(names)
+        self._agent_layouts = [agent_layout(self._law_fields, widths[k], measured[k]) for k in range(len(names))]
+        self._leader_layout = leader_layout()
+        self._state_layout = state_layout(plant.model)
+
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._stream = open(self.path, "wb")
-        writer = Writer(self._stream, chunk_size=CHUNK_SIZE_BYTES, compression=CompressionType.ZSTD)
+        writer = BlockWriter(self._stream)
         self._writer = writer
         writer.start(profile="", library=f"mjbench {__version__}")
-        laws = list(getattr(context, "laws", ()) or ())
-        self._law_fields = tuple(getattr(laws[0], "fields", ())) if laws else None
         yaml_text = scenario_yaml(scenario)
         layout = [
             {
@@ -537,37 +559,55 @@ class McapSink:
                 "design": json.dumps(context.design, default=str),
                 "law": str(getattr(context, "law", "thesis")),
                 "law_settings": json.dumps(getattr(context, "law_settings", {}), default=str),
-                "law_fields": json.dumps([{"name": f.name, "unit": f.unit, "description": f.description,
-                                           "size": f.size} for f in (self._law_fields or ())]),
+                "law_fields": json.dumps([{"name": f.name, "key": self._field_keys[f.name], "unit": f.unit,
+                                           "description": f.description, "size": f.size} for f in self._law_fields]),
             },
         )
         writer.add_attachment(0, 0, ATTACHMENT_MJCF, "application/xml", plant.to_xml().encode())
         writer.add_attachment(0, 0, ATTACHMENT_SCENARIO, "application/yaml", yaml_text.encode())
         self._channels = {}
-        schema = agent_schema(None if self._law_fields is None or _is_thesis_layout(self._law_fields) else self._law_fields)
+        agent_schema = writer.register_schema(AGENT_TYPE, "ros2msg", self._agent_layouts[0].schema.encode()) if names else 0
         for name in names:
-            self._channels[agent_topic(name)] = self._channel(agent_topic(name), schema)
-        for topic, schema in (
-            (TOPIC_LEADER, LEADER_SCHEMA),
-            (TOPIC_STATE, STATE_SCHEMA),
-            (TOPIC_EVENTS, EVENT_SCHEMA),
-            (TOPIC_LOG, LOG_SCHEMA),
-        ):
-            self._channels[topic] = self._channel(topic, schema)
-        if self._scene is not None:
-            self._channels[TOPIC_SCENE] = self._channel(TOPIC_SCENE, SCENE_SCHEMA)
+            self._channels[agent_topic(name)] = writer.register_channel(agent_topic(name), "cdr", agent_schema)
+        for topic, layout_ in ((TOPIC_LEADER, self._leader_layout), (TOPIC_STATE, self._state_layout)):
+            schema_id = writer.register_schema(layout_.type_name, "ros2msg", layout_.schema.encode())
+            self._channels[topic] = writer.register_channel(topic, "cdr", schema_id)
+        for topic, schema in ((TOPIC_EVENTS, EVENT_SCHEMA), (TOPIC_LOG, LOG_SCHEMA)) + (
+                ((TOPIC_SCENE, SCENE_SCHEMA),) if self._scene is not None else ()):
+            schema_id = writer.register_schema(schema["title"], "jsonschema", json.dumps(schema).encode())
+            self._channels[topic] = writer.register_channel(topic, "json", schema_id)
         self._stream.flush()
 
-    def record(self, dispatcher, data) -> None:
+    def advance(self, store, *, force: bool = False) -> None:
+        """Encode the store's new rows: a chunk per FLUSH_PERIOD_S of rows; ``force``: also the
+        rows that do not fill one yet (before an event, at the end)."""
         if self._writer is None or self._finished:
             return
-        with _signals_held():
-            self._record(dispatcher, data)
+        self._store = store
+        available = store.count
+        while available - self.records >= self._flush_every or (force and available > self.records):
+            stop = min(available, self.records + self._flush_every)
+            with _signals_held():
+                self._write_block(store.block(self.records, stop))
+
+    def record(self, dispatcher, data) -> None:
+        """Record one instant from a dispatcher and its MjData (for a plant stepped by hand)."""
+        if self._writer is None or self._finished:
+            return
+        if self._own is None:
+            from mjbench.sim.recorder import Recorder
+
+            self._own = Recorder(self._plant, self.names, 0, 1, data, full=True)
+        self._own.append(dispatcher, data)
+        self.advance(self._own)
 
     def event(self, event) -> None:
-        """An event found by the runner (``mjbench.adverse.monitors.Event``-like): log it once."""
+        """An event found by the runner (``mjbench.adverse.monitors.Event``-like): log it once,
+        after every record before it."""
         if self._writer is None or self._finished:
             return
+        if self._store is not None:
+            self.advance(self._store, force=True)
         kind, agent = str(event.kind), str(getattr(event, "agent", ""))
         with _signals_held():
             base = kind[: -len("_cleared")] if kind.endswith("_cleared") else kind
@@ -581,147 +621,155 @@ class McapSink:
                     if key in self._active:
                         return
                     self._active[key] = float(event.time_s)
-            self._event(float(event.time_s), kind, agent, str(getattr(event, "detail", "")), "runner")
+            self._pending += self._event(float(event.time_s), kind, agent, str(getattr(event, "detail", "")), "runner")
 
     def finish(self, status) -> None:
         if self._writer is None or self._finished:
             return
         # a second Ctrl-C while an interrupted run closes its log is dropped: it is stopping already
-        with _signals_held(deliver=str(getattr(status, "state", "")) != "interrupted"):
-            self._finished = True
-            try:
-                t = float(getattr(status, "time_s", self.last_time_s))
-                state = str(getattr(status, "state", "unknown"))
-                reason = str(getattr(status, "reason", ""))
-                self._event(max(t, self.last_time_s), "run_end", "", f"{state} at t = {t:.3f} s" + (f": {reason}" if reason else ""), "mcap_sink")
-                self._writer.add_metadata(
-                    METADATA_END,
-                    {"state": state, "time_s": repr(t), "reason": reason, "records": str(self.records),
-                     "last_record_time_s": repr(self.last_time_s)},
-                )
-                self._writer.finish()
-            finally:
-                self._stream.close()
+        deliver = str(getattr(status, "state", "")) != "interrupted"
+        try:
+            if self._store is not None:
+                self.advance(self._store, force=True)
+        finally:
+            with _signals_held(deliver=deliver):
+                self._finished = True
+                try:
+                    t = float(getattr(status, "time_s", self.last_time_s))
+                    state = str(getattr(status, "state", "unknown"))
+                    reason = str(getattr(status, "reason", ""))
+                    end = self._event(max(t, self.last_time_s), "run_end", "",
+                                      f"{state} at t = {t:.3f} s" + (f": {reason}" if reason else ""), "mcap_sink")
+                    self._writer.write_chunk(None, [(-1, c, ns, data) for c, ns, data in self._pending + end])
+                    self._pending = []
+                    self._writer.add_metadata(
+                        METADATA_END,
+                        {"state": state, "time_s": repr(t), "reason": reason, "records": str(self.records),
+                         "last_record_time_s": repr(self.last_time_s)},
+                    )
+                    self._writer.finish()
+                finally:
+                    self._stream.close()
 
     # ----------------------------------------------------------------- internals
 
-    def _channel(self, topic: str, schema: dict) -> int:
-        schema_id = self._writer.register_schema(schema["title"], "jsonschema", json.dumps(schema).encode())
-        return self._writer.register_channel(topic, "json", schema_id)
-
-    def _write(self, topic: str, t: float, message: dict) -> None:
-        ns = max(0, to_ns(t))
-        self._writer.add_message(self._channels[topic], log_time=ns, publish_time=ns, data=_dumps(message))
-
-    def _flush(self) -> None:
-        flush = getattr(self._writer, "flush", None)
-        if flush is not None:  # mcap >= 1.6
-            flush()
-        else:
-            self._writer._Writer__finalize_chunk()
-            self._stream.flush()
-
-    def _record(self, dispatcher, data) -> None:
-        latest = dispatcher.latest
-        t = float(latest.time_s)
-        ts = stamp(t)
-        qpos = data.qpos
-        y = qpos[self._slides]
-        y0 = float(latest.leader_output_m)
-        references = np.asarray(latest.reference_outputs, dtype=float)
-        voltages = np.asarray(latest.voltages_v, dtype=float)
-        commanded = getattr(latest, "commanded_voltages_v", None)
-        norms = dispatcher.weight_norms()
-        friction, cable = self._forces.evaluate(data)
-        on = bool(latest.adaptation_on)
-        fields = self._law_fields
-        for k, (name, agent) in enumerate(zip(self.names, dispatcher.agents)):
-            hinge = self._hinges[k]
-            yk, yr = float(y[k]), float(references[k])
-            message = {
-                "timestamp": ts,
-                "time_s": t,
-                "y_m": yk,
-                "y_ref_m": yr,
-                "e_m": yk - y0,
-                "y_tilde_m": yk - yr,
-                "theta_rad": float(qpos[hinge]) if hinge is not None else None,
-                "u_v": float(voltages[k]),
-                "u_commanded_v": float(commanded[k]) if commanded is not None else None,
+    def _write_block(self, block) -> None:
+        T = len(block)
+        if not T:
+            return
+        time_s = block.time_s
+        ns = np.maximum(0, np.rint(time_s * 1e9)).astype(np.int64)
+        friction, cable, contacts, scenes = self._replay_rows(block)
+        y0 = block.leader_output_m
+        payloads, channels = [], []
+        for k, name in enumerate(self.names):
+            y, yr = block.output_m[:, k], block.reference_output_m[:, k]
+            values = {
+                "timestamp": ns, "time_s": time_s, "y_m": y, "y_ref_m": yr, "e_m": y - y0, "y_tilde_m": y - yr,
+                "theta_rad": block.angle_rad[:, k], "u_v": block.voltage_v[:, k],
+                "u_commanded_v": block.commanded_voltage_v[:, k], "x_measured": block.measurements[k],
+                "friction_n": friction[:, k], "cable_n": cable[:, k], "adaptation_on": block.adaptation_on,
             }
-            if fields is None:  # an agent object without declared fields: the thesis' states
-                message.update({"W_hat": _floats(agent.W_hat), "W_hat_norm": float(norms[k]), "W_max": float(agent.W_max),
-                                "z": float(agent.z), "x_r": _floats(agent.xr), "z_r": float(agent.zr)})
-            else:
-                values = agent.log()
-                for f in fields:
-                    value = values.get(f.name)
-                    if f.size == 1:
-                        message[f.name] = None if value is None else float(value)
-                    else:
-                        message[f.name] = [] if value is None else _floats(value)
-            message.update({
-                "x_measured": _floats(latest.measurements[k]) if latest.measurements else [],
-                "friction_n": float(friction[k]),
-                "cable_n": float(cable[k]),
-                "adaptation_on": on,
-            })
-            self._write(agent_topic(name), t, message)
-        self._write(TOPIC_LEADER, t, {"timestamp": ts, "time_s": t, "y0_m": y0, "c_m": float(latest.command_m)})
-        self._write(
-            TOPIC_STATE,
-            t,
-            {"timestamp": ts, "time_s": t, "qpos": _floats(qpos), "qvel": _floats(data.qvel), "act": _floats(data.act),
-             "ctrl": _floats(data.ctrl)},
-        )
-        self._detect_events(t, on, qpos, data)
-        if self._scene is not None and self.records % self._scene_every == 0:
-            self._write(TOPIC_SCENE, t, self._scene.message(t, data, y0))
-        self.records += 1
-        self.last_time_s = t
-        if self.records % self._flush_every == 0:
-            self._flush()  # closes the chunk and flushes the file: readable after a SIGKILL
+            law_values = block.fields[k] if block.fields else {}
+            for f in self._law_fields:
+                value = law_values.get(f.name)
+                if value is not None:
+                    values[self._field_keys[f.name]] = value
+                else:
+                    values[self._field_keys[f.name]] = np.nan
+            payloads.append(self._agent_layouts[k].encode(T, values))
+            channels.append(self._channels[agent_topic(name)])
+        payloads.append(self._leader_layout.encode(T, {"timestamp": ns, "time_s": time_s, "y0_m": y0, "c_m": block.command_m}))
+        channels.append(self._channels[TOPIC_LEADER])
+        payloads.append(self._state_layout.encode(T, {"timestamp": ns, "time_s": time_s, "qpos": block.qpos, "qvel": block.qvel,
+                                                      "act": block.act, "ctrl": block.ctrl}))
+        channels.append(self._channels[TOPIC_STATE])
+        extras = [(-1, c, t, data) for c, t, data in self._pending]
+        self._pending = []
+        on = block.adaptation_on
+        hinge = self._hinges
+        angles = np.where(hinge >= 0, block.qpos[:, np.maximum(hinge, 0)], 0.0) if hinge.size else np.zeros((T, 0))
+        over = np.abs(angles) > self.pendulum_limit_rad
+        for r in range(T):
+            t = float(time_s[r])
+            for channel, log_time, data in self._detect_events(t, bool(on[r]), angles[r], over[r], contacts[r]):
+                extras.append((r, channel, log_time, data))
+            if scenes[r] is not None:
+                extras.append((r, self._channels[TOPIC_SCENE], int(ns[r]), _dumps(scenes[r])))
+        from mjbench.io.mcap_writer import FixedRows
 
-    def _detect_events(self, t: float, adaptation_on: bool, qpos, data) -> None:
+        self._writer.write_chunk(FixedRows(channels, payloads, ns), extras)
+        self.records += T
+        self.last_time_s = float(time_s[-1])
+
+    def _replay_rows(self, block):
+        """Per row: the friction and cable forces (T, N), the contacts {(kind, agent): detail} and
+        the scene message (or None), from the rest of that step's mj_forward (:mod:`mjbench.io.forces`)."""
+        forces = self._forces
+        scene_every = self._scene_every
+        first = self.records
+        contacts = []
+        scenes = []
+        cart_of_geom, stops, side = self._cart_of_geom, self._stop_geoms, self._stop_side
+
+        def on_row(r, scratch):
+            found = {}
+            if scratch.ncon:
+                for g1, g2 in scratch.contact.geom[: scratch.ncon].tolist():
+                    a, b = cart_of_geom.get(g1), cart_of_geom.get(g2)
+                    if a and b:
+                        found.setdefault(("cart_contact", "+".join(sorted((a, b)))), f"carts {a} and {b} touch")
+                    elif a and g2 in stops:
+                        found.setdefault(("stop_contact", a), f"{a} touches the {side[g2]} stop")
+                    elif b and g1 in stops:
+                        found.setdefault(("stop_contact", b), f"{b} touches the {side[g1]} stop")
+            contacts.append(found)
+            if self._scene is not None and (first + r) % scene_every == 0:
+                scenes.append(self._scene.message(float(block.time_s[r]), scratch, float(block.leader_output_m[r])))
+            else:
+                scenes.append(None)
+
+        friction, cable = forces.evaluate_rows(block.time_s, block.qpos, block.qvel, block.act, block.ctrl,
+                                               block.qacc_warmstart, on_row=on_row)
+        return friction, cable, contacts, scenes
+
+    def _detect_events(self, t: float, adaptation_on: bool, angles, over, contacts) -> list:
+        out = []
         if adaptation_on != self._adaptation_on:
             if self._adaptation_on is not None or adaptation_on:
                 kind = "adaptation_on" if adaptation_on else "adaptation_off"
                 detail = "adaptive augmentation switched on" if adaptation_on else "adaptive augmentation switched off"
-                self._event(t, kind, "", detail, "mcap_sink")
+                out += self._event(t, kind, "", detail, "mcap_sink")
             self._adaptation_on = adaptation_on
         now: dict[tuple[str, str], str] = {}
-        for k, name in enumerate(self.names):
-            hinge = self._hinges[k]
-            if hinge is not None and abs(float(qpos[hinge])) > self.pendulum_limit_rad:
-                now[("pendulum_limit", name)] = (
-                    f"|theta| = {math.degrees(abs(float(qpos[hinge]))):.1f} deg > {math.degrees(self.pendulum_limit_rad):g} deg"
-                )
-        if data.ncon:
-            cart_of_geom, stops = self._cart_of_geom, self._stop_geoms
-            for g1, g2 in data.contact.geom[: data.ncon].tolist():
-                a, b = cart_of_geom.get(g1), cart_of_geom.get(g2)
-                if a and b:
-                    now.setdefault(("cart_contact", "+".join(sorted((a, b)))), f"carts {a} and {b} touch")
-                elif a and g2 in stops:
-                    now.setdefault(("stop_contact", a), f"{a} touches the {self._stop_side[g2]} stop")
-                elif b and g1 in stops:
-                    now.setdefault(("stop_contact", b), f"{b} touches the {self._stop_side[g1]} stop")
+        if over.any():
+            for k in np.flatnonzero(over).tolist():
+                if self._hinges[k] >= 0:
+                    now[("pendulum_limit", self.names[k])] = (
+                        f"|theta| = {math.degrees(abs(float(angles[k]))):.1f} deg > {math.degrees(self.pendulum_limit_rad):g} deg"
+                    )
+        now.update({key: detail for key, detail in contacts.items() if key not in now})
         for key, detail in now.items():
             if key not in self._active:
                 self._active[key] = t
-                self._event(t, key[0], key[1], detail, "mcap_sink")
+                out += self._event(t, key[0], key[1], detail, "mcap_sink")
         for key in [key for key in self._active if key not in now]:
             since = self._active.pop(key)
-            self._event(t, f"{key[0]}_cleared", key[1], f"since t = {since:.3f} s", "mcap_sink")
+            out += self._event(t, f"{key[0]}_cleared", key[1], f"since t = {since:.3f} s", "mcap_sink")
+        return out
 
-    def _event(self, t: float, kind: str, agent: str, detail: str, source: str) -> None:
+    def _event(self, t: float, kind: str, agent: str, detail: str, source: str) -> list:
+        """The ``/events`` and ``/log`` messages of an event: [(channel, log_time, bytes)]."""
         ts = stamp(t)
-        self._write(
-            TOPIC_EVENTS, t, {"timestamp": ts, "time_s": t, "kind": kind, "agent": agent, "detail": detail, "source": source}
-        )
+        ns = max(0, to_ns(t))
         level = _LOG_LEVELS.get(kind, 2 if kind.endswith("_cleared") else 3)
         text = f"{kind} {agent}: {detail}".replace("  ", " ") if agent else f"{kind}: {detail}"
-        self._write(TOPIC_LOG, t, {"timestamp": ts, "level": level, "message": text, "name": "mjbench", "file": "", "line": 0})
+        return [
+            (self._channels[TOPIC_EVENTS], ns,
+             _dumps({"timestamp": ts, "time_s": t, "kind": kind, "agent": agent, "detail": detail, "source": source})),
+            (self._channels[TOPIC_LOG], ns,
+             _dumps({"timestamp": ts, "level": level, "message": text, "name": "mjbench", "file": "", "line": 0})),
+        ]
 
 
 __all__ = [
@@ -731,6 +779,8 @@ __all__ = [
     "FLUSH_PERIOD_S",
     "SCENE_PERIOD_S",
     "agent_topic",
+    "agent_layout",
+    "law_field_keys",
     "to_ns",
     "stamp",
 ]

@@ -162,9 +162,37 @@ def _nan_if_none(value):
     return math.nan if value is None else value
 
 
+def _decode_json(items: list) -> dict:
+    """JSON messages (schema version 1) -> {key: list of values}."""
+    decoded = [json.loads(data) for data in items]
+    keys = decoded[0].keys() if decoded else ()
+    return {key: [m[key] for m in decoded] for key in keys if key != "timestamp"}
+
+
+def _decode_cdr(items: list, schema) -> dict:
+    """Fixed-layout CDR messages (:mod:`mjbench.io.cdr`) -> {key: column}."""
+    from mjbench.io.cdr import layout_from_schema
+
+    if not items:
+        return {}
+    layout = layout_from_schema(schema.name, schema.data.decode(), items[0])
+    if any(len(data) != layout.size for data in items):
+        raise MjbenchInputError(f"channel of {schema.name}: messages of different sizes (not an mjbench log?)")
+    columns = layout.decode(b"".join(items))
+    columns.pop("timestamp", None)
+    return columns
+
+
+def _column(values) -> np.ndarray:
+    if isinstance(values, np.ndarray):
+        return values.astype(float) if values.dtype == bool else values
+    return np.array([_nan_if_none(v) if not isinstance(v, list) else [_nan_if_none(x) for x in v] for v in values],
+                    dtype=float)
+
+
 def read_log(path) -> LoggedRun:
     """Read ``run.mcap`` (see the module docstring); raises MjbenchInputError if it is not a run log."""
-    from mcap.records import Attachment, Channel, Footer, Message, Metadata
+    from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
 
     path = Path(path)
     if path.is_dir():
@@ -172,18 +200,21 @@ def read_log(path) -> LoggedRun:
     if not path.is_file():
         raise MjbenchInputError(f"{path}: no such log (give a run folder or its run.mcap)")
     records, truncated = _read_records(path)
-    topics: dict[int, str] = {}
+    channels: dict[int, Channel] = {}
+    schemas: dict[int, Schema] = {}
     messages: dict[str, list] = {}
     metadata: dict[str, dict] = {}
     attachments: dict[str, bytes] = {}
     finalized = False
     for record in records:
-        if isinstance(record, Channel):
-            topics[record.id] = record.topic
-        elif isinstance(record, Message):
-            topic = topics.get(record.channel_id)
-            if topic is not None:
-                messages.setdefault(topic, []).append(record.data)
+        if isinstance(record, Message):
+            channel = channels.get(record.channel_id)
+            if channel is not None:
+                messages.setdefault(channel.topic, []).append(record.data)
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+        elif isinstance(record, Schema):
+            schemas[record.id] = record
         elif isinstance(record, Metadata):
             metadata[record.name] = dict(record.metadata)
         elif isinstance(record, Attachment):
@@ -195,26 +226,30 @@ def read_log(path) -> LoggedRun:
     run = metadata[METADATA_RUN]
     layout = json.loads(run["agents"])
     names = tuple(entry["name"] for entry in layout)
+    law_fields = json.loads(run.get("law_fields", "[]"))
+    key_to_field = {f.get("key", f["name"]): f["name"] for f in law_fields}
 
-    wanted = {agent_topic(n) for n in names} | {TOPIC_LEADER, TOPIC_STATE, TOPIC_EVENTS}  # not /scene, /log
-    decoded = {topic: [json.loads(data) for data in items] for topic, items in messages.items() if topic in wanted}
+    wanted = {agent_topic(n) for n in names} | {TOPIC_LEADER, TOPIC_STATE}  # not /scene, /log
+    by_topic = {channel.topic: channel for channel in channels.values()}
+    decoded = {}
+    for topic in wanted:
+        items = messages.get(topic, [])
+        channel = by_topic.get(topic)
+        if channel is not None and channel.message_encoding == "cdr":
+            decoded[topic] = _decode_cdr(items, schemas[channel.schema_id])
+        else:
+            decoded[topic] = _decode_json(items)
+    events = [{k: v for k, v in json.loads(data).items() if k != "timestamp"} for data in messages.get(TOPIC_EVENTS, [])]
     # one message per channel per record instant; keep the instants every channel reached
-    times = [np.array([m["time_s"] for m in decoded.get(agent_topic(n), [])]) for n in names]
-    leader = decoded.get(TOPIC_LEADER, [])
-    states = decoded.get(TOPIC_STATE, [])
-    count = min([len(t) for t in times] + [len(leader), len(states)])
+    count = min([len(decoded[agent_topic(n)].get("time_s", ())) for n in names]
+                + [len(decoded[TOPIC_LEADER].get("time_s", ())), len(decoded[TOPIC_STATE].get("time_s", ()))])
     agent_signals = {}
     for name in names:
-        items = decoded.get(agent_topic(name), [])[:count]
-        fields = items[0].keys() if items else ()
-        agent_signals[name] = {
-            key: np.array([_nan_if_none(m[key]) if not isinstance(m[key], list) else m[key] for m in items], dtype=float)
-            for key in fields
-            if key != "timestamp"
-        }
-    leader = leader[:count]
-    states = states[:count]
-    time_s = np.array([m["time_s"] for m in leader], dtype=float)
+        columns = decoded[agent_topic(name)]
+        agent_signals[name] = {key_to_field.get(key, key): _column(values)[:count] for key, values in columns.items()}
+    leader = {key: _column(values)[:count] for key, values in decoded[TOPIC_LEADER].items()}
+    states = {key: _column(values)[:count] for key, values in decoded[TOPIC_STATE].items()}
+    time_s = leader.get("time_s", np.zeros(0))
     n = len(names)
 
     def column(key: str) -> np.ndarray:
@@ -224,7 +259,6 @@ def read_log(path) -> LoggedRun:
             return np.full((count, n), np.nan)
         return np.stack([agent_signals[name][key] for name in names], axis=1)
 
-    law_fields = json.loads(run.get("law_fields", "[]"))
     fields, field_units = {}, {}
     for name in names:
         for f in law_fields:
@@ -237,30 +271,27 @@ def read_log(path) -> LoggedRun:
         agents=names,
         output_m=column("y_m"),
         reference_output_m=column("y_ref_m"),
-        leader_output_m=np.array([m["y0_m"] for m in leader], dtype=float),
-        command_m=np.array([m["c_m"] for m in leader], dtype=float),
+        leader_output_m=leader.get("y0_m", np.zeros(0)),
+        command_m=leader.get("c_m", np.zeros(0)),
         angle_rad=column("theta_rad"),
         voltage_v=column("u_v"),
         weight_norm=column("W_hat_norm"),
-        adaptation_on=np.array([bool(agent_signals[names[0]]["adaptation_on"][k]) for k in range(count)], dtype=bool)
-        if count
-        else np.zeros(0, dtype=bool),
+        adaptation_on=agent_signals[names[0]]["adaptation_on"].astype(bool) if count else np.zeros(0, dtype=bool),
         fields=fields,
         field_units=field_units,
         law=run.get("law", "thesis"),
     )
 
     def state_array(key: str) -> np.ndarray:
-        return np.array([[_nan_if_none(v) for v in m[key]] for m in states], dtype=float).reshape(count, -1)
+        return np.asarray(states.get(key, np.zeros((count, 0))), dtype=float).reshape(count, -1)
 
     plant_states = PlantStates(
-        time_s=np.array([m["time_s"] for m in states], dtype=float),
+        time_s=states.get("time_s", np.zeros(0)),
         qpos=state_array("qpos"),
         qvel=state_array("qvel"),
         act=state_array("act"),
         ctrl=state_array("ctrl"),
     )
-    events = [{k: v for k, v in m.items() if k != "timestamp"} for m in decoded.get(TOPIC_EVENTS, [])]
     if ATTACHMENT_MJCF not in attachments:
         raise MjbenchInputError(f"{path}: the log has no {ATTACHMENT_MJCF} attachment")
     return LoggedRun(

@@ -179,19 +179,26 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
                          law_settings)
     for sink in sinks:
         sink.start(context)
-    if not sinks and hasattr(dispatcher, "attach_log"):
-        # the compiled controller writes the recorder's rows itself (the same TimeSeries,
-        # tested): no Python runs between the runner's checks
-        dispatcher.attach_log(n_ticks // record_every + 1, record_every)
-        recorded = dispatcher.log_series
+    # the record store: the compiled kernel's own rows (no Python per tick) or the Python recorder;
+    # sinks with ``advance`` (the run log) encode its rows a block at a time between chunks of steps
+    blocks = [sink for sink in sinks if hasattr(sink, "advance")]
+    per_record = [sink for sink in sinks if not hasattr(sink, "advance")]
+    store = None
+    if hasattr(dispatcher, "attach_log"):
+        dispatcher.attach_log(n_ticks // record_every + 1, record_every, full=bool(blocks))
+        store = dispatcher.records() if blocks else None
+        recorded = store.series if store is not None else dispatcher.log_series
     else:
-        recorder = Recorder(plant, dispatcher.names, n_ticks, record_every, data)
-        recorded = recorder.series
+        store = Recorder(plant, dispatcher.names, n_ticks, record_every, data, full=bool(blocks))
+        recorded = store.series
+    if per_record or not hasattr(dispatcher, "attach_log"):
+        python_store = store if not hasattr(dispatcher, "attach_log") else None
 
         def on_tick(d) -> None:
-            recorder(d)
-            if sinks and d.last_tick % record_every == 0:
-                for sink in sinks:
+            if python_store is not None:
+                python_store(d)
+            if per_record and d.last_tick % record_every == 0:
+                for sink in per_record:
                     sink.record(d, data)
 
         dispatcher.on_tick = on_tick
@@ -212,6 +219,8 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
                 chunk = min(check_every, n_steps - steps_taken)
                 mujoco.mj_step(model, data, chunk)  # the controller ticks inside, keyed on sim time
                 steps_taken += chunk
+                for sink in blocks:
+                    sink.advance(store)
                 if interrupted or getattr(dispatcher, "interrupted", False):
                     raise KeyboardInterrupt  # Ctrl-C / SIGTERM arrived during the chunk
                 if chunk == check_every:
