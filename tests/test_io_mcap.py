@@ -7,6 +7,7 @@ the full 500 s paper scenario and read what it left on disk.
 from __future__ import annotations
 
 import json
+import math
 import re
 import signal
 import subprocess
@@ -20,6 +21,7 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
+from mcap_ros2.decoder import DecoderFactory
 
 from mjbench.io.mcap_log import TOPIC_EVENTS, TOPIC_LEADER, TOPIC_SCENE, TOPIC_STATE, agent_topic
 from mjbench.io.replay import read_log
@@ -43,6 +45,26 @@ def short_run(tmp_path_factory):
     return out
 
 
+def _decoded(path: Path, topics=None) -> dict:
+    """Every message of the log decoded by readers that are not mjbench's: ``mcap_ros2``'s CDR
+    decoder for the ros2msg channels, ``json`` for the JSON ones. {topic: [(log_time, publish_time, message)]}."""
+    out: dict = {}
+    decoders: dict = {}
+    with open(path, "rb") as stream:
+        reader = make_reader(stream)
+        for schema, channel, message in reader.iter_messages(topics=topics):
+            if channel.message_encoding == "cdr":
+                assert schema.encoding == "ros2msg"
+                if schema.id not in decoders:
+                    decoders[schema.id] = DecoderFactory().decoder_for("cdr", schema)
+                decoded = decoders[schema.id](message.data)
+            else:
+                assert channel.message_encoding == "json" and schema.encoding == "jsonschema"
+                decoded = json.loads(message.data)
+            out.setdefault(channel.topic, []).append((message.log_time, message.publish_time, decoded))
+    return out
+
+
 def test_run_writes_a_complete_log_with_every_signal(short_run):
     with open(short_run / "run.mcap", "rb") as stream:
         reader = make_reader(stream)
@@ -51,37 +73,44 @@ def test_run_writes_a_complete_log_with_every_signal(short_run):
         topics = {channel.topic: channel for channel in summary.channels.values()}
         expected = {agent_topic(n) for n in NAMES} | {TOPIC_LEADER, TOPIC_STATE, TOPIC_EVENTS, "/log", TOPIC_SCENE}
         assert expected <= set(topics)
-        for channel in topics.values():
-            schema = summary.schemas[channel.schema_id]
-            assert channel.message_encoding == "json" and schema.encoding == "jsonschema"
-            json.loads(schema.data)  # a valid JSON schema document
+        encodings = {topic: (channel.message_encoding, summary.schemas[channel.schema_id].encoding)
+                     for topic, channel in topics.items()}
+        for topic in (agent_topic("agent1"), TOPIC_LEADER, TOPIC_STATE):
+            assert encodings[topic] == ("cdr", "ros2msg")
+        for topic in (TOPIC_EVENTS, "/log", TOPIC_SCENE):
+            assert encodings[topic] == ("json", "jsonschema")
+            json.loads(summary.schemas[topics[topic].schema_id].data)  # a valid JSON schema document
         assert summary.schemas[topics[TOPIC_SCENE].schema_id].name == "foxglove.SceneUpdate"
         assert summary.schemas[topics["/log"].schema_id].name == "foxglove.Log"
         counts = {ch.topic: summary.statistics.channel_message_counts[ch.id] for ch in summary.channels.values()}
         assert counts[agent_topic("agent1")] == counts[TOPIC_LEADER] == counts[TOPIC_STATE] == 500  # 5 s at 10 ms
         assert 90 <= counts[TOPIC_SCENE] <= 110  # 20 Hz
-
-        # log_time is simulation time in ns (never the wall clock)
-        times = []
-        for _, channel, message in reader.iter_messages(topics=[agent_topic("agent3")]):
-            body = json.loads(message.data)
-            assert message.log_time == round(body["time_s"] * 1e9) == message.publish_time
-            assert body["timestamp"]["sec"] * 10**9 + body["timestamp"]["nsec"] == message.log_time
-            times.append(body["time_s"])
-        assert times[0] == 0.0 and times[-1] == pytest.approx(4.99) and np.all(np.diff(times) > 0)
-        fields = set(body)
-        assert {"y_m", "y_ref_m", "e_m", "y_tilde_m", "theta_rad", "u_v", "W_hat", "W_hat_norm", "W_max", "z", "x_r",
-                "z_r", "friction_n", "cable_n", "adaptation_on"} <= fields
-        assert body["e_m"] == pytest.approx(body["y_m"] - _leader_at(reader, message.log_time), abs=1e-15)
-        assert body["y_tilde_m"] == body["y_m"] - body["y_ref_m"]
-        assert len(body["W_hat"]) == 5 and len(body["x_r"]) == 4
-
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
-        run = metadata["mjbench.run"]
-        assert run["mujoco_version"] == mujoco.__version__ and run["seed"] == "0" and "mjbench_version" in run
-        assert metadata["mjbench.end"]["state"] == "completed"
         attachments = {a.name: a for a in reader.iter_attachments()}
-        assert attachments["plant.xml"].media_type == "application/xml"
+
+    decoded = _decoded(short_run / "run.mcap")
+    leader = {log_time: m for log_time, _, m in decoded[TOPIC_LEADER]}
+    # log_time is simulation time in ns (never the wall clock), and the message's own stamp
+    times = []
+    for log_time, publish_time, body in decoded[agent_topic("agent3")]:
+        assert log_time == round(body.time_s * 1e9) == publish_time
+        assert body.timestamp.sec * 10**9 + body.timestamp.nanosec == log_time
+        times.append(body.time_s)
+        assert body.e_m == body.y_m - leader[log_time].y0_m
+        assert body.y_tilde_m == body.y_m - body.y_ref_m
+    assert times[0] == 0.0 and times[-1] == pytest.approx(4.99) and np.all(np.diff(times) > 0)
+    for key in ("y_m", "y_ref_m", "e_m", "y_tilde_m", "theta_rad", "u_v", "u_commanded_v", "w_hat", "w_hat_norm", "w_max",
+                "z", "x_r", "z_r", "x_measured", "friction_n", "cable_n", "adaptation_on"):
+        assert hasattr(body, key), key
+    assert len(body.w_hat) == 5 and len(body.x_r) == 4 and body.w_max == 2.0
+    assert math.isnan(decoded[agent_topic("agent2")][0][2].theta_rad)  # a bare cart has no angle
+
+    run = metadata["mjbench.run"]
+    assert run["mujoco_version"] == mujoco.__version__ and run["seed"] == "0" and "mjbench_version" in run
+    assert run["schema_version"] == "2"
+    assert {f["name"]: f["key"] for f in json.loads(run["law_fields"])}["W_hat_norm"] == "w_hat_norm"
+    assert metadata["mjbench.end"]["state"] == "completed"
+    assert attachments["plant.xml"].media_type == "application/xml"
 
     # the scenario in the log is the scenario that ran; the MJCF is its plant
     scenario = load_scenario_text(run["scenario_yaml"])
@@ -94,24 +123,44 @@ def test_run_writes_a_complete_log_with_every_signal(short_run):
     np.testing.assert_array_equal(logged.actuator_gear, built.actuator_gear)
 
 
-def test_every_message_follows_its_channel_schema(short_run):
-    jsonschema = pytest.importorskip("jsonschema")
+def _required_keys_present(message, schema: dict, where: str) -> None:
+    for key in schema.get("required", ()):
+        assert key in message, f"{where}: no {key!r}"
+        sub = schema["properties"][key]
+        if sub.get("type") == "object" and isinstance(message[key], dict):
+            _required_keys_present(message[key], sub, f"{where}.{key}")
+        if sub.get("type") == "array" and sub.get("items", {}).get("type") == "object":
+            for k, item in enumerate(message[key]):
+                _required_keys_present(item, sub["items"], f"{where}.{key}[{k}]")
+
+
+def test_every_channel_decodes_with_readers_other_than_mjbench_and_agrees_with_replay(short_run):
+    """Every message of every channel decodes with mcap_ros2's CDR decoder or json, the JSON ones
+    carry every key their schema requires, and the decoded values are the ones mjbench's own
+    reader (numpy over the fixed layout) gives."""
+    decoded = _decoded(short_run / "run.mcap")
     with open(short_run / "run.mcap", "rb") as stream:
-        reader = make_reader(stream)
-        seen = {}
-        for schema, channel, message in reader.iter_messages():
-            if channel.topic in seen and seen[channel.topic] > 3:
-                continue
-            seen[channel.topic] = seen.get(channel.topic, 0) + 1
-            jsonschema.validate(json.loads(message.data), json.loads(schema.data))
-    assert {agent_topic("agent2"), TOPIC_SCENE, "/log", TOPIC_EVENTS} <= set(seen)
-
-
-def _leader_at(reader, log_time):
-    for _, _, message in reader.iter_messages(topics=[TOPIC_LEADER]):
-        if message.log_time == log_time:
-            return json.loads(message.data)["y0_m"]
-    raise AssertionError("no leader message at that time")
+        summary = make_reader(stream).get_summary()
+    schemas = {ch.topic: json.loads(summary.schemas[ch.schema_id].data) for ch in summary.channels.values()
+               if ch.message_encoding == "json"}
+    for topic, schema in schemas.items():
+        for k, (_, _, message) in enumerate(decoded.get(topic, [])):
+            _required_keys_present(message, schema, f"{topic}[{k}]")
+    assert {agent_topic("agent2"), TOPIC_SCENE, "/log", TOPIC_EVENTS, TOPIC_STATE, TOPIC_LEADER} <= set(decoded)
+    log = read_log(short_run / "run.mcap")
+    for name in NAMES:
+        messages = [m for _, _, m in decoded[agent_topic(name)]]
+        signals = log.agent_signals[name]
+        for key, ours in (("y_m", "y_m"), ("u_v", "u_v"), ("friction_n", "friction_n"), ("w_hat_norm", "W_hat_norm"),
+                          ("z", "z"), ("theta_rad", "theta_rad"), ("cable_n", "cable_n")):
+            np.testing.assert_array_equal([getattr(m, key) for m in messages], signals[ours], err_msg=f"{name}.{key}")
+        np.testing.assert_array_equal(np.array([m.w_hat for m in messages]), signals["W_hat"])
+        np.testing.assert_array_equal(np.array([m.x_measured for m in messages]), signals["x_measured"])
+    states = [m for _, _, m in decoded[TOPIC_STATE]]
+    np.testing.assert_array_equal(np.array([m.qpos for m in states]), log.states.qpos)
+    np.testing.assert_array_equal(np.array([m.act for m in states]), log.states.act)
+    np.testing.assert_array_equal([m.y0_m for _, _, m in decoded[TOPIC_LEADER]], log.series.leader_output_m)
+    assert [m["kind"] for _, _, m in decoded[TOPIC_EVENTS]] == [e["kind"] for e in log.events]
 
 
 def test_replay_rebuilds_metrics_and_series_from_the_log_alone(short_run, tmp_path):
