@@ -14,6 +14,7 @@ Checked every ``safety.check_period_s`` of simulation time (default 10 ms):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, asdict
 
 import mujoco
@@ -51,28 +52,44 @@ class RunMonitor:
         self.saturated_since: dict[str, float] = {}
         self.saturation_reported: set[str] = set()
         self.warnings_seen: np.ndarray | None = None
+        self._warning_total = 0
+
+    def _bind(self, data) -> None:
+        """Keep views of ``data``'s arrays (creating them costs more than the checks themselves)."""
+        self._data = data
+        self._qpos, self._qvel, self._act, self._ctrl = data.qpos, data.qvel, data.act, data.ctrl
+        self._warnings = data.warning.number
+        self._hinge_list = [(name, int(q)) for name, q in self.hinges]
+        self._actuator_list = [int(a) for a in self.actuators]
 
     def check(self, t: float, data) -> list[Event]:
-        """The events new at time ``t`` [s]. The usual case (nothing changed) is a few numpy
-        reductions; the per-agent loops run only when an angle, a voltage or a counter moved."""
+        """The events new at time ``t`` [s]. The usual case (nothing changed) is three sums and
+        a few scalar comparisons; the per-agent work runs only when an angle, a voltage or a
+        counter moved."""
+        if getattr(self, "_data", None) is not data:
+            self._bind(data)
+        qpos, ctrl = self._qpos, self._ctrl
+        # a NaN or inf anywhere makes the sum non-finite (finite states never overflow a double)
+        if not math.isfinite(qpos.sum() + self._qvel.sum() + self._act.sum()):
+            if not (np.isfinite(qpos).all() and np.isfinite(self._qvel).all() and np.isfinite(self._act).all()):
+                return [Event(t, "nonfinite", "", "non-finite plant state (NaN or inf)")]
         events: list[Event] = []
-        if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all() and np.isfinite(data.act).all()):
-            return [Event(t, "nonfinite", "", "non-finite plant state (NaN or inf)")]
         limit = self.safety.pendulum_limit_rad
-        if self.hinges and (self.past_limit or (np.abs(data.qpos[self.hinge_qpos]) > limit).any()):
-            for name, qpos in self.hinges:
-                angle = float(data.qpos[qpos])
+        if self.past_limit or any(abs(qpos[q]) > limit for _, q in self._hinge_list):
+            for name, q in self._hinge_list:
+                angle = float(qpos[q])
                 if abs(angle) > limit and name not in self.past_limit:
                     self.past_limit.add(name)
                     events.append(Event(t, "pendulum_limit", name, f"|theta| = {abs(angle):.3f} rad > {limit:.3f}"))
                 elif abs(angle) <= limit and name in self.past_limit:
                     self.past_limit.discard(name)
                     events.append(Event(t, "pendulum_limit_cleared", name))
-        events.extend(self._contacts(t, data))
-        voltages = data.ctrl[self.actuators]
+        if data.ncon or self.contacts:
+            events.extend(self._contacts(t, data))
         threshold = self.voltage_limit_v * (1 - 1e-9)
-        if self.saturated_since or (np.abs(voltages) >= threshold).any():
-            for name, u in zip(self.names, voltages):
+        if self.saturated_since or any(abs(ctrl[a]) >= threshold for a in self._actuator_list):
+            for name, a in zip(self.names, self._actuator_list):
+                u = float(ctrl[a])
                 if abs(u) >= threshold:
                     since = self.saturated_since.setdefault(name, t)
                     if t - since >= self.safety.saturation_duration_s and name not in self.saturation_reported:
@@ -81,13 +98,14 @@ class RunMonitor:
                 else:
                     self.saturated_since.pop(name, None)
                     self.saturation_reported.discard(name)
-        counts = data.warning.number
+        counts = self._warnings
         if self.warnings_seen is None:
             self.warnings_seen = np.zeros(len(counts), dtype=int)
-        if (counts > self.warnings_seen).any():
+        if counts.sum() != self._warning_total:
             for k in np.nonzero(counts > self.warnings_seen)[0]:
                 self.warnings_seen[k] = int(counts[k])
                 events.append(Event(t, "mujoco_warning", "", f"{mujoco.mjtWarning(int(k)).name} (count {int(counts[k])})"))
+            self._warning_total = int(counts.sum())
         return events
 
     def _contacts(self, t: float, data) -> list[Event]:

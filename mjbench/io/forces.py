@@ -78,6 +78,7 @@ class AppliedForces:
         self._stiffness = self.model.tendon_stiffness[self._cable_tendons].copy()
         self._damping = self.model.tendon_damping[self._cable_tendons].copy()
         self.scratch = mujoco.MjData(self.model)
+        self._dry_rows = None  # [(efc row, tendon slot)] of the cable tendons' frictionloss rows, as last found
 
     def evaluate(self, data) -> tuple[np.ndarray, np.ndarray]:
         """(friction (N,), cable (N,)) on the carts for the step starting at ``data.time``."""
@@ -99,39 +100,40 @@ class AppliedForces:
         model, scratch = self.model, self.scratch
         T = len(time_s)
         n = len(self.carts)
-        voltage = np.empty((T, n))
-        speed = np.empty((T, n))
-        actuator = np.empty((T, n))
         tendons = self._cable_tendons
-        length = np.empty((T, tendons.size))
-        velocity = np.empty((T, tendons.size))
+        actuator = np.empty((T, model.nu))
+        length = np.empty((T, model.ntendon))
+        velocity = np.empty((T, model.ntendon))
         dry = np.zeros((T, tendons.size))
-        friction_tendon = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON)
+        # views of the scratch arrays, made once (making one costs more than copying into it)
+        s_qpos, s_qvel, s_act, s_ctrl = scratch.qpos, scratch.qvel, scratch.act, scratch.ctrl
+        s_warm, s_force, s_length, s_velocity = scratch.qacc_warmstart, scratch.actuator_force, scratch.ten_length, scratch.ten_velocity
         stages = (mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity, mujoco.mj_fwdActuation, mujoco.mj_fwdAcceleration,
                   mujoco.mj_fwdConstraint)
+        rows_of_tendon = self._dry_rows
         for r in range(T):
             scratch.time = time_s[r]
-            scratch.qpos[:] = qpos[r]
-            scratch.qvel[:] = qvel[r]
+            s_qpos[:] = qpos[r]
+            s_qvel[:] = qvel[r]
             if model.na:
-                scratch.act[:] = act[r]
-            scratch.ctrl[:] = ctrl[r]
-            scratch.qacc_warmstart[:] = qacc_warmstart[r]
+                s_act[:] = act[r]
+            s_ctrl[:] = ctrl[r]
+            s_warm[:] = qacc_warmstart[r]
             for stage in stages:
                 stage(model, scratch)
-            actuator[r] = scratch.actuator_force[self.actuators]
+            actuator[r] = s_force
             if tendons.size:
-                length[r] = scratch.ten_length[tendons]
-                velocity[r] = scratch.ten_velocity[tendons]
-                nefc = scratch.nefc
-                if nefc:
-                    rows = np.flatnonzero(scratch.efc_type[:nefc] == friction_tendon)
-                    for row in rows.tolist():
-                        slot = self._slot_of_tendon.get(int(scratch.efc_id[row]))
-                        if slot is not None:
-                            dry[r, slot] += scratch.efc_force[row]
+                length[r] = s_length
+                velocity[r] = s_velocity
+                rows_of_tendon = self._dry_friction(scratch, dry[r], rows_of_tendon)
             if on_row is not None:
                 on_row(r, scratch)
+        self._dry_rows = rows_of_tendon
+        actuator = actuator[:, self.actuators]
+        length = length[:, tendons]
+        velocity = velocity[:, tendons]
+        voltage = np.empty((T, n))
+        speed = np.empty((T, n))
         voltage[:] = ctrl[:, self.actuators]
         speed[:] = qvel[:, self.dofs]
         low, high = model.actuator_ctrlrange[self.actuators].T
@@ -145,6 +147,25 @@ class AppliedForces:
             damper = -self._damping * velocity
             cable[:, self._cabled] = self._coefficients * (spring + damper + dry)
         return friction, cable
+
+    def _dry_friction(self, data, out: np.ndarray, rows: list | None) -> list:
+        """Add each cable tendon's frictionloss constraint force (``efc_force`` of its
+        ``mjCNSTR_FRICTION_TENDON`` row) into ``out``; ``rows``: [(row, slot)] found last time,
+        checked with a few scalar reads and searched again if the rows moved. Returns the rows."""
+        nefc = data.nefc
+        efc_type, efc_id, efc_force = data.efc_type, data.efc_id, data.efc_force
+        kind = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON)
+        if rows is None or not all(row < nefc and efc_type[row] == kind and self._slot_of_tendon.get(int(efc_id[row])) == slot
+                                   for row, slot in rows):
+            rows = []
+            if nefc:
+                for row in np.flatnonzero(efc_type[:nefc] == kind).tolist():
+                    slot = self._slot_of_tendon.get(int(efc_id[row]))
+                    if slot is not None:
+                        rows.append((row, slot))
+        for row, slot in rows:
+            out[slot] += efc_force[row]
+        return rows
 
     def friction(self, data) -> np.ndarray:
         """LuGre friction on each cart from a fully forwarded ``data`` (0 where the cart has none)."""

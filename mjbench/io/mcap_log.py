@@ -278,14 +278,6 @@ def _color(rgba) -> dict:
     return {"r": r, "g": g, "b": b, "a": a}
 
 
-def _pose(position, quaternion_wxyz) -> dict:
-    w, x, y, z = (float(v) for v in quaternion_wxyz)
-    return {
-        "position": {"x": float(position[0]), "y": float(position[1]), "z": float(position[2])},
-        "orientation": {"x": x, "y": y, "z": z, "w": w},
-    }
-
-
 class _SceneBuilder:
     """foxglove.SceneUpdate messages of the plant's geoms (boxes, capsules, cylinders, spheres)."""
 
@@ -323,40 +315,66 @@ class _SceneBuilder:
         self.targets = [(c.start_position_m, c.cart_geom, model.geom_size[c.cart_geom].copy()) for c in carts]
         self._quat = np.zeros(4)
 
-    def message(self, t: float, data, y0: float) -> dict:
-        mujoco = self._mujoco
-        primitives = {"cubes": [], "cylinders": [], "spheres": []}
+    def values(self, t: float, data, y0: float) -> list:
+        """The numbers that change from one scene to the next, in the order :meth:`build` uses
+        them: the stamp (sec, nsec), each geom's position and orientation (x, y, z, w), each
+        leader target's position, each label's position."""
+        ns = max(0, to_ns(t))
+        out = [ns // 1_000_000_000, ns % 1_000_000_000]
         quat = self._quat
-        for g, kind, extent, color in self.geoms:
-            mujoco.mju_mat2Quat(quat, data.geom_xmat[g])
-            item = {"pose": _pose(data.geom_xpos[g], quat), "size": extent, "color": color}
+        xpos = data.geom_xpos
+        for g, _, _, _ in self.geoms:
+            self._mujoco.mju_mat2Quat(quat, data.geom_xmat[g])
+            w, x, y, z = quat.tolist()
+            out += xpos[g].tolist() + [x, y, z, w]
+        for start, geom, _ in self.targets:  # where the leader asks each cart to be (start + y0)
+            position = xpos[geom]
+            out += [float(start + y0), float(position[1]), float(position[2])]
+        for _, g in self.labels:
+            position = xpos[g]
+            out += [float(position[0]), float(position[1]), float(position[2] + 0.08)]
+        return out
+
+    def build(self, v) -> dict:
+        """The SceneUpdate from :meth:`values` (or from placeholders, for :meth:`encoded`'s template)."""
+        items = iter(v)
+        take = lambda count: [next(items) for _ in range(count)]  # noqa: E731
+        sec, nsec = take(2)
+        primitives = {"cubes": [], "cylinders": [], "spheres": []}
+
+        def pose(position, quaternion_xyzw):
+            x, y, z = position
+            qx, qy, qz, qw = quaternion_xyzw
+            return {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
+
+        for _, kind, extent, color in self.geoms:
+            item = {"pose": pose(take(3), take(4)), "size": extent, "color": color}
             if kind == "cylinders":
                 item["bottom_scale"] = 1.0
                 item["top_scale"] = 1.0
             primitives[kind].append(item)
-        identity = (1.0, 0.0, 0.0, 0.0)
-        for start, geom, half in self.targets:  # where the leader asks each cart to be (start + y0)
-            position = data.geom_xpos[geom]
+        identity = (0.0, 0.0, 0.0, 1.0)
+        for _, _, half in self.targets:
             primitives["cubes"].append(
                 {
-                    "pose": _pose((start + y0, position[1], position[2]), identity),
+                    "pose": pose(take(3), identity),
                     "size": {"x": 0.01, "y": float(2 * half[1] + 0.01), "z": float(2 * half[2] + 0.03)},
                     "color": {"r": 0.1, "g": 0.8, "b": 0.2, "a": 0.6},
                 }
             )
         texts = [
             {
-                "pose": _pose((data.geom_xpos[g][0], data.geom_xpos[g][1], data.geom_xpos[g][2] + 0.08), identity),
+                "pose": pose(take(3), identity),
                 "billboard": True,
                 "font_size": 14.0,
                 "scale_invariant": True,
                 "color": {"r": 1.0, "g": 1.0, "b": 1.0, "a": 1.0},
                 "text": name,
             }
-            for name, g in self.labels
+            for name, _ in self.labels
         ]
         entity = {
-            "timestamp": stamp(t),
+            "timestamp": {"sec": sec, "nsec": nsec},
             "frame_id": FRAME_ID,
             "id": "plant",
             "lifetime": {"sec": 0, "nsec": 0},
@@ -367,6 +385,25 @@ class _SceneBuilder:
             "texts": texts,
         }
         return {"deletions": [], "entities": [entity]}
+
+    def message(self, t: float, data, y0: float) -> dict:
+        return self.build(self.values(t, data, y0))
+
+    def encoded(self, t: float, data, y0: float) -> bytes:
+        """``_dumps(message(t, data, y0))``, from a JSON template with the numbers filled in
+        (tested equal); non-finite numbers take the dictionary path (they become null)."""
+        values = self.values(t, data, y0)
+        if not all(map(math.isfinite, values)):
+            return _dumps(self.build(values))
+        template = getattr(self, "_template", None)
+        if template is None:
+            marks = [json.dumps(f"\x00{k}\x00") for k in range(len(values))]
+            text = json.dumps(self.build([json.loads(m) for m in marks]), separators=(",", ":")).replace("%", "%%")
+            self._order = sorted(range(len(values)), key=lambda k: text.index(marks[k]))  # the numbers in text order
+            for mark in marks:
+                text = text.replace(mark, "%s", 1)
+            template = self._template = text
+        return (template % tuple(repr(values[k]) for k in self._order)).encode()
 
 
 # --------------------------------------------------------------------------------------
@@ -695,7 +732,7 @@ class McapSink:
             for channel, log_time, data in self._detect_events(t, bool(on[r]), angles[r], over[r], contacts[r]):
                 extras.append((r, channel, log_time, data))
             if scenes[r] is not None:
-                extras.append((r, self._channels[TOPIC_SCENE], int(ns[r]), _dumps(scenes[r])))
+                extras.append((r, self._channels[TOPIC_SCENE], int(ns[r]), scenes[r]))
         from mjbench.io.mcap_writer import FixedRows
 
         self._writer.write_chunk(FixedRows(channels, payloads, ns), extras)
@@ -725,7 +762,7 @@ class McapSink:
                         found.setdefault(("stop_contact", b), f"{b} touches the {side[g1]} stop")
             contacts.append(found)
             if self._scene is not None and (first + r) % scene_every == 0:
-                scenes.append(self._scene.message(float(block.time_s[r]), scratch, float(block.leader_output_m[r])))
+                scenes.append(self._scene.encoded(float(block.time_s[r]), scratch, float(block.leader_output_m[r])))
             else:
                 scenes.append(None)
 
