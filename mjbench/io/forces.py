@@ -148,23 +148,22 @@ class AppliedForces:
             cable[:, self._cabled] = self._coefficients * (spring + damper + dry)
         return friction, cable
 
-    def _dry_friction(self, data, out: np.ndarray, rows: list | None) -> list:
+    def _dry_friction(self, data, out: np.ndarray, rows: tuple | None) -> tuple:
         """Add each cable tendon's frictionloss constraint force (``efc_force`` of its
-        ``mjCNSTR_FRICTION_TENDON`` row) into ``out``; ``rows``: [(row, slot)] found last time,
-        checked with a few scalar reads and searched again if the rows moved. Returns the rows."""
+        ``mjCNSTR_FRICTION_TENDON`` row) into ``out``. ``rows`` = (rows, slots, nefc) as found
+        last time: reused while the constraint rows are the same (same count, same types and ids
+        there), else searched again. Returns the rows."""
         nefc = data.nefc
-        efc_type, efc_id, efc_force = data.efc_type, data.efc_id, data.efc_force
+        efc_type, efc_id = data.efc_type, data.efc_id
         kind = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON)
-        if rows is None or not all(row < nefc and efc_type[row] == kind and self._slot_of_tendon.get(int(efc_id[row])) == slot
-                                   for row, slot in rows):
-            rows = []
-            if nefc:
-                for row in np.flatnonzero(efc_type[:nefc] == kind).tolist():
-                    slot = self._slot_of_tendon.get(int(efc_id[row]))
-                    if slot is not None:
-                        rows.append((row, slot))
-        for row, slot in rows:
-            out[slot] += efc_force[row]
+        if rows is None or rows[2] != nefc or not ((efc_type[rows[0]] == kind).all() and (efc_id[rows[0]] == rows[3]).all()):
+            found = np.flatnonzero(efc_type[:nefc] == kind) if nefc else np.zeros(0, dtype=int)
+            slots = [self._slot_of_tendon.get(int(efc_id[row])) for row in found.tolist()]
+            keep = [k for k, slot in enumerate(slots) if slot is not None]
+            found = found[keep]
+            rows = (found, np.array([slots[k] for k in keep], dtype=int), nefc, efc_id[found].copy())
+        if rows[0].size:
+            np.add.at(out, rows[1], data.efc_force[rows[0]])
         return rows
 
     def friction(self, data) -> np.ndarray:

@@ -390,20 +390,31 @@ class _SceneBuilder:
         return self.build(self.values(t, data, y0))
 
     def encoded(self, t: float, data, y0: float) -> bytes:
-        """``_dumps(message(t, data, y0))``, from a JSON template with the numbers filled in
-        (tested equal); non-finite numbers take the dictionary path (they become null)."""
-        values = self.values(t, data, y0)
-        if not all(map(math.isfinite, values)):
-            return _dumps(self.build(values))
-        template = getattr(self, "_template", None)
-        if template is None:
-            marks = [json.dumps(f"\x00{k}\x00") for k in range(len(values))]
+        """``_dumps(message(t, data, y0))`` (tested equal), from a JSON template: see :meth:`encode_many`."""
+        return self.encode_many([self.values(t, data, y0)])[0]
+
+    def encode_many(self, rows: list) -> list[bytes]:
+        """The messages of many :meth:`values` lists: the numbers of all of them are turned into
+        text by one ``json.dumps`` (in C) and put into a JSON template of the message; a row with
+        a non-finite number takes the dictionary path (it becomes null)."""
+        if not rows:
+            return []
+        if getattr(self, "_template", None) is None:
+            marks = [json.dumps(f"\x00{k}\x00") for k in range(len(rows[0]))]
             text = json.dumps(self.build([json.loads(m) for m in marks]), separators=(",", ":")).replace("%", "%%")
-            self._order = sorted(range(len(values)), key=lambda k: text.index(marks[k]))  # the numbers in text order
+            self._order = sorted(range(len(marks)), key=lambda k: text.index(marks[k]))  # the numbers in text order
             for mark in marks:
                 text = text.replace(mark, "%s", 1)
-            template = self._template = text
-        return (template % tuple(repr(values[k]) for k in self._order)).encode()
+            self._template = text
+        order, template = self._order, self._template
+        numbers = json.dumps([[row[k] for k in order] for row in rows], separators=(",", ":"))
+        out = []
+        for row, text in zip(rows, numbers[2:-2].split("],[")):
+            if "NaN" in text or "Infinity" in text:
+                out.append(_dumps(self.build(row)))
+            else:
+                out.append((template % tuple(text.split(","))).encode())
+        return out
 
 
 # --------------------------------------------------------------------------------------
@@ -746,7 +757,7 @@ class McapSink:
         scene_every = self._scene_every
         first = self.records
         contacts = []
-        scenes = []
+        scene_rows, scene_values = [], []
         cart_of_geom, stops, side = self._cart_of_geom, self._stop_geoms, self._stop_side
 
         def on_row(r, scratch):
@@ -762,12 +773,15 @@ class McapSink:
                         found.setdefault(("stop_contact", b), f"{b} touches the {side[g1]} stop")
             contacts.append(found)
             if self._scene is not None and (first + r) % scene_every == 0:
-                scenes.append(self._scene.encoded(float(block.time_s[r]), scratch, float(block.leader_output_m[r])))
-            else:
-                scenes.append(None)
+                scene_rows.append(r)
+                scene_values.append(self._scene.values(float(block.time_s[r]), scratch, float(block.leader_output_m[r])))
 
         friction, cable = forces.evaluate_rows(block.time_s, block.qpos, block.qvel, block.act, block.ctrl,
                                                block.qacc_warmstart, on_row=on_row)
+        scenes = [None] * len(block)
+        if scene_rows:
+            for r, message in zip(scene_rows, self._scene.encode_many(scene_values)):
+                scenes[r] = message
         return friction, cable, contacts, scenes
 
     def _detect_events(self, t: float, adaptation_on: bool, angles, over, contacts) -> list:

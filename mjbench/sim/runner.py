@@ -7,6 +7,7 @@ of one scenario (built from the same document, so they cannot drift apart).
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 import threading
@@ -215,6 +216,8 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     try:
         with control_callback(dispatcher), _deferred_interrupts() as interrupted:
             stop_reason = ""
+            if os.environ.get("MJBENCH_TRACE_START"):  # mjbench bench --pipeline: when the first step starts
+                print(f"mjbench-trace first-step {time.time()!r}", file=sys.stderr, flush=True)
             while steps_taken < n_steps:
                 chunk = min(check_every, n_steps - steps_taken)
                 mujoco.mj_step(model, data, chunk)  # the controller ticks inside, keyed on sim time

@@ -1,0 +1,154 @@
+"""What a user waits for: the whole ``mjbench run`` against raw MuJoCo stepping (``mjbench bench --pipeline``).
+
+Measured in one process, as ratios (these machines are shared and noisy; compare only numbers
+taken together):
+
+* ``raw_rollout_us``: one step of the scenario's compiled plant in ``mujoco.rollout.rollout``
+  (zero voltages, no controller, no Python per step);
+* ``loop_us`` / ``logged_loop_us``: the marginal cost per step of :func:`run_scenario` with the
+  scenario's controller and run monitor, without and with the MCAP run log
+  (:class:`~mjbench.io.mcap_log.McapSink`): (wall(D2) - wall(D1)) / (steps(D2) - steps(D1)),
+  so start-up and the last chunk cancel out;
+* ``command_us``: the same marginal cost of the whole command (``mjbench run`` in a
+  subprocess: start-up, run, log, metrics, time series and figures);
+* ``help_s``: ``mjbench --help``; ``first_step_s``: from the command's start to its first
+  physics step (the ``MJBENCH_TRACE_START`` hook of :mod:`mjbench.sim.runner`);
+* ``figures_s`` and ``log_bytes_per_s``: the figures of a D2 run, and the log's size per
+  simulated second.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _raw_rollout_us(scenario, steps: int, repeat: int) -> float:
+    import mujoco
+    import numpy as np
+    from mujoco import rollout
+
+    from mjbench.platform.builder import build_plant
+
+    plant = build_plant(scenario)
+    model, data = plant.model, plant.make_data()
+    state = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    control = np.zeros((1, steps, model.nu))
+    best = float("inf")
+    with rollout.Rollout(nthread=0) as runner:
+        for _ in range(repeat):
+            start = time.perf_counter()
+            runner.rollout(model, data, state[None, :], control)
+            best = min(best, time.perf_counter() - start)
+    return best / steps * 1e6
+
+
+def _loop_wall(scenario, duration: float, logged: bool, folder: Path) -> tuple[float, int]:
+    from mjbench.io.mcap_log import McapSink
+    from mjbench.sim.runner import run_scenario
+
+    run = scenario.model_copy(update={"duration": duration})
+    sinks = (McapSink(folder / f"run_{duration:g}.mcap"),) if logged else ()
+    start = time.perf_counter()
+    result = run_scenario(run, progress=False, sinks=sinks)
+    return time.perf_counter() - start, result.steps
+
+
+def _marginal_us(measure, short: float, long: float, repeat: int) -> float:
+    """min over rounds of (wall(long) - wall(short)) / (steps(long) - steps(short)), in us."""
+    best = float("inf")
+    for _ in range(repeat):
+        w1, s1 = measure(short)
+        w2, s2 = measure(long)
+        best = min(best, (w2 - w1) / (s2 - s1) * 1e6)
+    return best
+
+
+def _command(args: list[str], env: dict | None = None) -> tuple[float, subprocess.CompletedProcess]:
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "mjbench.cli", *args], capture_output=True, text=True,
+                          env={**os.environ, **(env or {})})
+    wall = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(f"mjbench {' '.join(args)} failed: {done.stderr.strip()[-500:]}")
+    return wall, done
+
+
+def bench_pipeline(scenario_path: str, overrides: tuple[str, ...] = (), *, short_s: float = 20.0, long_s: float = 80.0,
+                   repeat: int = 3, progress=print) -> dict:
+    """Every measurement of the module docstring for the scenario; returns the JSON-ready results."""
+    from mjbench.scenario import load_scenario
+
+    scenario = load_scenario(scenario_path, list(overrides) + [f"duration={long_s}"])
+    steps = int(round(scenario.duration / scenario.physics.timestep_s))
+    report = {"scenario": str(scenario_path), "overrides": list(overrides), "short_s": short_s, "long_s": long_s,
+              "repeat": repeat}
+    progress("raw mujoco.rollout ...")
+    report["raw_rollout_us"] = _raw_rollout_us(scenario, min(steps, 20000), repeat)
+    with tempfile.TemporaryDirectory() as folder:
+        tmp = Path(folder)
+        progress("run loop without and with the log ...")
+        report["loop_us"] = _marginal_us(lambda d: _loop_wall(scenario, d, False, tmp), short_s, long_s, repeat)
+        report["logged_loop_us"] = _marginal_us(lambda d: _loop_wall(scenario, d, True, tmp), short_s, long_s, repeat)
+        progress("the whole command ...")
+        sets = [item for o in overrides for item in ("--set", o)]
+
+        def command(duration):
+            out = tmp / f"cmd_{duration:g}"
+            wall, done = _command(["run", scenario_path, *sets, "--set", f"duration={duration}", "--out", str(out)])
+            return wall, int(round(duration / scenario.physics.timestep_s))
+
+        report["command_us"] = _marginal_us(command, short_s, long_s, repeat)
+        log = tmp / f"cmd_{long_s:g}" / "run.mcap"
+        report["log_bytes_per_s"] = log.stat().st_size / long_s if log.exists() else None
+        report["help_s"] = min(_command(["--help"])[0] for _ in range(max(3, repeat)))
+        firsts = []
+        for _ in range(max(3, repeat)):
+            start = time.time()
+            _, done = _command(["run", scenario_path, *sets, "--set", f"duration={short_s}", "--out", str(tmp / "first")],
+                               env={"MJBENCH_TRACE_START": "1"})
+            marks = [line for line in done.stderr.splitlines() if line.startswith("mjbench-trace first-step ")]
+            if marks:
+                firsts.append(float(marks[0].split()[-1]) - start)
+        report["first_step_s"] = min(firsts) if firsts else None
+        from mjbench.io.figures import write_figures
+        from mjbench.sim.metrics import TimeSeries
+
+        series = TimeSeries.load(tmp / f"cmd_{long_s:g}" / "timeseries.npz")
+        times = []
+        for _ in range(repeat):
+            start = time.perf_counter()
+            write_figures({"run": series}, tmp / "figures", title="bench", w_max=scenario.controller.w_max,
+                          voltage_limit_v=scenario.platform.motor.voltage_limit_v)
+            times.append(time.perf_counter() - start)
+        report["figures_s"] = min(times)
+        report["figures_samples"] = int(series.time_s.size)
+    raw = report["raw_rollout_us"]
+    report["ratios"] = {key: report[key] / raw for key in ("loop_us", "logged_loop_us", "command_us")}
+    return report
+
+
+def format_pipeline(report: dict) -> str:
+    raw = report["raw_rollout_us"]
+    lines = [f"whole run, {report['scenario']} (marginal cost per 1 ms step, {report['short_s']:g} s against "
+             f"{report['long_s']:g} s runs; best of {report['repeat']})",
+             f"  raw mujoco.rollout step        {raw:8.1f} us   1.00x"]
+    for key, label in (("loop_us", "run loop, controller + monitor"), ("logged_loop_us", "  ... with the MCAP log"),
+                       ("command_us", "whole `mjbench run` command")):
+        lines.append(f"  {label:<30} {report[key]:8.1f} us {report[key] / raw:6.2f}x")
+    if report.get("log_bytes_per_s"):
+        lines.append(f"  log size                       {report['log_bytes_per_s'] / 1e3:8.1f} kB per simulated second")
+    lines.append(f"  mjbench --help                 {report['help_s']:8.3f} s")
+    if report.get("first_step_s") is not None:
+        lines.append(f"  command start -> first step    {report['first_step_s']:8.3f} s")
+    lines.append(f"  figures of a {report['long_s']:g} s run          {report['figures_s']:8.3f} s ({report['figures_samples']} samples)")
+    return "\n".join(lines)
+
+
+__all__ = ["bench_pipeline", "format_pipeline"]
