@@ -653,32 +653,23 @@ def write_plot(report: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def _int_list(text: str) -> tuple[int, ...]:
-    if text.strip().lower() in ("", "none"):
-        return ()
-    try:
-        values = tuple(int(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got {text!r}") from None
-    if any(v < 1 for v in values):
-        raise argparse.ArgumentTypeError(f"every number must be >= 1, got {text!r}")
-    return values
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
-
 def command_bench(args: argparse.Namespace) -> int:
     """Run the benchmarks, print the tables, write the JSON (and the plot)."""
     from mjbench.io.atomic import write_text_atomic
 
+    if args.pipeline:
+        from mjbench.pipeline_bench import bench_pipeline, format_pipeline
+
+        repeat = 1 if args.quick else min(args.repeat, 3)
+        short, long = (20.0, 60.0) if args.quick else (20.0, 120.0)
+        report = bench_pipeline(args.scenario, tuple(args.overrides), short_s=short, long_s=long, repeat=repeat,
+                                progress=lambda text: print(text, file=sys.stderr, flush=True))
+        report["machine"] = machine()
+        print(format_pipeline(report))
+        out = Path(args.out)
+        write_text_atomic(out, json.dumps(report, indent=2) + "\n")
+        print(f"wrote {out}")
+        return 0
     if args.quick:
         args.steps, args.reference_steps, args.repeat = min(args.steps, 2000), min(args.reference_steps, 300), min(args.repeat, 3)
         args.carts = args.carts if args.carts_given else (3, 6)
@@ -708,40 +699,13 @@ def command_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-class _Given(argparse.Action):
-    def __call__(self, parser, namespace, values, option_string=None):
-        setattr(namespace, self.dest, values)
-        setattr(namespace, self.dest + "_given", True)
-
-
 def register_bench_command(subparsers) -> argparse.ArgumentParser:
-    """Add ``mjbench bench`` to the CLI's subparsers."""
-    parser = subparsers.add_parser(
-        "bench",
-        help="measure the cost per physics step: raw, reference and fast controller, batch, scaling",
-        description=__doc__.split("\n\n")[0],
-    )
-    parser.add_argument("scenario", nargs="?", default="scenarios/paper.yaml", help="scenario YAML (default scenarios/paper.yaml)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
-                        help="override a scenario key (repeatable)")
-    parser.add_argument("--out", default="runs/bench/bench.json", help="JSON file to write (default runs/bench/bench.json)")
-    parser.add_argument("--plot", help="also write the scaling plot (PNG)")
-    parser.add_argument("--steps", type=_positive, default=3000, help="steps per timed single-run measurement (default 3000)")
-    parser.add_argument("--reference-steps", type=_positive, default=1000,
-                        help="steps per timed run of the slow reference controller (default 1000)")
-    parser.add_argument("--repeat", type=_positive, default=15,
-                        help="rounds of every measurement; the minimum is reported (default 15)")
-    parser.add_argument("--nsim", type=_positive, default=64, help="simulations in the batch measurement (default 64)")
-    parser.add_argument("--threads", type=_positive, default=None, help="batch threads (default: all CPUs)")
-    parser.add_argument("--carts", type=_int_list, default=(3, 6, 12, 24), action=_Given,
-                        help="cart counts for the scaling table (default 3,6,12,24; 'none' to skip)")
-    parser.add_argument("--sims", type=_int_list, default=(1, 8, 64, 256), action=_Given,
-                        help="batch sizes for the scaling table (default 1,8,64,256; 'none' to skip)")
-    parser.add_argument("--scaling-steps", type=_positive, default=2000, help="steps per scaling measurement (default 2000)")
-    parser.add_argument("--graph", default="chain", choices=("chain", "ring", "star", "random"),
-                        help="graph of the N-cart scenarios (default chain)")
-    parser.add_argument("--quick", action="store_true", help="a short run (fewer steps, repeats and sizes)")
-    parser.set_defaults(handler=command_bench, carts_given=False, sims_given=False)
+    """Add ``mjbench bench`` to ``subparsers`` (the parser lives in :mod:`mjbench.bench_cli`),
+    running :func:`command_bench` in this process."""
+    from mjbench.bench_cli import register_bench_command as register
+
+    parser = register(subparsers)
+    parser.set_defaults(handler=command_bench)
     return parser
 
 

@@ -7,6 +7,7 @@ with no traceback and nothing written.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -14,6 +15,30 @@ from mjbench.errors import MjbenchInputError
 
 EXIT_BAD_INPUT = 2
 EXIT_STOPPED_ON_FAILURE = 3  # the scenario's safety.on_failure: stop ended the run early
+
+_whole_process = False  # main() runs as the ``mjbench`` process itself (argv from the command line)
+
+
+def _import_mujoco_without_gl() -> None:
+    """Import MuJoCo with ``MUJOCO_GL=disable`` when this process is the ``mjbench`` command.
+
+    MuJoCo's default GL context (GLFW) costs about 0.15 s of start-up (the ``glfw`` package
+    checks its library's version in a child Python), and mjbench never renders with it:
+    clips use egl or osmesa (:mod:`mjbench.io.video`), in a subprocess once ``mujoco`` is
+    loaded. ``MUJOCO_GL`` is set for the import only and removed again, so worker processes
+    and anything started later see the environment as it was. Nothing is done when the user
+    set ``MUJOCO_GL``, when ``mujoco`` is already loaded, or when :func:`main` was called with
+    an argument list (from Python: the caller may render with MuJoCo's default GL later).
+    """
+    if not _whole_process or "mujoco" in sys.modules or "MUJOCO_GL" in os.environ:
+        return
+    os.environ["MUJOCO_GL"] = "disable"
+    try:
+        import mujoco  # noqa: F401
+    except Exception:  # the command imports it again and reports the problem as it always did
+        pass
+    finally:
+        os.environ.pop("MUJOCO_GL", None)
 
 
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,6 +91,7 @@ def command_laws(args: argparse.Namespace) -> int:
 
 def command_model(args: argparse.Namespace) -> int:
     """Write the MJCF of the plant a scenario describes and print its summary."""
+    _import_mujoco_without_gl()
     from mjbench.platform.builder import build_plant
     from mjbench.platform.summary import plant_summary
     from mjbench.scenario import load_scenario
@@ -121,8 +147,8 @@ def command_design(args: argparse.Namespace) -> int:
 def command_run(args: argparse.Namespace) -> int:
     """Run one scenario headless; write metrics.json, design.json, timeseries.npz, scenario.yaml,
     the log run.mcap (as the run goes) and figures/; with --video also clip.mp4."""
+    _import_mujoco_without_gl()
     from mjbench.io.logged import LOG_NAME, run_logged
-    from mjbench.sim.report import format_metrics_table, write_run
     from mjbench.sim.runner import RunInterrupted
 
     scenario = _load(args)
@@ -137,6 +163,8 @@ def command_run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         raise
+    from mjbench.sim.report import format_metrics_table, write_run  # after the run: nothing in it before the first step
+
     figures = write_run(out, result)
     print(format_metrics_table({"run": result.metrics}))
     ended = getattr(result, "ended", None) or {}
@@ -175,16 +203,18 @@ def command_compare(args: argparse.Namespace) -> int:
     """Run adaptation off and on from one scenario; print the table; write comparison.json,
     one run folder per arm (each with its run.mcap and figures) and figures/ side by side."""
     from mjbench.io.logged import compare_logged
-    from mjbench.sim.report import format_metrics_table, write_comparison
 
     scenario = _load(args)
     out = _prepare_out_dir(Path(args.out or f"runs/{scenario.name}"))
+    _import_mujoco_without_gl()
     from mjbench.sim.runner import comparison_arms
 
     arms = comparison_arms(scenario, args.arms)  # bad arms are refused before anything is written
     what = "adaptation off and on" if args.arms is None else ", ".join(arms)
     print(f"running {scenario.name!r}: {scenario.duration:g} s, {what} ({args.jobs} processes) ...", flush=True)
     results = compare_logged(scenario, out, jobs=args.jobs, progress=None, arms=args.arms)
+    from mjbench.sim.report import format_metrics_table, write_comparison
+
     write_comparison(out, results)
     print(format_metrics_table({arm: r.metrics for arm, r in results.items()}))
     print(f"wrote {out}/comparison.json, {out}/figures/ (with rms_bars.png) and one folder per arm (run.mcap, figures/)")
@@ -326,7 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
     from mjbench.sweep.cli import register_sweep_command
 
     register_sweep_command(sub)
-    from mjbench.bench import register_bench_command
+    from mjbench.bench_cli import register_bench_command  # the parser only: mjbench.bench loads when it runs
 
     register_bench_command(sub)
     return parser
@@ -341,8 +371,10 @@ def _terminate_as_interrupt(signum, frame):  # SIGTERM ends a run like Ctrl-C: s
 def main(argv: list[str] | None = None) -> int:
     import signal
 
+    global _whole_process
     parser = build_parser()
     args = parser.parse_args(argv)
+    _whole_process = argv is None
     from mjbench.sim.blas import single_blas_thread_for_this_process
 
     single_blas_thread_for_this_process()
@@ -369,6 +401,7 @@ def main(argv: list[str] | None = None) -> int:
         raise
     finally:
         signal.signal(signal.SIGTERM, previous)
+        _whole_process = False
 
 
 if __name__ == "__main__":

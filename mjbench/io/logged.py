@@ -13,7 +13,6 @@ from __future__ import annotations
 import os
 import signal
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 LOG_NAME = "run.mcap"
@@ -61,6 +60,8 @@ def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None 
 def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = None, arms=None) -> dict:
     """The arms of :func:`mjbench.sim.runner.compare` (default: adaptation off and on), each
     logging to OUT/ARM/run.mcap."""
+    from concurrent.futures import ProcessPoolExecutor
+
     from mjbench.sim.runner import RunInterrupted, RunStatus, check_design, comparison_arms
 
     arms = comparison_arms(scenario, arms)

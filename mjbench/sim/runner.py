@@ -12,7 +12,6 @@ import signal
 import sys
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import mujoco
@@ -368,6 +367,8 @@ def _run_in_worker(scenario: Scenario, progress: bool, label: str, line: int) ->
 
 def run_many(scenarios: dict[str, Scenario], *, jobs: int = 2, progress: bool | None = None) -> dict[str, RunResult]:
     """Run several scenarios, in ``jobs`` worker processes when > 1 (each has its own mjcb_control)."""
+    from concurrent.futures import ProcessPoolExecutor
+
     for scenario in scenarios.values():
         check_design(scenario)  # refuse before starting any process
     if jobs <= 1 or len(scenarios) == 1:
