@@ -489,7 +489,7 @@ class FastNetworkDispatcher(_CallbackProto):
         self._span = (L.agents[0].xr if L.agents else L.rec_time, L.ref + N) if full else None
         if full:
             m = self.plant.model
-            columns += (self._span[1] - self._span[0]) + m.nq + 2 * m.nv + m.na + m.nu
+            columns += (self._span[1] - self._span[0]) + 1 + m.nq + 2 * m.nv + m.na + m.nu
         self._log = np.full((max(0, int(n_rows)), columns), np.nan)
         self._log_every = every
         self._instance.log = self._log.ctypes.data if self._log.size else None
@@ -538,11 +538,8 @@ class KernelRecords:
         base = log_columns(N)
         self._base = base
         m = dispatcher.plant.model
-        cut = base + (stop - self._start)
-        self._plant = {}
-        for name, size in (("qpos", m.nq), ("qvel", m.nv), ("act", m.na), ("ctrl", m.nu), ("qacc_warmstart", m.nv)):
-            self._plant[name] = (cut, cut + size)
-            cut += size
+        self._physics = base + (stop - self._start)  # time qpos qvel act qacc_warmstart ctrl (mj_getState's order)
+        self._model = m
         self._ucmd = base + (L.ucmd - self._start)
         self._meas = [(base + a.meas - self._start, base + a.meas - self._start + a.n) for a in L.agents]
 
@@ -578,11 +575,11 @@ class KernelRecords:
         span = rows[:, base:]
         weight_norm = cols(4)
         fields = tuple(view.log_block(span, self._start, weight_norm[:, k]) for k, view in enumerate(self._dispatcher.agents))
-        plant = {name: rows[:, a:b] for name, (a, b) in self._plant.items()}
+        m = self._model
         return RecordBlock(
             rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3] != 0.0, cols(0), cols(1), cols(2), cols(3),
             rows[:, self._ucmd : self._ucmd + N], weight_norm, tuple(rows[:, a:b] for a, b in self._meas), fields,
-            plant["qpos"], plant["qvel"], plant["act"], plant["ctrl"], plant["qacc_warmstart"],
+            rows[:, self._physics : self._physics + 1 + m.nq + 2 * m.nv + m.na + m.nu], m.nq, m.nv, m.na,
         )
 
 

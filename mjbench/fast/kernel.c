@@ -174,7 +174,8 @@ typedef struct {
   long long log_cols;
   /* a full row (the run log's record, mjbench/fast/dispatcher.py attach_log(full=True)): after
    * the 4 + 5 nagent columns, state[span_start .. span_start + span_len) (the agents' states and
-   * the latest tick's record), then qpos[nq] qvel[nv] act[na] ctrl[nu] qacc_warmstart[nv];
+   * the latest tick's record), then time qpos[nq] qvel[nv] act[na] qacc_warmstart[nv] ctrl[nu]
+   * (mj_setState's vector for TIME|QPOS|QVEL|ACT|WARMSTART|CTRL);
    * span_len <= 0 (a zeroed struct): not a full row */
   long long span_start;
   long long span_len;
@@ -796,20 +797,21 @@ static void network_tick(const mjbInstance* inst, double* st, const mjModel* m, 
         r[4 + 4 * N + k] = a->has_weights ? sqrt(dot(W, W, a->s)) : NAN;
       }
       if (inst->span_len > 0) {
-        long long need = 4 + 5 * N + inst->span_len + m->nq + 2 * m->nv + m->na + m->nu;
+        long long need = 4 + 5 * N + inst->span_len + 1 + m->nq + 2 * m->nv + m->na + m->nu;
         if (inst->log_cols >= need) {
           double* o = r + 4 + 5 * N;
           memcpy(o, st + inst->span_start, (size_t)inst->span_len * sizeof(double));
           o += inst->span_len;
+          *o++ = d->time; /* then mj_getState's order for TIME|QPOS|QVEL|ACT|WARMSTART|CTRL */
           memcpy(o, d->qpos, (size_t)m->nq * sizeof(double));
           o += m->nq;
           memcpy(o, d->qvel, (size_t)m->nv * sizeof(double));
           o += m->nv;
           if (m->na) memcpy(o, d->act, (size_t)m->na * sizeof(double));
           o += m->na;
-          memcpy(o, d->ctrl, (size_t)m->nu * sizeof(double));
-          o += m->nu;
           memcpy(o, d->qacc_warmstart, (size_t)m->nv * sizeof(double));
+          o += m->nv;
+          memcpy(o, d->ctrl, (size_t)m->nu * sizeof(double));
         }
       }
     }

@@ -78,7 +78,6 @@ class AppliedForces:
         self._stiffness = self.model.tendon_stiffness[self._cable_tendons].copy()
         self._damping = self.model.tendon_damping[self._cable_tendons].copy()
         self.scratch = mujoco.MjData(self.model)
-        self._dry_rows = None  # [(efc row, tendon slot)] of the cable tendons' frictionloss rows, as last found
 
     def evaluate(self, data) -> tuple[np.ndarray, np.ndarray]:
         """(friction (N,), cable (N,)) on the carts for the step starting at ``data.time``."""
@@ -91,14 +90,18 @@ class AppliedForces:
         mujoco.mj_fwdConstraint(model, scratch)
         return self.friction(scratch), self.cable(scratch)
 
-    def evaluate_rows(self, time_s, qpos, qvel, act, ctrl, qacc_warmstart, *, on_row=None):
+    def evaluate_rows(self, physics_state: np.ndarray, *, on_row=None):
         """(friction (T, N), cable (T, N)) for T states recorded inside the control callback
-        (:class:`mjbench.sim.recorder.RecordBlock`): the same numbers :meth:`evaluate` gives on
-        the live ``data`` (tested), since the stages it runs read only these (the constraint
-        solver starts from ``qacc_warmstart``). ``on_row(r, scratch)`` is called with the
-        forwarded scratch data of each row (contacts, geom poses)."""
+        (:attr:`mjbench.sim.recorder.RecordBlock.physics_state`: time, qpos, qvel, act,
+        qacc_warmstart, ctrl): the same numbers :meth:`evaluate` gives on the live ``data``
+        (tested), since the stages it runs read only these (the constraint solver starts from
+        ``qacc_warmstart``). ``on_row(r, scratch)`` is called with the forwarded scratch data
+        of each row (contacts, geom poses)."""
+        from mjbench.sim.recorder import physics_state_spec
+
         model, scratch = self.model, self.scratch
-        T = len(time_s)
+        spec = physics_state_spec()
+        T = physics_state.shape[0]
         n = len(self.carts)
         tendons = self._cable_tendons
         actuator = np.empty((T, model.nu))
@@ -106,29 +109,27 @@ class AppliedForces:
         velocity = np.empty((T, model.ntendon))
         dry = np.zeros((T, tendons.size))
         # views of the scratch arrays, made once (making one costs more than copying into it)
-        s_qpos, s_qvel, s_act, s_ctrl = scratch.qpos, scratch.qvel, scratch.act, scratch.ctrl
-        s_warm, s_force, s_length, s_velocity = scratch.qacc_warmstart, scratch.actuator_force, scratch.ten_length, scratch.ten_velocity
+        s_force, s_length, s_velocity = scratch.actuator_force, scratch.ten_length, scratch.ten_velocity
+        set_state = mujoco.mj_setState
         stages = (mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity, mujoco.mj_fwdActuation, mujoco.mj_fwdAcceleration,
                   mujoco.mj_fwdConstraint)
-        rows_of_tendon = self._dry_rows
+        rows = None  # the dry-friction rows, found at the block's first row
         for r in range(T):
-            scratch.time = time_s[r]
-            s_qpos[:] = qpos[r]
-            s_qvel[:] = qvel[r]
-            if model.na:
-                s_act[:] = act[r]
-            s_ctrl[:] = ctrl[r]
-            s_warm[:] = qacc_warmstart[r]
+            set_state(model, scratch, physics_state[r], spec)
             for stage in stages:
                 stage(model, scratch)
             actuator[r] = s_force
             if tendons.size:
                 length[r] = s_length
                 velocity[r] = s_velocity
-                rows_of_tendon = self._dry_friction(scratch, dry[r], rows_of_tendon)
+                if rows is None:
+                    rows = self._dry_friction_rows(scratch)
+                if rows[0].size:
+                    dry[r, rows[1]] += scratch.efc_force[rows[0]]  # 0.0 + f, as before: -0.0 becomes 0.0
             if on_row is not None:
                 on_row(r, scratch)
-        self._dry_rows = rows_of_tendon
+        qvel = physics_state[:, 1 + model.nq : 1 + model.nq + model.nv]
+        ctrl = physics_state[:, 1 + model.nq + 2 * model.nv + model.na :]
         actuator = actuator[:, self.actuators]
         length = length[:, tendons]
         velocity = velocity[:, tendons]
@@ -148,23 +149,19 @@ class AppliedForces:
             cable[:, self._cabled] = self._coefficients * (spring + damper + dry)
         return friction, cable
 
-    def _dry_friction(self, data, out: np.ndarray, rows: tuple | None) -> tuple:
-        """Add each cable tendon's frictionloss constraint force (``efc_force`` of its
-        ``mjCNSTR_FRICTION_TENDON`` row) into ``out``. ``rows`` = (rows, slots, nefc) as found
-        last time: reused while the constraint rows are the same (same count, same types and ids
-        there), else searched again. Returns the rows."""
+    def _dry_friction_rows(self, data) -> tuple[np.ndarray, np.ndarray]:
+        """(efc rows, tendon slots) of the cable tendons' frictionloss constraints
+        (``mjCNSTR_FRICTION_TENDON``). MuJoCo orders the constraint rows equality, friction,
+        limits, contacts, and a tendon's frictionloss row is there at every step, so the rows
+        found at one state hold for every state of the same model (contacts come after them)."""
         nefc = data.nefc
-        efc_type, efc_id = data.efc_type, data.efc_id
         kind = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON)
-        if rows is None or rows[2] != nefc or not ((efc_type[rows[0]] == kind).all() and (efc_id[rows[0]] == rows[3]).all()):
-            found = np.flatnonzero(efc_type[:nefc] == kind) if nefc else np.zeros(0, dtype=int)
-            slots = [self._slot_of_tendon.get(int(efc_id[row])) for row in found.tolist()]
-            keep = [k for k, slot in enumerate(slots) if slot is not None]
-            found = found[keep]
-            rows = (found, np.array([slots[k] for k in keep], dtype=int), nefc, efc_id[found].copy())
-        if rows[0].size:
-            np.add.at(out, rows[1], data.efc_force[rows[0]])
-        return rows
+        found = np.flatnonzero(data.efc_type[:nefc] == kind) if nefc else np.zeros(0, dtype=int)
+        pairs = [(row, self._slot_of_tendon.get(int(data.efc_id[row]))) for row in found.tolist()]
+        pairs = [(row, slot) for row, slot in pairs if slot is not None]
+        if len({slot for _, slot in pairs}) != len(pairs):
+            raise RuntimeError("a cable tendon with two frictionloss rows: not a plant mjbench built")
+        return np.array([row for row, _ in pairs], dtype=int), np.array([slot for _, slot in pairs], dtype=int)
 
     def friction(self, data) -> np.ndarray:
         """LuGre friction on each cart from a fully forwarded ``data`` (0 where the cart has none)."""

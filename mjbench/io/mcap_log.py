@@ -776,8 +776,7 @@ class McapSink:
                 scene_rows.append(r)
                 scene_values.append(self._scene.values(float(block.time_s[r]), scratch, float(block.leader_output_m[r])))
 
-        friction, cable = forces.evaluate_rows(block.time_s, block.qpos, block.qvel, block.act, block.ctrl,
-                                               block.qacc_warmstart, on_row=on_row)
+        friction, cable = forces.evaluate_rows(block.physics_state, on_row=on_row)
         scenes = [None] * len(block)
         if scene_rows:
             for r, message in zip(scene_rows, self._scene.encode_many(scene_values)):

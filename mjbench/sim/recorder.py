@@ -41,9 +41,11 @@ class RecordBlock:
         measurements: per agent (T, n_i), the state its law measured (after sensor faults).
         fields: per agent {field name: (T,) or (T, k)}, the law's declared fields
             (:attr:`mjbench.laws.Law.fields`; NaN where the law gave no value).
-        qpos, qvel, act, ctrl, qacc_warmstart: (T, nq), (T, nv), (T, na), (T, nu), (T, nv):
-            MuJoCo's state at the tick (inside ``mjcb_control``: ctrl holds the new voltages),
-            enough to re-run the rest of that step's ``mj_forward`` (:mod:`mjbench.io.forces`).
+        physics_state: (T, 1 + nq + nv + na + nv + nu): MuJoCo's state at the tick (inside
+            ``mjcb_control``: ctrl holds the new voltages) as ``mj_getState`` gives it for
+            PHYSICS_STATE_SPEC (time, qpos, qvel, act, qacc_warmstart, ctrl): enough to re-run the
+            rest of that step's ``mj_forward`` (:mod:`mjbench.io.forces`); ``qpos``, ``qvel``,
+            ``act``, ``ctrl`` are views of it.
     """
 
     time_s: np.ndarray
@@ -58,14 +60,38 @@ class RecordBlock:
     weight_norm: np.ndarray
     measurements: tuple
     fields: tuple
-    qpos: np.ndarray
-    qvel: np.ndarray
-    act: np.ndarray
-    ctrl: np.ndarray
-    qacc_warmstart: np.ndarray
+    physics_state: np.ndarray
+    nq: int
+    nv: int
+    na: int
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
+
+    @property
+    def qpos(self) -> np.ndarray:
+        return self.physics_state[:, 1 : 1 + self.nq]
+
+    @property
+    def qvel(self) -> np.ndarray:
+        return self.physics_state[:, 1 + self.nq : 1 + self.nq + self.nv]
+
+    @property
+    def act(self) -> np.ndarray:
+        start = 1 + self.nq + self.nv
+        return self.physics_state[:, start : start + self.na]
+
+    @property
+    def ctrl(self) -> np.ndarray:
+        return self.physics_state[:, 1 + self.nq + 2 * self.nv + self.na :]
+
+
+def physics_state_spec() -> int:
+    """The ``mj_getState`` spec of :attr:`RecordBlock.physics_state`."""
+    import mujoco
+
+    s = mujoco.mjtState
+    return int(s.mjSTATE_TIME | s.mjSTATE_QPOS | s.mjSTATE_QVEL | s.mjSTATE_ACT | s.mjSTATE_WARMSTART | s.mjSTATE_CTRL)
 
 
 def field_widths(laws, n_agents: int) -> list[dict[str, int]]:
@@ -112,8 +138,11 @@ class Recorder:
         shapes = {"time_s": (), "leader_output_m": (), "command_m": (), "adaptation_on": (), "output_m": (n,),
                   "reference_output_m": (n,), "angle_rad": (n,), "voltage_v": (n,), "weight_norm": (n,)}
         if self.full:
-            shapes.update({"commanded_voltage_v": (n,), "qpos": (model.nq,), "qvel": (model.nv,), "act": (model.na,),
-                           "ctrl": (model.nu,), "qacc_warmstart": (model.nv,)})
+            import mujoco
+
+            self._model = model
+            self._spec = physics_state_spec()
+            shapes.update({"commanded_voltage_v": (n,), "physics_state": (mujoco.mj_stateSize(model, self._spec),)})
         return shapes
 
     def _grow(self, capacity: int) -> None:
@@ -200,11 +229,7 @@ class Recorder:
             a["commanded_voltage_v"][k] = latest.voltages_v if commanded is None else commanded
             for column, measured in enumerate(latest.measurements or ()):
                 self._measurements[column][k] = np.asarray(measured, dtype=float).reshape(-1)
-            a["qpos"][k] = qpos
-            a["qvel"][k] = data.qvel
-            a["act"][k] = data.act
-            a["ctrl"][k] = data.ctrl
-            a["qacc_warmstart"][k] = data.qacc_warmstart
+            mujoco_get_state(self._model, data, a["physics_state"][k], self._spec)
         self.count += 1
 
     def block(self, start: int, stop: int) -> RecordBlock:
@@ -218,8 +243,8 @@ class Recorder:
         return RecordBlock(
             a["time_s"][cut], a["leader_output_m"][cut], a["command_m"][cut], a["adaptation_on"][cut], a["output_m"][cut],
             a["reference_output_m"][cut], a["angle_rad"][cut], a["voltage_v"][cut], a["commanded_voltage_v"][cut],
-            a["weight_norm"][cut], measurements, fields, a["qpos"][cut], a["qvel"][cut], a["act"][cut], a["ctrl"][cut],
-            a["qacc_warmstart"][cut],
+            a["weight_norm"][cut], measurements, fields, a["physics_state"][cut], self._model.nq, self._model.nv,
+            self._model.na,
         )
 
     def series(self) -> TimeSeries:
@@ -242,6 +267,12 @@ class Recorder:
         )
 
 
+def mujoco_get_state(model, data, out: np.ndarray, spec: int) -> None:
+    import mujoco
+
+    mujoco.mj_getState(model, data, out, spec)
+
+
 def _n_states(law) -> int:
     """The agent's number of states: from the law's context, else the law itself."""
     context = getattr(law, "context", None)
@@ -249,4 +280,4 @@ def _n_states(law) -> int:
     return int(n if n is not None else getattr(law, "n_states"))
 
 
-__all__ = ["Recorder", "RecordBlock", "field_widths"]
+__all__ = ["Recorder", "RecordBlock", "field_widths", "physics_state_spec"]
