@@ -1,0 +1,271 @@
+"""The run log's fast path against independent computations and against mjbench before it.
+
+* The compiled kernel's full log rows hold exactly what the Python recorder records from the
+  dispatcher and MjData (every law kind the kernel implements).
+* The friction and cable forces computed afterwards from a row's recorded state equal those
+  evaluated on the live MjData at that instant (the old way), bit for bit.
+* The 3-D scene's JSON template gives the bytes the dictionary path gives; a NaN becomes null.
+* The fixed-layout CDR messages decode with ``mcap_ros2`` (hypothesis: any field mix).
+* The chunk writer's files read with ``mcap``'s indexed and streaming readers, messages in
+  order, message indexes pointing at the right records.
+* Three runs give the metrics, events, figures and (same MuJoCo) every logged signal bit for
+  bit that mjbench gave before the binary log (tests/data/before_issue11.json).
+* A log written by that older mjbench (JSON messages) still replays.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from mcap.reader import make_reader
+from mcap.records import Message, MessageIndex
+from mcap.stream_reader import StreamReader
+from mcap_ros2._dynamic import generate_dynamic
+
+from mjbench.control.from_scenario import communication_graph
+from mjbench.io.cdr import Field, MessageLayout, msg_field_name
+from mjbench.io.forces import AppliedForces
+from mjbench.io.mcap_log import _dumps, _SceneBuilder
+from mjbench.io.mcap_writer import BlockWriter, FixedRows
+from mjbench.io.replay import read_log
+from mjbench.laws.build import make_laws
+from mjbench.platform.builder import build_plant
+from mjbench.scenario import load_scenario
+from mjbench.sim import runner
+from mjbench.sim.callbacks import control_callback
+from mjbench.sim.dispatcher import AdaptationSchedule
+from mjbench.sim.recorder import Recorder
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = REPO / "tests" / "data"
+SHORT = ["duration=3", "analysis.window_start_s=0.5", "adaptation.switch_time_s=1"]
+
+
+def _stepped(law: str, seconds: float = 3.0, *, extra=()):
+    """A fast-dispatcher run with the kernel's full log and a Python Recorder(full=True) on the
+    same ticks; returns (kernel store, recorder, plant, live forces at each record)."""
+    scenario = load_scenario(REPO / "scenarios" / "paper.yaml", [*SHORT, f"duration={seconds}", f"controller.law={law}", *extra])
+    plant, graph = build_plant(scenario), communication_graph(scenario)
+    schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
+    dispatcher = runner.make_dispatcher(scenario, plant, graph, make_laws(scenario, None), schedule)
+    if not hasattr(dispatcher, "attach_log"):
+        pytest.skip("the compiled controller is not available here")
+    data = plant.make_data()
+    dispatcher.start(data)
+    n_steps, every = int(round(seconds / scenario.physics.timestep_s)), 10
+    dispatcher.attach_log(n_steps // every + 1, every, full=True)
+    recorder = Recorder(plant, dispatcher.names, n_steps, every, data, full=True)
+    forces = AppliedForces(plant, scenario, dispatcher.names)
+    live = []
+
+    def on_tick(d):
+        recorder(d)
+        live.append(forces.evaluate(data))  # the old sink's way: a copy of the live data, forwarded
+
+    dispatcher.on_tick = on_tick
+    with control_callback(dispatcher):
+        mujoco.mj_step(plant.model, data, n_steps)
+    return dispatcher.records(), recorder, plant, scenario, live
+
+
+@pytest.mark.parametrize("law", ["thesis", "consensus", "friction_comp", "lqr_centralized"])
+def test_the_kernels_full_rows_are_what_the_python_recorder_records(law):
+    kernel, recorder, *_ = _stepped(law)
+    assert kernel.count == recorder.count == 300
+    a, b = kernel.block(0, kernel.count), recorder.block(0, recorder.count)
+    for name in ("time_s", "leader_output_m", "command_m", "adaptation_on", "output_m", "reference_output_m", "angle_rad",
+                 "voltage_v", "commanded_voltage_v", "weight_norm", "physics_state"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    for ours, theirs in zip(a.measurements, b.measurements):
+        np.testing.assert_array_equal(ours, theirs)
+    for ours, theirs in zip(a.fields, b.fields):
+        assert ours.keys() == theirs.keys()
+        for key in ours:
+            np.testing.assert_array_equal(np.asarray(ours[key]).reshape(theirs[key].shape), theirs[key], err_msg=key)
+    assert a.adaptation_on.any() and not a.adaptation_on.all() if law == "thesis" else True
+    np.testing.assert_array_equal(a.qpos, b.qpos)
+    np.testing.assert_array_equal(a.ctrl[:, 0], a.voltage_v[:, 0])  # agent1's actuator is ctrl[0]
+    # the series with the laws' fields is the Recorder's
+    s1, s2 = kernel.series(), recorder.series()
+    assert s1.fields.keys() == s2.fields.keys()
+    for key in s1.fields:
+        np.testing.assert_array_equal(s1.fields[key], s2.fields[key], err_msg=key)
+
+
+def test_forces_from_the_recorded_state_equal_those_of_the_live_data():
+    kernel, _, plant, scenario, live = _stepped("thesis", 4.0)
+    block = kernel.block(0, kernel.count)
+    friction, cable = AppliedForces(plant, scenario, kernel.names).evaluate_rows(block.physics_state)
+    np.testing.assert_array_equal(friction, np.array([f for f, _ in live]))
+    np.testing.assert_array_equal(cable, np.array([c for _, c in live]))
+    assert np.abs(friction).max() > 0.5 and np.abs(cable).max() > 0.05  # not a vacuous comparison of zeros
+
+
+def test_the_scene_template_gives_the_dictionary_paths_bytes():
+    scenario = load_scenario(REPO / "scenarios" / "paper.yaml")
+    plant = build_plant(scenario)
+    data = plant.make_data()
+    data.qpos[:] = np.random.default_rng(3).normal(size=plant.model.nq) * 0.1
+    mujoco.mj_forward(plant.model, data)
+    scene = _SceneBuilder(plant, tuple(c.name for c in plant.carts))
+    rows = [scene.values(t, data, y0) for t, y0 in ((0.0, 0.0), (1.25, 0.3), (123.456, -0.05))]
+    rows[2][5] = float("nan")
+    encoded = scene.encode_many(rows)
+    for row, message in zip(rows, encoded):
+        assert message == _dumps(scene.build(row))
+        json.loads(message)
+    assert b"null" in encoded[2] and b"null" not in encoded[1]
+
+
+_KINDS = st.sampled_from(["time", "float64", "bool", "float64[]"])
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(_KINDS, st.integers(0, 5)), min_size=1, max_size=8), st.integers(1, 4), st.integers(0, 2**31))
+def test_fixed_cdr_layouts_decode_with_mcap_ros2(kinds, rows, seed):
+    rng = np.random.default_rng(seed)
+    fields = [Field(f"f_{k}", kind, length if kind == "float64[]" else 0) for k, (kind, length) in enumerate(kinds)]
+    layout = MessageLayout("t_msgs/msg/M", fields)
+    values = {}
+    for f in fields:
+        if f.kind == "time":
+            values[f.name] = rng.integers(0, 10**12, size=rows)
+        elif f.kind == "float64":
+            values[f.name] = rng.normal(size=rows)
+        elif f.kind == "bool":
+            values[f.name] = rng.integers(0, 2, size=rows).astype(bool)
+        else:
+            values[f.name] = rng.normal(size=(rows, f.length))
+    data = layout.encode(rows, values).tobytes()
+    decode = generate_dynamic("t_msgs/msg/M", layout.schema)["t_msgs/msg/M"]
+    ours = layout.decode(data)
+    for r in range(rows):
+        message = decode(data[r * layout.size : (r + 1) * layout.size])
+        for f in fields:
+            got = getattr(message, f.name)
+            if f.kind == "time":
+                assert got.sec * 10**9 + got.nanosec == values[f.name][r] == ours[f.name][r]
+            elif f.kind == "float64[]":
+                assert list(got) == list(values[f.name][r]) == list(ours[f.name][r])
+            else:
+                assert got == values[f.name][r] == ours[f.name][r]
+
+
+def test_msg_field_names_are_ros2_names():
+    assert msg_field_name("W_hat") == "w_hat" and msg_field_name("W_hat_norm") == "w_hat_norm"
+    assert msg_field_name("2x") == "f_2x" and msg_field_name("a__b_") == "a_b" and msg_field_name("r_m") == "r_m"
+
+
+def test_the_chunk_writer_writes_what_mcap_readers_read_in_order():
+    stream = io.BytesIO()
+    writer = BlockWriter(stream)
+    writer.start(library="test")
+    layout = MessageLayout("t_msgs/msg/A", [Field("timestamp", "time"), Field("x", "float64"), Field("v", "float64[]", 2)])
+    schema = writer.register_schema(layout.type_name, "ros2msg", layout.schema.encode())
+    first, second = writer.register_channel("/a", "cdr", schema), writer.register_channel("/b", "cdr", schema)
+    events = writer.register_channel("/e", "json", writer.register_schema("E", "jsonschema", b"{}"))
+    expected = []  # (channel, log_time, payload) in file order
+    for chunk in range(3):
+        t = (np.arange(chunk * 10, chunk * 10 + 10) * 10_000_000).astype(np.int64)
+        a = layout.encode(10, {"timestamp": t, "x": t / 1e9, "v": np.ones((10, 2)) * chunk})
+        b = layout.encode(10, {"timestamp": t, "x": -t / 1e9})
+        extras = [(4, events, int(t[4]), b'{"after": 4}'), (-1, events, int(t[0]), b'{"first": 1}'), (9, events, int(t[9]), b"{}")]
+        for row in range(-1, 10):
+            if row >= 0:
+                expected += [(first, int(t[row]), a[row].tobytes()), (second, int(t[row]), b[row].tobytes())]
+            expected += [(channel, time, data) for after, channel, time, data in extras if after == row]
+        writer.write_chunk(FixedRows([first, second], [a, b], t), extras)
+    writer.finish()
+    data = stream.getvalue()
+    streamed = [(m.channel_id, m.log_time, m.data) for m in StreamReader(io.BytesIO(data)).records if isinstance(m, Message)]
+    assert streamed == expected
+    reader = make_reader(io.BytesIO(data))
+    summary = reader.get_summary()
+    assert summary.statistics.message_count == len(expected) == 69 and len(summary.chunk_indexes) == 3
+    assert dict(summary.statistics.channel_message_counts) == {first: 30, second: 30, events: 9}
+    indexed = [(c.id, m.log_time, m.data) for _, c, m in reader.iter_messages(log_time_order=False)]
+    assert indexed == expected
+    import inspect
+
+    since = "starting_at" if "starting_at" in inspect.signature(reader.iter_messages).parameters else "start_time"
+    late = [m.log_time for _, _, m in reader.iter_messages(topics=["/a"], **{since: 150_000_000})]
+    assert late == list(range(150_000_000, 300_000_000, 10_000_000))
+    # every message index entry points at a message record of its channel and time in its chunk
+    import zstandard
+
+    records = list(StreamReader(io.BytesIO(data), emit_chunks=True).records)
+    kinds = [type(r).__name__ for r in records]
+    checked = 0
+    for k, index in enumerate(summary.chunk_indexes):
+        chunk = data[index.chunk_start_offset : index.chunk_start_offset + index.chunk_length]
+        body = zstandard.ZstdDecompressor().decompress(chunk[-index.compressed_size :], max_output_size=index.uncompressed_size)
+        start = [i for i, kind in enumerate(kinds) if kind == "Chunk"][k]
+        following = []
+        for record in records[start + 1 :]:
+            if not isinstance(record, MessageIndex):
+                break
+            following.append(record)
+        assert {i.channel_id for i in following} == set(index.message_index_offsets) == {first, second, events}
+        for message_index in following:
+            for log_time, offset in message_index.records:
+                assert body[offset] == 0x05  # a Message record starts there
+                assert int.from_bytes(body[offset + 9 : offset + 11], "little") == message_index.channel_id
+                assert int.from_bytes(body[offset + 15 : offset + 23], "little") == log_time
+                checked += 1
+    assert checked == len(expected)
+
+
+BEFORE = json.loads((DATA / "before_issue11.json").read_text())
+
+
+@pytest.mark.parametrize("name", sorted(BEFORE["runs"]))
+def test_a_run_gives_what_mjbench_gave_before_the_binary_log(name, tmp_path):
+    run = BEFORE["runs"][name]
+    out = tmp_path / name
+    done = subprocess.run([sys.executable, "-m", "mjbench.cli", "run", *run["args"], "--out", str(out)], cwd=REPO,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    log = read_log(out / "run.mcap")
+    assert log.events == run["events"]
+    assert sorted(p.name for p in (out / "figures").glob("*.png")) == run["figures"]
+    metrics = json.loads((out / "metrics.json").read_text())
+    if mujoco.__version__ != BEFORE["mujoco_version"]:
+        pytest.skip(f"the reference was made with MuJoCo {BEFORE['mujoco_version']}, this is {mujoco.__version__}: "
+                    "events and figures compared, numbers not (tests/golden covers numbers across versions)")
+    assert metrics == run["metrics"]
+    assert json.loads(json.dumps(log.metrics(), default=str))["agents"] == run["metrics"]["agents"]
+    differing = []
+    for agent, signals in log.agent_signals.items():
+        for key, values in signals.items():
+            digest = hashlib.sha256(np.ascontiguousarray(values, dtype=float).tobytes()).hexdigest()
+            if run["digests"].get(f"{agent}/{key}") != digest:
+                differing.append(f"{agent}/{key}")
+    for key in ("qpos", "qvel", "act", "ctrl", "time_s"):
+        digest = hashlib.sha256(np.ascontiguousarray(getattr(log.states, key)).tobytes()).hexdigest()
+        if run["digests"][f"state/{key}"] != digest:
+            differing.append(f"state/{key}")
+    assert not differing, f"signals not bit for bit as before: {differing}"
+    assert set(run["digests"]) == {f"{a}/{k}" for a, s in log.agent_signals.items() for k in s} | {
+        f"state/{k}" for k in ("qpos", "qvel", "act", "ctrl", "time_s")}
+    assert (out / "run.mcap").stat().st_size < run["log_bytes"]
+
+
+def test_a_log_written_by_the_json_mjbench_still_replays(tmp_path):
+    log = read_log(DATA / "v1_log" / "run.mcap")
+    assert log.metadata["schema_version"] == "1" and log.finalized and log.end["state"] == "completed"
+    stored = json.loads((DATA / "v1_log" / "metrics.json").read_text())
+    assert log.metrics()["agents"] == stored["agents"]
+    with np.load(DATA / "v1_log" / "timeseries.npz") as series:
+        np.testing.assert_array_equal(log.series.output_m, series["output_m"])
+        np.testing.assert_array_equal(log.series.weight_norm, series["weight_norm"])
+    assert log.states.qpos.shape == (150, 5) and [e["kind"] for e in log.events] == ["adaptation_on", "run_end"]
