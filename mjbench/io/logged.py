@@ -41,25 +41,34 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent passes Ctrl-C on as SIGTERM
 
 
-def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None = None, line: int = 0):
+def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None = None, line: int = 0,
+             write: bool = False):
     """("completed", RunResult) or ("interrupted", RunStatus): RunInterrupted itself does not
-    survive pickling (its constructor takes a RunStatus, pickle passes the message)."""
+    survive pickling (its constructor takes a RunStatus, pickle passes the message).
+    ``write``: also write the arm's run folder (metrics, time series, figures) here, in the
+    worker, so that the arms' folders are written in parallel."""
     from mjbench.sim.runner import RunInterrupted
 
     global _running
     _running = True
     try:
-        return "completed", run_logged(scenario, log_path, progress=progress, progress_label=label,
-                                       progress_line=line)
+        result = run_logged(scenario, log_path, progress=progress, progress_label=label, progress_line=line)
     except RunInterrupted as error:
         return "interrupted", error.status
     finally:
         _running = False
+    if write:
+        from mjbench.sim.report import write_run
+
+        write_run(Path(log_path).parent, result)
+    return "completed", result
 
 
-def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = None, arms=None) -> dict:
+def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = None, arms=None,
+                   write_arms: bool = False) -> dict:
     """The arms of :func:`mjbench.sim.runner.compare` (default: adaptation off and on), each
-    logging to OUT/ARM/run.mcap."""
+    logging to OUT/ARM/run.mcap. ``write_arms``: each arm's process also writes its run folder
+    OUT/ARM (:func:`mjbench.sim.report.write_run`) as soon as it ends."""
     from concurrent.futures import ProcessPoolExecutor
 
     from mjbench.sim.runner import RunInterrupted, RunStatus, check_design, comparison_arms
@@ -70,7 +79,14 @@ def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = 
     out = Path(out_dir)
     logs = {name: out / name / LOG_NAME for name in arms}
     if jobs <= 1:
-        return {name: run_logged(arm, logs[name], progress=progress) for name, arm in arms.items()}
+        results = {}
+        for name, arm in arms.items():
+            results[name] = run_logged(arm, logs[name], progress=progress)
+            if write_arms:
+                from mjbench.sim.report import write_run
+
+                write_run(out / name, results[name])
+        return results
     results, stopped = {}, {}
     show = sys.stderr.isatty() if progress is None else progress  # one bar per arm, each on its own line
 
@@ -82,7 +98,7 @@ def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = 
             stopped[name] = value
 
     with ProcessPoolExecutor(max_workers=min(jobs, len(arms)), initializer=_worker_init) as pool:
-        futures = {name: pool.submit(_run_arm, arm, str(logs[name]), show, name, line % jobs)
+        futures = {name: pool.submit(_run_arm, arm, str(logs[name]), show, name, line % jobs, write_arms)
                    for line, (name, arm) in enumerate(arms.items())}
         try:
             for name, future in futures.items():

@@ -1,33 +1,45 @@
 """The run log: an MCAP file written as the run goes (a runner sink), readable however it ends.
 
 :class:`McapSink` implements the sink protocol of :func:`mjbench.sim.runner.run_scenario`
-(``start(RunContext)``, ``record(dispatcher, data)`` at every record instant,
-``finish(RunStatus)`` however the run ends). Layout of ``run.mcap`` (docs/evidence.md):
+(``start(RunContext)``, ``advance(store)`` with the run's record store between chunks of
+steps, ``finish(RunStatus)`` however the run ends; ``record(dispatcher, data)`` records one
+instant itself, for a plant stepped by hand). Layout of ``run.mcap`` (docs/evidence.md):
 
-* messages, JSON with JSON-schema schemas (Foxglove's conventions: ``timestamp`` as
-  ``{sec, nsec}``), ``log_time`` = ``publish_time`` = simulation time in nanoseconds:
+* ``log_time`` = ``publish_time`` = simulation time in nanoseconds; every message also has its
+  ``timestamp`` (sec, nanosec);
+* the high-rate channels are ROS 2 messages (``ros2msg`` schema, ``cdr`` encoding) of one
+  fixed layout per channel (:mod:`mjbench.io.cdr`), encoded a chunk at a time with numpy:
 
-  ``/agents/NAME``  one per agent per record instant: y, y_r, e = y - y0, y~ = y - y_r,
-                    theta, u, What, ||What||, W_max, z, x_r, z_r, the measured state, and
-                    the friction and cable forces the plant applied (:mod:`mjbench.io.forces`)
-  ``/leader``       y0 and the command c
-  ``/plant/state``  MuJoCo's qpos, qvel, act, ctrl (enough to render without re-simulating)
+  ``/agents/NAME``  ``mjbench_msgs/msg/AgentState``, one per agent per record instant: y,
+                    y_r, e = y - y0, y~ = y - y_r, theta (NaN for a bare cart), u applied and
+                    commanded, the law's declared fields (the thesis law: w_hat, w_hat_norm,
+                    w_max, z, x_r, z_r; names in ROS 2's lower case, the mapping in the
+                    ``law_fields`` metadata), the measured state, the friction and cable forces
+                    the plant applied (:mod:`mjbench.io.forces`), adaptation_on
+  ``/leader``       ``mjbench_msgs/msg/Leader``: y0 and the command c
+  ``/plant/state``  ``mjbench_msgs/msg/PlantState``: MuJoCo's qpos, qvel, act, ctrl (enough to
+                    render without re-simulating)
+
+* the occasional ones are JSON with JSON schemas (Foxglove's own schemas where there is one):
+
   ``/events``       adaptation switched on/off, stop and cart contacts (first contact and
                     its end), a pendulum past PENDULUM_LIMIT_DEG and back, how the run ended
   ``/log``          the same events as ``foxglove.Log`` (Foxglove's Log panel)
   ``/scene``        ``foxglove.SceneUpdate``: the carts, rods, stops and the leader's targets
                     (Foxglove's 3-D panel), every SCENE_PERIOD_S
 
-* metadata ``mjbench.run``: the scenario as YAML (every default explicit), seed, MuJoCo,
-  mjbench and Python versions, agents and their indices, periods, the design report;
-  ``mjbench.end`` (written last): how the run ended;
+* metadata ``mjbench.run`` (``schema_version`` 2; 1 was JSON everywhere, still read by
+  :mod:`mjbench.io.replay`): the scenario as YAML (every default explicit), seed, MuJoCo,
+  mjbench and Python versions, agents and their indices, periods, the design report, the law,
+  its settings and fields; ``mjbench.end`` (written last): how the run ended;
 * attachments ``plant.xml`` (the compiled MJCF, ``Plant.to_xml()``) and ``scenario.yaml``.
 
-Written as it goes: the current chunk is closed and the file flushed every FLUSH_PERIOD_S of
-simulation time, so a process killed with SIGKILL leaves every closed chunk readable with a
-streaming (non-seeking) reader; Ctrl-C, SIGTERM and exceptions reach ``finish``, which writes
-the summary and footer. SIGINT/SIGTERM are held back while a record is being written, so an
-interrupt never lands in the middle of an MCAP record.
+Written as it goes: every FLUSH_PERIOD_S of simulation time the rows recorded since are
+encoded into one chunk (:class:`mjbench.io.mcap_writer.BlockWriter`) and the file flushed,
+so a process killed with SIGKILL leaves every closed chunk readable with a streaming
+(non-seeking) reader; Ctrl-C, SIGTERM and exceptions reach ``finish``, which writes the rows
+left, the summary and the footer. SIGINT/SIGTERM are held back while a chunk is being
+written, so an interrupt never lands in the middle of an MCAP record.
 """
 
 from __future__ import annotations

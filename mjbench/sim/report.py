@@ -76,13 +76,15 @@ def write_run_figures(folder: Path, arms: dict, scenario, events: dict | None = 
     )
 
 
-def write_comparison(out: Path, results: dict, *, figures: bool = True) -> list[Path]:
-    """DIR/comparison.json as {"arms": {arm: metrics}} plus one run folder per arm; DIR/figures/
-    with both arms side by side and rms_bars.png (RMS off vs on per agent). Returns the figures."""
+def write_comparison(out: Path, results: dict, *, figures: bool = True, arms_written: bool = False) -> list[Path]:
+    """DIR/comparison.json as {"arms": {arm: metrics}} plus one run folder per arm (unless
+    ``arms_written``: the arms' processes wrote them); DIR/figures/ with both arms side by side
+    and rms_bars.png (RMS off vs on per agent). Returns the figures."""
     out.mkdir(parents=True, exist_ok=True)
     files = []
     for arm, result in results.items():
-        files += write_run(out / arm, result, figures=figures)
+        if not arms_written:
+            files += write_run(out / arm, result, figures=figures)
     write_text_atomic(out / "comparison.json", _json({"arms": {arm: metrics_with_fields(r.metrics, r.series)
                                                                for arm, r in results.items()}}))
     if figures:
