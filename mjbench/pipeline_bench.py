@@ -3,6 +3,9 @@
 Measured in one process, as ratios (these machines are shared and noisy; compare only numbers
 taken together):
 
+In-process numbers are CPU time of this process (``time.process_time``: less sensitive to the
+other tenants of a shared machine than wall time); the command's are wall time.
+
 * ``raw_rollout_us``: one step of the scenario's compiled plant in ``mujoco.rollout.rollout``
   (zero voltages, no controller, no Python per step);
 * ``loop_us`` / ``logged_loop_us``: the marginal cost per step of :func:`run_scenario` with the
@@ -43,9 +46,9 @@ def _raw_rollout_us(scenario, steps: int, repeat: int) -> float:
     best = float("inf")
     with rollout.Rollout(nthread=0) as runner:
         for _ in range(repeat):
-            start = time.perf_counter()
+            start = time.process_time()
             runner.rollout(model, data, state[None, :], control)
-            best = min(best, time.perf_counter() - start)
+            best = min(best, time.process_time() - start)
     return best / steps * 1e6
 
 
@@ -55,9 +58,9 @@ def _loop_wall(scenario, duration: float, logged: bool, folder: Path) -> tuple[f
 
     run = scenario.model_copy(update={"duration": duration})
     sinks = (McapSink(folder / f"run_{duration:g}.mcap"),) if logged else ()
-    start = time.perf_counter()
+    start = time.process_time()
     result = run_scenario(run, progress=False, sinks=sinks)
-    return time.perf_counter() - start, result.steps
+    return time.process_time() - start, result.steps
 
 
 def _marginal_us(measure, short: float, long: float, repeat: int) -> float:

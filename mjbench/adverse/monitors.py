@@ -53,21 +53,47 @@ class RunMonitor:
         self.saturation_reported: set[str] = set()
         self.warnings_seen: np.ndarray | None = None
         self._warning_total = 0
+        self._model_address = plant.model._address
 
     def _bind(self, data) -> None:
-        """Keep views of ``data``'s arrays (creating them costs more than the checks themselves)."""
+        """Keep views of ``data``'s arrays (creating them costs more than the checks themselves)
+        and, where the compiled kernel loads, its quick look (:meth:`_scan`)."""
+        import ctypes
+
         self._data = data
         self._qpos, self._qvel, self._act, self._ctrl = data.qpos, data.qvel, data.act, data.ctrl
         self._warnings = data.warning.number
         self._hinge_list = [(name, int(q)) for name, q in self.hinges]
         self._actuator_list = [int(a) for a in self.actuators]
+        self._scan = None
+        try:
+            from mjbench.fast.build import load_kernel
+
+            lib = load_kernel()
+        except ImportError:  # no C compiler: the same checks with numpy
+            return
+        self._hinge_c = np.array([q for _, q in self._hinge_list], dtype=np.int32)
+        self._actuator_c = np.array(self._actuator_list, dtype=np.int32)
+        self._total_c = ctypes.c_longlong(0)
+        model_address = self._model_address
+        limit = float(self.safety.pendulum_limit_rad)
+        threshold = float(self.voltage_limit_v * (1 - 1e-9))
+        arguments = (model_address, data._address, self._hinge_c.ctypes.data, len(self._hinge_c), limit,
+                     self._actuator_c.ctypes.data, len(self._actuator_c), threshold, ctypes.addressof(self._total_c))
+        scan = lib.mjb_monitor_scan
+        self._scan = lambda: scan(*arguments)
 
     def check(self, t: float, data) -> list[Event]:
-        """The events new at time ``t`` [s]. The usual case (nothing changed) is three sums and
-        a few scalar comparisons; the per-agent work runs only when an angle, a voltage or a
-        counter moved."""
+        """The events new at time ``t`` [s]. The usual case (nothing changed) is one call of the
+        kernel's ``mjb_monitor_scan`` (or three sums and a few scalar reads without it); the
+        per-agent work runs only when an angle, a voltage, a contact or a counter asks for it."""
         if getattr(self, "_data", None) is not data:
             self._bind(data)
+        if self._scan is not None:
+            bits = self._scan()
+            if not (bits or self.past_limit or self.contacts or self.saturated_since
+                    or self._total_c.value != self._warning_total):
+                return []
         qpos, ctrl = self._qpos, self._ctrl
         # a NaN or inf anywhere makes the sum non-finite (finite states never overflow a double)
         if not math.isfinite(qpos.sum() + self._qvel.sum() + self._act.sum()):

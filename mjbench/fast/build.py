@@ -166,6 +166,7 @@ def _declare(lib: ctypes.CDLL) -> None:
         "mjb_slot_clear": ([i], None),
         "mjb_slot_call": ([i, vp, vp], i),
         "mjb_set_batch": ([vp, i], None),
+        "mjb_monitor_scan": ([vp, vp, vp, i, ctypes.c_double, vp, i, ctypes.c_double, vp], i),
     }
     for name, (args, restype) in signatures.items():
         function = getattr(lib, name)

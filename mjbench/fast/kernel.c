@@ -876,3 +876,24 @@ void mjb_control_batch(const mjModel* m, mjData* d) {
   long long tick;
   tick_if_due(inst, d->userdata, m, d, &tick);
 }
+
+/* ---------------------------------------------------------------- the run monitor's quick look */
+
+/* What needs the run monitor's full check now (mjbench/adverse/monitors.py RunMonitor.check),
+ * as bits: 1 a non-finite qpos, qvel or act; 2 |qpos[hinge[k]]| > limit for some k; 4
+ * |ctrl[actuator[k]]| >= threshold for some k; 8 contacts present. *warnings: the sum of
+ * MuJoCo's warning counters. One call instead of a dozen small numpy operations. */
+int mjb_monitor_scan(const mjModel* m, const mjData* d, const int* hinge, int nhinge, double limit,
+                     const int* actuator, int nact, double threshold, long long* warnings) {
+  int bits = 0;
+  for (int k = 0; k < m->nq; k++) if (!isfinite(d->qpos[k])) bits |= 1;
+  for (int k = 0; k < m->nv; k++) if (!isfinite(d->qvel[k])) bits |= 1;
+  for (int k = 0; k < m->na; k++) if (!isfinite(d->act[k])) bits |= 1;
+  for (int k = 0; k < nhinge; k++) if (fabs(d->qpos[hinge[k]]) > limit) bits |= 2;
+  for (int k = 0; k < nact; k++) if (fabs(d->ctrl[actuator[k]]) >= threshold) bits |= 4;
+  if (d->ncon > 0) bits |= 8;
+  long long total = 0;
+  for (int k = 0; k < mjNWARNING; k++) total += d->warning[k].number;
+  *warnings = total;
+  return bits;
+}
