@@ -7,7 +7,8 @@ In-process numbers are CPU time of this process (``time.process_time``: less sen
 other tenants of a shared machine than wall time); the command's are wall time.
 
 * ``raw_rollout_us``: one step of the scenario's compiled plant in ``mujoco.rollout.rollout``
-  (zero voltages, no controller, no Python per step);
+  (no controller, no Python per step), open loop with the voltages the controller applied in a
+  run of the same scenario, so that the carts move and stick as they do in the run;
 * ``loop_us`` / ``logged_loop_us``: the marginal cost per step of :func:`run_scenario` with the
   scenario's controller and run monitor, without and with the MCAP run log
   (:class:`~mjbench.io.mcap_log.McapSink`): (wall(D2) - wall(D1)) / (steps(D2) - steps(D1)),
@@ -31,7 +32,24 @@ import time
 from pathlib import Path
 
 
+def _applied_voltages(scenario, steps: int):
+    """(steps, nu) the voltages the scenario's controller applied at each step of a run."""
+    import numpy as np
+
+    from mjbench.sim.runner import run_scenario
+
+    period = scenario.control.period_s
+    run = scenario.model_copy(update={"duration": steps * scenario.physics.timestep_s,
+                                      "outputs": scenario.outputs.model_copy(update={"record_period_s": period})})
+    series = run_scenario(run, progress=False).series
+    per_tick = series.voltage_v  # (ticks, N) in the agents' order = the actuators' order of the builder
+    substeps = max(1, int(round(period / scenario.physics.timestep_s)))
+    return np.repeat(per_tick, substeps, axis=0)[:steps]
+
+
 def _raw_rollout_us(scenario, steps: int, repeat: int) -> float:
+    """us per step of ``mujoco.rollout`` on the scenario's plant, open loop with the voltages its
+    controller applied in a run (so the plant moves, slips and sticks as in the run)."""
     import mujoco
     import numpy as np
     from mujoco import rollout
@@ -42,14 +60,17 @@ def _raw_rollout_us(scenario, steps: int, repeat: int) -> float:
     model, data = plant.model, plant.make_data()
     state = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    control = np.zeros((1, steps, model.nu))
+    voltages = _applied_voltages(scenario, steps)
+    control = np.zeros((1, voltages.shape[0], model.nu))
+    for k, cart in enumerate(plant.carts):
+        control[0, :, cart.actuator] = voltages[:, k]
     best = float("inf")
     with rollout.Rollout(nthread=0) as runner:
         for _ in range(repeat):
             start = time.process_time()
             runner.rollout(model, data, state[None, :], control)
             best = min(best, time.process_time() - start)
-    return best / steps * 1e6
+    return best / voltages.shape[0] * 1e6
 
 
 def _loop_wall(scenario, duration: float, logged: bool, folder: Path) -> tuple[float, int]:

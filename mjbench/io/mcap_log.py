@@ -750,10 +750,16 @@ class McapSink:
         hinge = self._hinges
         angles = np.where(hinge >= 0, block.qpos[:, np.maximum(hinge, 0)], 0.0) if hinge.size else np.zeros((T, 0))
         over = np.abs(angles) > self.pendulum_limit_rad
+        # the event check runs only on rows where something may have changed
+        previous = np.concatenate(([on[0] if self._adaptation_on is None else self._adaptation_on], on[:-1]))
+        busy = ((on != previous) | over.any(axis=1)).tolist() if T else []
+        if self._adaptation_on is None:
+            busy[0] = True
         for r in range(T):
-            t = float(time_s[r])
-            for channel, log_time, data in self._detect_events(t, bool(on[r]), angles[r], over[r], contacts[r]):
-                extras.append((r, channel, log_time, data))
+            if busy[r] or contacts[r] or self._active:
+                t = float(time_s[r])
+                for channel, log_time, data in self._detect_events(t, bool(on[r]), angles[r], over[r], contacts[r]):
+                    extras.append((r, channel, log_time, data))
             if scenes[r] is not None:
                 extras.append((r, self._channels[TOPIC_SCENE], int(ns[r]), scenes[r]))
         from mjbench.io.mcap_writer import FixedRows
