@@ -269,3 +269,25 @@ def test_a_log_written_by_the_json_mjbench_still_replays(tmp_path):
         np.testing.assert_array_equal(log.series.output_m, series["output_m"])
         np.testing.assert_array_equal(log.series.weight_norm, series["weight_norm"])
     assert log.states.qpos.shape == (150, 5) and [e["kind"] for e in log.events] == ["adaptation_on", "run_end"]
+
+
+def test_the_compiled_forward_pass_gives_what_the_python_one_gives_contacts_included():
+    kernel, _, plant, scenario, _ = _stepped("thesis", 2.0)
+    block = kernel.block(0, kernel.count)
+    states = block.physics_state.copy()
+    cart = plant.cart("agent1")
+    states[50:80, 1 + cart.slide_qpos] = -0.2  # into the left stop: contacts on those rows
+    states[120:140, 1 + plant.cart("agent2").slide_qpos] = -0.05  # agent2 close behind agent1's start
+    want = np.zeros(len(states), dtype=bool)
+    want[::7] = True
+    forces = AppliedForces(plant, scenario, kernel.names)
+    compiled = forces.replay_rows(states, want)
+    python = AppliedForces(plant, scenario, kernel.names).replay_rows(states, want, compiled=False)
+    np.testing.assert_array_equal(compiled.friction, python.friction)
+    np.testing.assert_array_equal(compiled.cable, python.cable)
+    np.testing.assert_array_equal(compiled.ncon, python.ncon)
+    assert compiled.ncon[50:80].min() > 0 and compiled.ncon[:40].max() == 0
+    for a, b in zip(compiled.pairs, python.pairs):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(compiled.xpos[want], python.xpos[want])
+    np.testing.assert_array_equal(compiled.xmat[want], python.xmat[want])

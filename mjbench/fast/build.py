@@ -167,6 +167,7 @@ def _declare(lib: ctypes.CDLL) -> None:
         "mjb_slot_call": ([i, vp, vp], i),
         "mjb_set_batch": ([vp, i], None),
         "mjb_monitor_scan": ([vp, vp, vp, i, ctypes.c_double, vp, i, ctypes.c_double, vp], i),
+        "mjb_forward_rows": ([vp, vp, vp, i, i, i, vp, vp, i, vp, vp, vp, vp, vp, vp, i, vp, vp, vp], i),
     }
     for name, (args, restype) in signatures.items():
         function = getattr(lib, name)

@@ -897,3 +897,47 @@ int mjb_monitor_scan(const mjModel* m, const mjData* d, const int* hinge, int nh
   *warnings = total;
   return bits;
 }
+
+/* ---------------------------------------------------------------- the run log's forward pass */
+
+/* The rest of each recorded step's mj_forward on a scratch mjData (mjbench/io/forces.py
+ * AppliedForces.evaluate_rows). Row r: mj_setState(states + r * width, spec), then the
+ * position, velocity, actuation, acceleration and constraint stages (none calls mjcb_control).
+ * Out, per row: force[nu] = actuator_force, length[ntendon], velocity[ntendon] (tendon length
+ * and velocity), dry[k] = efc_force[efc_rows[k]] for k < nrows, ncon[r], the geom pairs of its
+ * first maxpairs contacts in pairs[r * 2 * maxpairs ...], and, where want_pose[r], geom_xpos
+ * (ngeom x 3) and geom_xmat (ngeom x 9) in xpos / xmat at row r. Returns 0, or 1 if a row's
+ * constraint rows efc_rows are not the cable tendons' frictionloss rows efc_ids (the caller
+ * then takes its Python path for the block), or 2 if a row has more than maxpairs contacts. */
+int mjb_forward_rows(const mjModel* m, mjData* d, const double* states, int T, int width, int spec,
+                     const int* efc_rows, const int* efc_ids, int nrows,
+                     double* force, double* length, double* velocity, double* dry,
+                     int* ncon, int* pairs, int maxpairs, const unsigned char* want_pose, double* xpos, double* xmat) {
+  for (int r = 0; r < T; r++) {
+    mj_setState(m, d, states + (size_t)r * (size_t)width, spec);
+    mj_fwdPosition(m, d);
+    mj_fwdVelocity(m, d);
+    mj_fwdActuation(m, d);
+    mj_fwdAcceleration(m, d);
+    mj_fwdConstraint(m, d);
+    memcpy(force + (size_t)r * m->nu, d->actuator_force, (size_t)m->nu * sizeof(double));
+    memcpy(length + (size_t)r * m->ntendon, d->ten_length, (size_t)m->ntendon * sizeof(double));
+    memcpy(velocity + (size_t)r * m->ntendon, d->ten_velocity, (size_t)m->ntendon * sizeof(double));
+    for (int k = 0; k < nrows; k++) {
+      int row = efc_rows[k];
+      if (row >= d->nefc || d->efc_type[row] != mjCNSTR_FRICTION_TENDON || d->efc_id[row] != efc_ids[k]) return 1;
+      dry[(size_t)r * nrows + k] = d->efc_force[row];
+    }
+    ncon[r] = d->ncon;
+    if (d->ncon > maxpairs) return 2;
+    for (int c = 0; c < d->ncon; c++) {
+      pairs[((size_t)r * maxpairs + c) * 2] = d->contact[c].geom[0];
+      pairs[((size_t)r * maxpairs + c) * 2 + 1] = d->contact[c].geom[1];
+    }
+    if (want_pose && want_pose[r]) {
+      memcpy(xpos + (size_t)r * 3 * m->ngeom, d->geom_xpos, (size_t)3 * m->ngeom * sizeof(double));
+      memcpy(xmat + (size_t)r * 9 * m->ngeom, d->geom_xmat, (size_t)9 * m->ngeom * sizeof(double));
+    }
+  }
+  return 0;
+}

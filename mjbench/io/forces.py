@@ -78,6 +78,7 @@ class AppliedForces:
         self._stiffness = self.model.tendon_stiffness[self._cable_tendons].copy()
         self._damping = self.model.tendon_damping[self._cable_tendons].copy()
         self.scratch = mujoco.MjData(self.model)
+        self._dry_rows = None  # (efc rows, tendon slots) of the cable tendons' frictionloss constraints
 
     def evaluate(self, data) -> tuple[np.ndarray, np.ndarray]:
         """(friction (N,), cable (N,)) on the carts for the step starting at ``data.time``."""
@@ -90,49 +91,93 @@ class AppliedForces:
         mujoco.mj_fwdConstraint(model, scratch)
         return self.friction(scratch), self.cable(scratch)
 
-    def evaluate_rows(self, physics_state: np.ndarray, *, on_row=None):
+    def evaluate_rows(self, physics_state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(friction (T, N), cable (T, N)) for T states recorded inside the control callback
-        (:attr:`mjbench.sim.recorder.RecordBlock.physics_state`: time, qpos, qvel, act,
-        qacc_warmstart, ctrl): the same numbers :meth:`evaluate` gives on the live ``data``
-        (tested), since the stages it runs read only these (the constraint solver starts from
-        ``qacc_warmstart``). ``on_row(r, scratch)`` is called with the forwarded scratch data
-        of each row (contacts, geom poses)."""
+        (:attr:`mjbench.sim.recorder.RecordBlock.physics_state`): see :meth:`replay_rows`."""
+        replayed = self.replay_rows(physics_state)
+        return replayed.friction, replayed.cable
+
+    def replay_rows(self, physics_state: np.ndarray, want_pose=None, *, compiled: bool = True) -> "ReplayedRows":
+        """The rest of each recorded step's ``mj_forward`` for T states recorded inside the control
+        callback (:attr:`mjbench.sim.recorder.RecordBlock.physics_state`: time, qpos, qvel, act,
+        qacc_warmstart, ctrl), on a scratch MjData set with ``mj_setState``: the friction and
+        cable forces (the numbers :meth:`evaluate` gives on the live ``data``, tested, since these
+        stages read only that state; the constraint solver starts from ``qacc_warmstart``), each
+        row's contacts, and the geoms' poses of the rows where ``want_pose`` (T,) is true.
+
+        The loop over rows runs in the compiled kernel (``mjb_forward_rows``) where it loads,
+        else here (``compiled=False`` forces that path; both give the same numbers, tested)."""
         from mjbench.sim.recorder import physics_state_spec
 
         model, scratch = self.model, self.scratch
         spec = physics_state_spec()
         T = physics_state.shape[0]
-        n = len(self.carts)
-        tendons = self._cable_tendons
-        actuator = np.empty((T, model.nu))
-        length = np.empty((T, model.ntendon))
-        velocity = np.empty((T, model.ntendon))
-        dry = np.zeros((T, tendons.size))
-        # views of the scratch arrays, made once (making one costs more than copying into it)
+        physics_state = np.ascontiguousarray(physics_state, dtype=float)
+        want = np.zeros(T, dtype=np.uint8) if want_pose is None else np.ascontiguousarray(want_pose, dtype=np.uint8)
+        raw = _RawRows(T, model, self._cable_tendons.size)
+        if self._dry_rows is None and T:  # the cable tendons' frictionloss rows, from the first state
+            mujoco.mj_setState(model, scratch, physics_state[0], spec)
+            mujoco.mj_fwdPosition(model, scratch)
+            self._dry_rows = self._dry_friction_rows(scratch)
+        done = compiled and T and self._forward_compiled(physics_state, spec, want, raw)
+        if T and not done:
+            self._forward_python(physics_state, spec, want, raw)
+        return self._forces_of(physics_state, raw)
+
+    def _forward_compiled(self, states, spec: int, want, raw) -> bool:
+        try:
+            from mjbench.fast.build import load_kernel
+
+            lib = load_kernel()
+        except ImportError:
+            return False
+        rows, slots = self._dry_rows
+        rows32 = np.ascontiguousarray(rows, dtype=np.int32)
+        ids32 = np.ascontiguousarray(self._cable_tendons[slots] if rows.size else np.zeros(0), dtype=np.int32)
+        dry = np.zeros((states.shape[0], rows.size))
+        code = lib.mjb_forward_rows(
+            self.model._address, self.scratch._address, states.ctypes.data, states.shape[0], states.shape[1], spec,
+            rows32.ctypes.data, ids32.ctypes.data, rows.size, raw.force.ctypes.data, raw.length.ctypes.data,
+            raw.velocity.ctypes.data, dry.ctypes.data, raw.ncon.ctypes.data, raw.pairs.ctypes.data, MAX_CONTACTS,
+            want.ctypes.data, raw.xpos.ctypes.data, raw.xmat.ctypes.data)
+        if code != 0:
+            return False  # the constraint rows moved or many contacts: the Python path does it all
+        if rows.size:
+            raw.dry[:, slots] += dry  # 0.0 + f, as the Python path adds it
+        return True
+
+    def _forward_python(self, states, spec: int, want, raw) -> None:
+        model, scratch = self.model, self.scratch
         s_force, s_length, s_velocity = scratch.actuator_force, scratch.ten_length, scratch.ten_velocity
-        set_state = mujoco.mj_setState
         stages = (mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity, mujoco.mj_fwdActuation, mujoco.mj_fwdAcceleration,
                   mujoco.mj_fwdConstraint)
-        rows = None  # the dry-friction rows, found at the block's first row
-        for r in range(T):
-            set_state(model, scratch, physics_state[r], spec)
+        raw.pairs_list = []
+        for r in range(states.shape[0]):
+            mujoco.mj_setState(model, scratch, states[r], spec)
             for stage in stages:
                 stage(model, scratch)
-            actuator[r] = s_force
-            if tendons.size:
-                length[r] = s_length
-                velocity[r] = s_velocity
-                if rows is None:
+            raw.force[r] = s_force
+            raw.length[r] = s_length
+            raw.velocity[r] = s_velocity
+            if self._cable_tendons.size:
+                rows = self._dry_rows
+                if not (rows[0].size == 0 or (rows[0].max() < scratch.nefc and (scratch.efc_type[rows[0]] == FRICTION_TENDON).all())):
                     rows = self._dry_friction_rows(scratch)
                 if rows[0].size:
-                    dry[r, rows[1]] += scratch.efc_force[rows[0]]  # 0.0 + f, as before: -0.0 becomes 0.0
-            if on_row is not None:
-                on_row(r, scratch)
-        qvel = physics_state[:, 1 + model.nq : 1 + model.nq + model.nv]
-        ctrl = physics_state[:, 1 + model.nq + 2 * model.nv + model.na :]
-        actuator = actuator[:, self.actuators]
-        length = length[:, tendons]
-        velocity = velocity[:, tendons]
+                    raw.dry[r, rows[1]] += scratch.efc_force[rows[0]]  # 0.0 + f: -0.0 becomes 0.0, as before
+            raw.ncon[r] = scratch.ncon
+            raw.pairs_list.append(scratch.contact.geom[: scratch.ncon].copy())
+            if want[r]:
+                raw.xpos[r] = scratch.geom_xpos
+                raw.xmat[r] = scratch.geom_xmat
+
+    def _forces_of(self, states, raw) -> "ReplayedRows":
+        model = self.model
+        T, n = states.shape[0], len(self.carts)
+        tendons = self._cable_tendons
+        qvel = states[:, 1 + model.nq : 1 + model.nq + model.nv]
+        ctrl = states[:, 1 + model.nq + 2 * model.nv + model.na :]
+        actuator = raw.force[:, self.actuators]
         voltage = np.empty((T, n))
         speed = np.empty((T, n))
         voltage[:] = ctrl[:, self.actuators]
@@ -144,10 +189,14 @@ class AppliedForces:
         friction = np.where(self.has_friction, self.gears * actuator - electrical, 0.0)
         cable = np.zeros((T, n))
         if tendons.size:
+            length = raw.length[:, tendons]
+            velocity = raw.velocity[:, tendons]
             spring = -self._stiffness * (np.maximum(length - self._spring_high, 0.0) + np.minimum(length - self._spring_low, 0.0))
             damper = -self._damping * velocity
-            cable[:, self._cabled] = self._coefficients * (spring + damper + dry)
-        return friction, cable
+            cable[:, self._cabled] = self._coefficients * (spring + damper + raw.dry)
+        pairs = raw.pairs_list if raw.pairs_list is not None else [
+            raw.pairs[r, : raw.ncon[r]] for r in range(T)]
+        return ReplayedRows(friction, cable, raw.ncon, pairs, raw.xpos, raw.xmat)
 
     def _dry_friction_rows(self, data) -> tuple[np.ndarray, np.ndarray]:
         """(efc rows, tendon slots) of the cable tendons' frictionloss constraints
@@ -198,4 +247,32 @@ class AppliedForces:
         return out
 
 
-__all__ = ["AppliedForces"]
+MAX_CONTACTS = 64  # contacts per row the compiled pass reports; more: the Python path
+FRICTION_TENDON = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON)
+
+
+class _RawRows:
+    """What the forward pass of T rows collects (see AppliedForces.replay_rows)."""
+
+    def __init__(self, T: int, model, n_cables: int):
+        self.force = np.zeros((T, model.nu))
+        self.length = np.zeros((T, model.ntendon))
+        self.velocity = np.zeros((T, model.ntendon))
+        self.dry = np.zeros((T, n_cables))
+        self.ncon = np.zeros(T, dtype=np.int32)
+        self.pairs = np.zeros((T, MAX_CONTACTS, 2), dtype=np.int32)
+        self.pairs_list = None
+        self.xpos = np.zeros((T, model.ngeom, 3))
+        self.xmat = np.zeros((T, model.ngeom, 9))
+
+
+class ReplayedRows:
+    """AppliedForces.replay_rows' answer: friction, cable (T, N) in N; ncon (T,); pairs: per row
+    the (ncon, 2) geom pairs in contact; xpos (T, ngeom, 3), xmat (T, ngeom, 9) (valid on the rows
+    asked for)."""
+
+    def __init__(self, friction, cable, ncon, pairs, xpos, xmat):
+        self.friction, self.cable, self.ncon, self.pairs, self.xpos, self.xmat = friction, cable, ncon, pairs, xpos, xmat
+
+
+__all__ = ["AppliedForces", "ReplayedRows"]

@@ -290,6 +290,13 @@ def _color(rgba) -> dict:
     return {"r": r, "g": g, "b": b, "a": a}
 
 
+class _Poses:
+    """The geoms' poses of one recorded row, read like an MjData by _SceneBuilder.values."""
+
+    def __init__(self, xpos, xmat):
+        self.geom_xpos, self.geom_xmat = xpos, xmat
+
+
 class _SceneBuilder:
     """foxglove.SceneUpdate messages of the plant's geoms (boxes, capsules, cylinders, spheres)."""
 
@@ -771,17 +778,18 @@ class McapSink:
     def _replay_rows(self, block):
         """Per row: the friction and cable forces (T, N), the contacts {(kind, agent): detail} and
         the scene message (or None), from the rest of that step's mj_forward (:mod:`mjbench.io.forces`)."""
-        forces = self._forces
-        scene_every = self._scene_every
+        T = len(block)
         first = self.records
-        contacts = []
-        scene_rows, scene_values = [], []
+        scene_rows = [r for r in range(T) if (first + r) % self._scene_every == 0] if self._scene is not None else []
+        want = np.zeros(T, dtype=bool)
+        want[scene_rows] = True
+        replayed = self._forces.replay_rows(block.physics_state, want)
         cart_of_geom, stops, side = self._cart_of_geom, self._stop_geoms, self._stop_side
-
-        def on_row(r, scratch):
+        contacts = []
+        for r in range(T):
             found = {}
-            if scratch.ncon:
-                for g1, g2 in scratch.contact.geom[: scratch.ncon].tolist():
+            if replayed.ncon[r]:
+                for g1, g2 in replayed.pairs[r].tolist():
                     a, b = cart_of_geom.get(g1), cart_of_geom.get(g2)
                     if a and b:
                         found.setdefault(("cart_contact", "+".join(sorted((a, b)))), f"carts {a} and {b} touch")
@@ -790,16 +798,13 @@ class McapSink:
                     elif b and g1 in stops:
                         found.setdefault(("stop_contact", b), f"{b} touches the {side[g1]} stop")
             contacts.append(found)
-            if self._scene is not None and (first + r) % scene_every == 0:
-                scene_rows.append(r)
-                scene_values.append(self._scene.values(float(block.time_s[r]), scratch, float(block.leader_output_m[r])))
-
-        friction, cable = forces.evaluate_rows(block.physics_state, on_row=on_row)
-        scenes = [None] * len(block)
+        scenes = [None] * T
         if scene_rows:
-            for r, message in zip(scene_rows, self._scene.encode_many(scene_values)):
+            values = [self._scene.values(float(block.time_s[r]), _Poses(replayed.xpos[r], replayed.xmat[r]),
+                                         float(block.leader_output_m[r])) for r in scene_rows]
+            for r, message in zip(scene_rows, self._scene.encode_many(values)):
                 scenes[r] = message
-        return friction, cable, contacts, scenes
+        return replayed.friction, replayed.cable, contacts, scenes
 
     def _detect_events(self, t: float, adaptation_on: bool, angles, over, contacts) -> list:
         out = []
