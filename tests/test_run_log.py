@@ -125,6 +125,24 @@ def test_the_scene_template_gives_the_dictionary_paths_bytes():
         assert message == _dumps(scene.build(row))
         json.loads(message)
     assert b"null" in encoded[2] and b"null" not in encoded[1]
+    # many scenes at once from the recorded poses (the sink's path): the same bytes
+    datas = []
+    for seed in range(4):
+        other = plant.make_data()
+        other.qpos[:] = data.qpos
+        other.qpos[plant.cart("agent1").slide_qpos] += 0.01 * seed  # one cart moves, the rest stays
+        mujoco.mj_forward(plant.model, other)
+        datas.append(other)
+    xpos = np.array([d.geom_xpos for d in datas])
+    xquat = np.zeros((len(datas), plant.model.ngeom, 4))
+    for r, d in enumerate(datas):
+        for g in range(plant.model.ngeom):
+            mujoco.mju_mat2Quat(xquat[r, g], d.geom_xmat[g])
+    times, y0 = np.array([0.0, 0.05, 0.1, 7.3]), np.array([0.0, 0.1, 0.1, 0.2])
+    stamps, floats = scene.values_matrix(times, xpos, xquat, y0)
+    for r, message in enumerate(scene.encode_matrix(stamps, floats)):
+        assert message == _dumps(scene.message(times[r], datas[r], y0[r]))
+    assert scene.encode_matrix(stamps[:1], floats[:1])[0] == _dumps(scene.message(times[0], datas[0], y0[0]))
 
 
 _KINDS = st.sampled_from(["time", "float64", "bool", "float64[]"])
@@ -290,4 +308,4 @@ def test_the_compiled_forward_pass_gives_what_the_python_one_gives_contacts_incl
     for a, b in zip(compiled.pairs, python.pairs):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(compiled.xpos[want], python.xpos[want])
-    np.testing.assert_array_equal(compiled.xmat[want], python.xmat[want])
+    np.testing.assert_array_equal(compiled.xquat[want], python.xquat[want])

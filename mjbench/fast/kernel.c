@@ -906,13 +906,14 @@ int mjb_monitor_scan(const mjModel* m, const mjData* d, const int* hinge, int nh
  * Out, per row: force[nu] = actuator_force, length[ntendon], velocity[ntendon] (tendon length
  * and velocity), dry[k] = efc_force[efc_rows[k]] for k < nrows, ncon[r], the geom pairs of its
  * first maxpairs contacts in pairs[r * 2 * maxpairs ...], and, where want_pose[r], geom_xpos
- * (ngeom x 3) and geom_xmat (ngeom x 9) in xpos / xmat at row r. Returns 0, or 1 if a row's
+ * (ngeom x 3) and the geoms' orientations as quaternions (w x y z, mju_mat2Quat of geom_xmat;
+ * ngeom x 4) in xpos / xquat at row r. Returns 0, or 1 if a row's
  * constraint rows efc_rows are not the cable tendons' frictionloss rows efc_ids (the caller
  * then takes its Python path for the block), or 2 if a row has more than maxpairs contacts. */
 int mjb_forward_rows(const mjModel* m, mjData* d, const double* states, int T, int width, int spec,
                      const int* efc_rows, const int* efc_ids, int nrows,
                      double* force, double* length, double* velocity, double* dry,
-                     int* ncon, int* pairs, int maxpairs, const unsigned char* want_pose, double* xpos, double* xmat) {
+                     int* ncon, int* pairs, int maxpairs, const unsigned char* want_pose, double* xpos, double* xquat) {
   for (int r = 0; r < T; r++) {
     mj_setState(m, d, states + (size_t)r * (size_t)width, spec);
     mj_fwdPosition(m, d);
@@ -936,7 +937,7 @@ int mjb_forward_rows(const mjModel* m, mjData* d, const double* states, int T, i
     }
     if (want_pose && want_pose[r]) {
       memcpy(xpos + (size_t)r * 3 * m->ngeom, d->geom_xpos, (size_t)3 * m->ngeom * sizeof(double));
-      memcpy(xmat + (size_t)r * 9 * m->ngeom, d->geom_xmat, (size_t)9 * m->ngeom * sizeof(double));
+      for (int g = 0; g < m->ngeom; g++) mju_mat2Quat(xquat + ((size_t)r * m->ngeom + g) * 4, d->geom_xmat + 9 * g);
     }
   }
   return 0;

@@ -139,7 +139,7 @@ class AppliedForces:
             self.model._address, self.scratch._address, states.ctypes.data, states.shape[0], states.shape[1], spec,
             rows32.ctypes.data, ids32.ctypes.data, rows.size, raw.force.ctypes.data, raw.length.ctypes.data,
             raw.velocity.ctypes.data, dry.ctypes.data, raw.ncon.ctypes.data, raw.pairs.ctypes.data, MAX_CONTACTS,
-            want.ctypes.data, raw.xpos.ctypes.data, raw.xmat.ctypes.data)
+            want.ctypes.data, raw.xpos.ctypes.data, raw.xquat.ctypes.data)
         if code != 0:
             return False  # the constraint rows moved or many contacts: the Python path does it all
         if rows.size:
@@ -169,7 +169,8 @@ class AppliedForces:
             raw.pairs_list.append(scratch.contact.geom[: scratch.ncon].copy())
             if want[r]:
                 raw.xpos[r] = scratch.geom_xpos
-                raw.xmat[r] = scratch.geom_xmat
+                for g in range(model.ngeom):
+                    mujoco.mju_mat2Quat(raw.xquat[r, g], scratch.geom_xmat[g])
 
     def _forces_of(self, states, raw) -> "ReplayedRows":
         model = self.model
@@ -196,7 +197,7 @@ class AppliedForces:
             cable[:, self._cabled] = self._coefficients * (spring + damper + raw.dry)
         pairs = raw.pairs_list if raw.pairs_list is not None else [
             raw.pairs[r, : raw.ncon[r]] for r in range(T)]
-        return ReplayedRows(friction, cable, raw.ncon, pairs, raw.xpos, raw.xmat)
+        return ReplayedRows(friction, cable, raw.ncon, pairs, raw.xpos, raw.xquat)
 
     def _dry_friction_rows(self, data) -> tuple[np.ndarray, np.ndarray]:
         """(efc rows, tendon slots) of the cable tendons' frictionloss constraints
@@ -263,16 +264,16 @@ class _RawRows:
         self.pairs = np.zeros((T, MAX_CONTACTS, 2), dtype=np.int32)
         self.pairs_list = None
         self.xpos = np.zeros((T, model.ngeom, 3))
-        self.xmat = np.zeros((T, model.ngeom, 9))
+        self.xquat = np.zeros((T, model.ngeom, 4))
 
 
 class ReplayedRows:
     """AppliedForces.replay_rows' answer: friction, cable (T, N) in N; ncon (T,); pairs: per row
-    the (ncon, 2) geom pairs in contact; xpos (T, ngeom, 3), xmat (T, ngeom, 9) (valid on the rows
-    asked for)."""
+    the (ncon, 2) geom pairs in contact; xpos (T, ngeom, 3) and xquat (T, ngeom, 4), the geoms'
+    positions and orientations (w, x, y, z; mju_mat2Quat of geom_xmat), valid on the rows asked for."""
 
-    def __init__(self, friction, cable, ncon, pairs, xpos, xmat):
-        self.friction, self.cable, self.ncon, self.pairs, self.xpos, self.xmat = friction, cable, ncon, pairs, xpos, xmat
+    def __init__(self, friction, cable, ncon, pairs, xpos, xquat):
+        self.friction, self.cable, self.ncon, self.pairs, self.xpos, self.xquat = friction, cable, ncon, pairs, xpos, xquat
 
 
 __all__ = ["AppliedForces", "ReplayedRows"]

@@ -290,13 +290,6 @@ def _color(rgba) -> dict:
     return {"r": r, "g": g, "b": b, "a": a}
 
 
-class _Poses:
-    """The geoms' poses of one recorded row, read like an MjData by _SceneBuilder.values."""
-
-    def __init__(self, xpos, xmat):
-        self.geom_xpos, self.geom_xmat = xpos, xmat
-
-
 class _SceneBuilder:
     """foxglove.SceneUpdate messages of the plant's geoms (boxes, capsules, cylinders, spheres)."""
 
@@ -353,6 +346,60 @@ class _SceneBuilder:
             position = xpos[g]
             out += [float(position[0]), float(position[1]), float(position[2] + 0.08)]
         return out
+
+    def values_matrix(self, time_s, xpos, xquat, y0) -> tuple[list, np.ndarray]:
+        """:meth:`values` for R scenes at once: ``time_s`` (R,), ``xpos`` (R, ngeom, 3), ``xquat``
+        (R, ngeom, 4, w x y z), ``y0`` (R,) -> (the stamps [[sec, nsec]] and the (R, n) floats
+        after them, in :meth:`values`' order; the same numbers, tested)."""
+        ns = np.maximum(0, np.rint(np.asarray(time_s, dtype=float) * 1e9)).astype(np.int64)
+        stamps = np.stack([ns // 1_000_000_000, ns % 1_000_000_000], axis=1).tolist()
+        geoms = np.array([g for g, _, _, _ in self.geoms], dtype=int)
+        quat = xquat[:, geoms][:, :, [1, 2, 3, 0]]  # x y z w
+        columns = [np.concatenate([xpos[:, geoms], quat], axis=2).reshape(len(ns), -1)]
+        for start, geom, _ in self.targets:
+            columns.append(np.stack([start + y0, xpos[:, geom, 1], xpos[:, geom, 2]], axis=1))
+        for _, g in self.labels:
+            columns.append(np.stack([xpos[:, g, 0], xpos[:, g, 1], xpos[:, g, 2] + 0.08], axis=1))
+        return stamps, np.concatenate(columns, axis=1)
+
+    def encode_matrix(self, stamps: list, floats: np.ndarray) -> list[bytes]:
+        """:meth:`encode_many` for :meth:`values_matrix`'s output. Numbers equal in every scene
+        of the call (the static geoms, the carts' heights and orientations) are turned into text
+        once and written into the template; only the others are formatted per scene."""
+        R = len(stamps)
+        if not R:
+            return []
+        if not np.isfinite(floats).all():
+            return self.encode_many([stamp + row for stamp, row in zip(stamps, floats.tolist())])
+        self._ensure_template(2 + floats.shape[1])
+        constant = np.concatenate([[False, False], (floats == floats[0]).all(axis=0)])
+        first = [stamps[0][0], stamps[0][1]] + floats[0].tolist()
+        varying = [k for k in self._order if not constant[k]]
+        pieces = self._pieces
+        text = [pieces[0]]
+        for j, k in enumerate(self._order):
+            text.append(repr(first[k]).replace("%", "%%") if constant[k] else "%s")
+            text.append(pieces[j + 1])
+        template = "".join(text)
+        rows = [stamp + row for stamp, row in zip(stamps, floats.tolist())]
+        numbers = json.dumps([[row[k] for k in varying] for row in rows], separators=(",", ":"))
+        if not varying:
+            return [(template % ()).encode()] * R
+        return [(template % tuple(part.split(","))).encode() for part in numbers[2:-2].split("],[")]
+
+    def _ensure_template(self, count: int) -> None:
+        if getattr(self, "_template", None) is not None:
+            return
+        marks = [json.dumps(f"\x00{k}\x00") for k in range(count)]
+        text = json.dumps(self.build([json.loads(m) for m in marks]), separators=(",", ":")).replace("%", "%%")
+        self._order = sorted(range(count), key=lambda k: text.index(marks[k]))  # the numbers in text order
+        self._pieces = []
+        rest = text
+        for k in self._order:
+            head, rest = rest.split(marks[k], 1)
+            self._pieces.append(head)
+        self._pieces.append(rest)
+        self._template = "%s".join(self._pieces)
 
     def build(self, v) -> dict:
         """The SceneUpdate from :meth:`values` (or from placeholders, for :meth:`encoded`'s template)."""
@@ -418,13 +465,7 @@ class _SceneBuilder:
         a non-finite number takes the dictionary path (it becomes null)."""
         if not rows:
             return []
-        if getattr(self, "_template", None) is None:
-            marks = [json.dumps(f"\x00{k}\x00") for k in range(len(rows[0]))]
-            text = json.dumps(self.build([json.loads(m) for m in marks]), separators=(",", ":")).replace("%", "%%")
-            self._order = sorted(range(len(marks)), key=lambda k: text.index(marks[k]))  # the numbers in text order
-            for mark in marks:
-                text = text.replace(mark, "%s", 1)
-            self._template = text
+        self._ensure_template(len(rows[0]))
         order, template = self._order, self._template
         numbers = json.dumps([[row[k] for k in order] for row in rows], separators=(",", ":"))
         out = []
@@ -800,9 +841,9 @@ class McapSink:
             contacts.append(found)
         scenes = [None] * T
         if scene_rows:
-            values = [self._scene.values(float(block.time_s[r]), _Poses(replayed.xpos[r], replayed.xmat[r]),
-                                         float(block.leader_output_m[r])) for r in scene_rows]
-            for r, message in zip(scene_rows, self._scene.encode_many(values)):
+            stamps, floats = self._scene.values_matrix(block.time_s[scene_rows], replayed.xpos[scene_rows],
+                                                       replayed.xquat[scene_rows], block.leader_output_m[scene_rows])
+            for r, message in zip(scene_rows, self._scene.encode_matrix(stamps, floats)):
                 scenes[r] = message
         return replayed.friction, replayed.cable, contacts, scenes
 

@@ -39,6 +39,17 @@ def digests(log) -> dict:
     return out
 
 
+def scene_digest(path) -> str:
+    """SHA-256 of every /scene message's bytes, in order (JSON then and now)."""
+    from mcap.reader import make_reader
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for _, _, message in make_reader(stream).iter_messages(topics=["/scene"]):
+            digest.update(message.data)
+    return digest.hexdigest()
+
+
 def main(target: str) -> None:
     out = {"made_by": "mjbench at commit 4101fff (JSON log, per-record Python sink), tests/data/before_issue11.py",
            "mujoco_version": mujoco.__version__, "runs": {}}
@@ -50,7 +61,8 @@ def main(target: str) -> None:
             log = read_log(folder / "run.mcap")
             out["runs"][name] = {"args": args, "metrics": json.loads((folder / "metrics.json").read_text()),
                                  "events": log.events, "figures": sorted(p.name for p in (folder / "figures").glob("*.png")),
-                                 "digests": digests(log), "log_bytes": (folder / "run.mcap").stat().st_size}
+                                 "digests": digests(log), "scene": scene_digest(folder / "run.mcap"),
+                                 "log_bytes": (folder / "run.mcap").stat().st_size}
     Path(target).write_text(json.dumps(out, indent=1, default=str))
 
 
