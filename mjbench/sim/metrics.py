@@ -64,8 +64,10 @@ class TimeSeries:
                "weight_norm", "adaptation_on")
 
     def save(self, path) -> None:
-        """Write as a compressed ``.npz`` (arrays by field name)."""
-        np.savez_compressed(
+        """Write as an ``.npz`` (arrays by field name), uncompressed: deflating 500 s of float64
+        samples took 1.6 s here, against 0.05 s for 1.5x the bytes (the run log is the
+        compressed record)."""
+        np.savez(
             path,
             **{name: getattr(self, name) for name in self._ARRAYS},
             **{f"field:{key}": values for key, values in self.fields.items()},
