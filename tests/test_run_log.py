@@ -275,6 +275,9 @@ def test_a_run_gives_what_mjbench_gave_before_the_binary_log(name, tmp_path):
     assert not differing, f"signals not bit for bit as before: {differing}"
     assert set(run["digests"]) == {f"{a}/{k}" for a, s in log.agent_signals.items() for k in s} | {
         f"state/{k}" for k in ("qpos", "qvel", "act", "ctrl", "time_s")}
+    with open(out / "run.mcap", "rb") as stream:
+        scene = hashlib.sha256(b"".join(m.data for _, _, m in make_reader(stream).iter_messages(topics=["/scene"])))
+    assert scene.hexdigest() == run["scene"], "the /scene messages are not byte for byte those of before"
     assert (out / "run.mcap").stat().st_size < run["log_bytes"]
 
 
