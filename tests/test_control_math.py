@@ -599,3 +599,16 @@ def test_weight_substeps_follow_the_continuous_projection_under_a_large_error(ki
     assert worst < 5e-4
     assert max(norms) <= g.w_max * (1 + 1e-12)
     assert norms[-1] > g.w_max / math.sqrt(1 + EPS)
+
+
+def test_the_batched_frequency_sweep_equals_one_solve_per_frequency():
+    """hinf_norm's starting grid is evaluated in one batched solve; it must give the numbers of
+    one solve per frequency (so the design report is unchanged)."""
+    from mjbench.control.design import _sigma_max, _sigma_max_many
+
+    rng = np.random.default_rng(0)
+    for n, m in ((3, 1), (5, 1), (4, 2)):
+        A = rng.normal(size=(n, n)) - 3 * np.eye(n)
+        B, C = rng.normal(size=(n, m)), rng.normal(size=(m, n))
+        ws = np.logspace(-3, 3, 50)
+        assert _sigma_max_many(A, B, C, ws) == [_sigma_max(A, B, C, w) for w in ws]

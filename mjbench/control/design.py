@@ -142,6 +142,15 @@ def _sigma_max(A: np.ndarray, B: np.ndarray, C: np.ndarray, w: float) -> float:
     return float(np.linalg.norm(G, 2))
 
 
+def _sigma_max_many(A: np.ndarray, B: np.ndarray, C: np.ndarray, ws) -> list[float]:
+    """:func:`_sigma_max` at many frequencies in one batched solve and SVD (LAPACK solves each
+    matrix of the batch on its own: the same numbers, tested)."""
+    ws = np.asarray(ws, dtype=float)
+    M = 1j * ws[:, None, None] * np.eye(A.shape[0])[None] - A[None]
+    G = C[None] @ np.linalg.solve(M, np.broadcast_to(B, (ws.size, *B.shape)))
+    return [float(v) for v in np.linalg.norm(G, 2, axis=(1, 2))]
+
+
 def hinf_norm_and_peak(A_f, B_f, C_f, rtol: float = 1e-10, max_iter: int = 100) -> tuple[float, float]:
     """gamma = sup_w ||C_f (j w I - A_f)^-1 B_f||_2 and a frequency where it is attained.
 
@@ -169,7 +178,7 @@ def hinf_norm_and_peak(A_f, B_f, C_f, rtol: float = 1e-10, max_iter: int = 100) 
     candidates = [0.0, *np.abs(lam.imag), *np.abs(lam)]
     scale = max(float(np.max(np.abs(lam))), 1e-6)
     candidates += list(np.logspace(np.log10(scale) - 5.0, np.log10(scale) + 2.0, 200))
-    values = [_sigma_max(A, B, C, w) for w in candidates]
+    values = _sigma_max_many(A, B, C, candidates)
     best = int(np.argmax(values))
     gamma_lb, w_peak = values[best], float(candidates[best])
     if gamma_lb == 0.0:
