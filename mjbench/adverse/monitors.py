@@ -66,6 +66,8 @@ class RunMonitor:
         self._hinge_list = [(name, int(q)) for name, q in self.hinges]
         self._actuator_list = [int(a) for a in self.actuators]
         self._scan = None
+        if not hasattr(data, "_address"):  # not an MjData (a view of a batch simulation): numpy
+            return
         try:
             from mjbench.fast.build import load_kernel
 

@@ -277,7 +277,8 @@ def _nonfinite_commands(dispatcher, law_name: str) -> list[Event]:
     """A ``nonfinite`` event naming the law and agent whose latest voltage is NaN or inf (MuJoCo
     would zero it with a warning; the run stops on it like on a non-finite state)."""
     commanded = dispatcher.commanded_voltages()
-    if commanded is None or math.isfinite(commanded.sum()):  # a NaN or inf makes the sum non-finite
+    if commanded is None or math.isfinite(commanded.sum() if hasattr(commanded, "sum") else sum(commanded)):
+        # (a NaN or inf makes the sum non-finite)
         return []
     k = int(np.flatnonzero(~np.isfinite(commanded))[0])
     t = float(dispatcher.latest.time_s)
