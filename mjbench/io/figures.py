@@ -23,6 +23,16 @@ file                         content (thesis figure)
                              (:attr:`mjbench.laws.Law.fields`), one row per agent and field
 ``rms_bars.png``             (comparison only) RMS values per agent, off vs on
 ==========================  =========================================================
+
+Speed: a 500 s run has 50,001 samples per signal. Every line is reduced before it is drawn
+by an envelope decimation (:func:`mjbench.io.decimate.envelope_indices`): per column, half a
+pixel of its axes wide (``OVERSAMPLE``), the first, last, smallest and largest sample, so
+chattering bands and one-sample spikes look as before, plus every raw sample within 3 pixel
+columns' time (``KEEP_COLUMNS``) of the instants the panel marks (adaptation switch-on/off,
+fault window starts and ends, monitor events) and both ends of every NaN run (NaN still
+breaks a line). The layout is fixed (margins in inches, :func:`_grid` and :func:`_finish`)
+rather than matplotlib's constrained layout, which measured about half of the time and draws
+each figure twice. ``docs/performance.md`` ("Figures") has the measurements.
 """
 
 from __future__ import annotations
@@ -32,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjbench.io.decimate import envelope_indices
 from mjbench.sim.metrics import TimeSeries
 
 ARM_TITLES = {"adaptive_off": "adaptation off", "adaptive_on": "adaptation on"}
@@ -83,6 +94,47 @@ def _on_intervals(series: TimeSeries) -> tuple[list[tuple[float, float]], list[f
         if start > 0:
             switches.append(float(t[start]))
     return intervals, switches
+
+
+# Decimation columns per pixel column. With 1, a chattering band drawn from 4 samples a pixel
+# shows lighter antialiased streaks (1.6-2.6 % of a voltages figure's pixels differ visibly from
+# the full line's), with 2 0.1-0.8 %, with 4 0.03-0.3 %; a chattering line's drawing time grows
+# with its samples (32, 70, 122 ms per line for 1, 2, 4; 232 ms for all 50,000).
+OVERSAMPLE = 2
+KEEP_COLUMNS = 3.0 * OVERSAMPLE  # raw samples kept within 3 pixel columns' time of a marked instant
+_ON_FIGURE = None  # test hook: called as _ON_FIGURE(path, figure) just before a figure is saved
+
+
+def _columns(ax) -> int:
+    """The decimation columns of an axes: ``OVERSAMPLE`` times its width in pixels at the
+    figure's DPI (its position is fixed by :func:`_grid` before anything is drawn)."""
+    figure = ax.get_figure()
+    return OVERSAMPLE * max(1, math.ceil(ax.get_position().width * figure.get_figwidth() * figure.dpi))
+
+
+def _plot(ax, t, y, instants=(), **kw):
+    """``ax.plot(t, y, **kw)`` of the envelope decimation of (t, y) to the axes' pixel columns,
+    keeping the raw samples around ``instants`` (s); short series are drawn whole."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if t.size:
+        keep = envelope_indices(t, y, _columns(ax), keep_times=instants, keep_columns=KEEP_COLUMNS)
+        t, y = t[keep], y[keep]
+    return ax.plot(t, y, **kw)
+
+
+def _instants(series: TimeSeries, events, agent: str) -> list[float]:
+    """The instants marked on ``agent``'s panels: adaptation switch-on/off, the starts and
+    ends of the fault windows acting on it, and its (and the whole plant's) monitor events."""
+    end = float(series.time_s[-1]) if series.time_s.size else 0.0
+    intervals, switches = _on_intervals(series)
+    out = set(switches)
+    out.update(b for _, b in intervals if b < end)
+    for a, b, who, _ in fault_windows(events, end):
+        if who == agent:
+            out.update((a, b))
+    out.update(t for t, agents in _monitor_events(events) if agent in agents or not agents)
+    return sorted(out)
 
 
 def _shade(ax, series: TimeSeries) -> None:
@@ -188,19 +240,44 @@ def _column_titles(arms: dict) -> list[str]:
     return titles
 
 
+# The fixed layout, in inches (constrained layout measured about half of the figures' time).
+LEFT_IN = 0.95  # two-line y label and tick labels
+RIGHT_IN = 0.15
+WSPACE_IN = 0.18  # between columns (inner y tick labels are hidden: sharey by row)
+TOP_IN = 0.52  # suptitle and the column titles
+HSPACE_IN = 0.12  # between rows (inner x tick labels are hidden: sharex)
+XAXIS_IN = 0.45  # x tick labels and the x label of the bottom row
+LEGEND_ROW_IN = 0.21
+LEGEND_PAD_IN = 0.06
+
+
 def _grid(plt, rows: int, columns: int, title: str, row_height: float = 1.9):
-    figure, axes = plt.subplots(
-        rows,
-        columns,
-        figsize=(4.0 * columns + 1.6, row_height * rows + 1.4),
-        sharex=True,
-        sharey="row",
-        squeeze=False,
-        layout="constrained",
-        dpi=DPI,
-    )
-    figure.suptitle(title, fontsize=10)
+    width, height = 4.0 * columns + 1.6, row_height * rows + 1.4
+    figure, axes = plt.subplots(rows, columns, figsize=(width, height), sharex=True, sharey="row", squeeze=False, dpi=DPI)
+    panel = (width - LEFT_IN - RIGHT_IN - (columns - 1) * WSPACE_IN) / columns
+    figure.subplots_adjust(left=LEFT_IN / width, right=1.0 - RIGHT_IN / width, wspace=WSPACE_IN / panel)
+    figure.suptitle(title, fontsize=10, y=1.0 - 0.08 / height, va="top")
     return figure, axes
+
+
+def _place_vertically(figure, rows: int, legend_rows: int) -> None:
+    """Bottom margin for the x axis and ``legend_rows`` legend rows, top margin for the titles."""
+    height = figure.get_figheight()
+    bottom = XAXIS_IN + (legend_rows * LEGEND_ROW_IN + LEGEND_PAD_IN if legend_rows else 0.0)
+    panel = (height - TOP_IN - bottom - (rows - 1) * HSPACE_IN) / rows
+    figure.subplots_adjust(bottom=bottom / height, top=1.0 - TOP_IN / height, hspace=HSPACE_IN / panel)
+
+
+def _save(plt, figure, path: Path) -> Path:
+    """Write ``figure`` to ``path`` atomically (a temporary file, then a rename) and close it."""
+    if _ON_FIGURE is not None:
+        _ON_FIGURE(path, figure)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.stem}.tmp.png")
+    figure.savefig(temporary, dpi=DPI)
+    plt.close(figure)
+    temporary.replace(path)
+    return path
 
 
 def _finish(plt, figure, axes, arms: dict, handles: list, path: Path, events: dict | None = None) -> Path:
@@ -209,15 +286,15 @@ def _finish(plt, figure, axes, arms: dict, handles: list, path: Path, events: di
     for ax in axes[-1, :]:
         ax.set_xlabel("time t [s]")
     handles = handles + _shading_handles(arms) + _event_handles(events or {})
+    legend_rows = 0
     if handles:
         per_row = 3 if len(arms) == 1 else 4 * len(arms) - 2
-        figure.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), per_row), frameon=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.stem}.tmp.png")
-    figure.savefig(temporary, dpi=DPI)
-    plt.close(figure)
-    temporary.replace(path)
-    return path
+        ncol = min(len(handles), per_row)
+        legend_rows = math.ceil(len(handles) / ncol)
+        figure.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, LEGEND_PAD_IN / figure.get_figheight()),
+                      ncol=ncol, frameon=False, borderaxespad=0.0, borderpad=0.0)
+    _place_vertically(figure, axes.shape[0], legend_rows)
+    return _save(plt, figure, path)
 
 
 def _line(color, label, **kw):
@@ -237,8 +314,10 @@ def tracking_figure(plt, arms: dict, path: Path, title: str, events: dict | None
             ax = axes[row, column]
             _shade(ax, series)
             _mark(ax, series, events.get(arm), name)
-            ax.plot(series.time_s, CM * series.leader_output_m, color="black", ls="--", lw=1.0)
-            ax.plot(series.time_s, CM * series.output_m[:, row], color=AGENT_COLORS[row % len(AGENT_COLORS)], lw=0.9)
+            instants = _instants(series, events.get(arm), name)
+            _plot(ax, series.time_s, CM * series.leader_output_m, instants, color="black", ls="--", lw=1.0)
+            _plot(ax, series.time_s, CM * series.output_m[:, row], instants,
+                  color=AGENT_COLORS[row % len(AGENT_COLORS)], lw=0.9)
             if column == 0:
                 ax.set_ylabel(f"{name}\n$y$ [cm]")
     handles = [_line("black", r"leader $y_0$", ls="--")] + [
@@ -259,9 +338,11 @@ def reference_figure(plt, arms: dict, agent: str, path: Path, title: str, number
         for ax in (top, bottom):
             _shade(ax, series)
             _mark(ax, series, events.get(arm), agent)
-        top.plot(series.time_s, CM * series.reference_output_m[:, k], color="#ff7f0e", ls="--", lw=1.0)
-        top.plot(series.time_s, CM * series.output_m[:, k], color=color, lw=0.9)
-        bottom.plot(series.time_s, CM * (series.output_m[:, k] - series.reference_output_m[:, k]), color=color, lw=0.8)
+        instants = _instants(series, events.get(arm), agent)
+        _plot(top, series.time_s, CM * series.reference_output_m[:, k], instants, color="#ff7f0e", ls="--", lw=1.0)
+        _plot(top, series.time_s, CM * series.output_m[:, k], instants, color=color, lw=0.9)
+        _plot(bottom, series.time_s, CM * (series.output_m[:, k] - series.reference_output_m[:, k]), instants,
+              color=color, lw=0.8)
         bottom.axhline(0.0, color="black", lw=0.6)
     axes[0, 0].set_ylabel(r"$y$, $y_r$ [cm]")
     axes[1, 0].set_ylabel(r"$\tilde y = y - y_r$ [cm]")
@@ -283,7 +364,8 @@ def angles_figure(plt, arms: dict, path: Path, title: str, events: dict | None =
             _shade(ax, series)
             _mark(ax, series, events.get(arm), first.agents[k])
             ax.axhline(0.0, color="black", lw=0.6)
-            ax.plot(series.time_s, DEG * series.angle_rad[:, k], color=AGENT_COLORS[k % len(AGENT_COLORS)], lw=0.8)
+            _plot(ax, series.time_s, DEG * series.angle_rad[:, k], _instants(series, events.get(arm), first.agents[k]),
+                  color=AGENT_COLORS[k % len(AGENT_COLORS)], lw=0.8)
             if column == 0:
                 ax.set_ylabel(f"{first.agents[k]}\n$\\theta$ [deg]")
     handles = [_line(AGENT_COLORS[k % len(AGENT_COLORS)], f"{first.agents[k]} angle $\\theta$") for k in rows]
@@ -304,7 +386,8 @@ def voltages_figure(plt, arms: dict, path: Path, title: str, limit_v: float | No
             if limit_v:
                 for sign in (-1, 1):
                     ax.axhline(sign * limit_v, color="black", ls=":", lw=0.8)
-            ax.plot(series.time_s, series.voltage_v[:, row], color=AGENT_COLORS[row % len(AGENT_COLORS)], lw=0.6)
+            _plot(ax, series.time_s, series.voltage_v[:, row], _instants(series, events.get(arm), name),
+                  color=AGENT_COLORS[row % len(AGENT_COLORS)], lw=0.6)
             if column == 0:
                 ax.set_ylabel(f"{name}\n$u$ [V]")
     handles = [_line(AGENT_COLORS[k % len(AGENT_COLORS)], f"{name} voltage $u$") for k, name in enumerate(names)]
@@ -327,7 +410,8 @@ def weight_norms_figure(plt, arms: dict, path: Path, title: str, w_max: dict, ev
             bound = w_max.get(name)
             if bound is not None and math.isfinite(bound):
                 ax.axhline(bound, color="#d62728", ls="--", lw=1.0)
-            ax.plot(series.time_s, series.weight_norm[:, row], color=AGENT_COLORS[row % len(AGENT_COLORS)], lw=0.9)
+            _plot(ax, series.time_s, series.weight_norm[:, row], _instants(series, events.get(arm), name),
+                  color=AGENT_COLORS[row % len(AGENT_COLORS)], lw=0.9)
             ax.set_ylim(bottom=-0.05 * max(bound or 1.0, 1e-3), top=1.15 * max(bound or 0.0, float(np.nanmax(series.weight_norm[:, row], initial=0.0)), 1e-3))
             if column == 0:
                 ax.set_ylabel(f"{name}\n" + r"$\|\hat W\|$")
@@ -389,7 +473,6 @@ def law_fields_figure(plt, arms: dict, path: Path, title: str, events: dict | No
     figure, axes = _grid(plt, len(rows), len(arms), f"{title}: the law's logged fields")
     events = events or {}
     for column, (arm, series) in enumerate(arms.items()):
-        step = max(1, series.time_s.size // 4000)
         for row, key in enumerate(rows):
             ax = axes[row, column]
             agent, name = key.split("/", 1)
@@ -398,7 +481,8 @@ def law_fields_figure(plt, arms: dict, path: Path, title: str, events: dict | No
             values = series.fields.get(key)
             if values is not None:
                 k = series.agents.index(agent) if agent in series.agents else 0
-                ax.plot(series.time_s[::step], values[::step], color=AGENT_COLORS[k % len(AGENT_COLORS)], lw=0.9)
+                _plot(ax, series.time_s, values, _instants(series, events.get(arm), agent),
+                      color=AGENT_COLORS[k % len(AGENT_COLORS)], lw=0.9)
             if column == 0:
                 unit = series.field_units.get(key, "")
                 ax.set_ylabel(f"{agent}\n{name}" + (f" [{unit}]" if unit else ""), fontsize=8)
@@ -421,9 +505,14 @@ def write_rms_bars(metrics_by_arm: dict, path, *, title: str) -> Path:
     if len(set(colors.values())) < len(arms):
         colors = {arm: AGENT_COLORS[k % len(AGENT_COLORS)] for k, arm in enumerate(arms)}
     t0, t1 = metrics_by_arm[arms[0]]["window_s"]
-    figure, axes = plt.subplots(1, len(RMS_PANELS), figsize=(10.0, 3.5), layout="constrained", dpi=DPI)
+    width, height = 10.0, 3.5
+    figure, axes = plt.subplots(1, len(RMS_PANELS), figsize=(width, height), dpi=DPI)
+    left, right, gap = 0.55, 0.1, 0.75  # inches: y label and tick labels left of each panel
+    panel = (width - left - right - (len(RMS_PANELS) - 1) * gap) / len(RMS_PANELS)
+    figure.subplots_adjust(left=left / width, right=1.0 - right / width, wspace=gap / panel,
+                           bottom=(0.3 + LEGEND_ROW_IN + LEGEND_PAD_IN) / height, top=1.0 - 0.45 / height)
     what = "adaptation off vs on" if arms == ["adaptive_off", "adaptive_on"] else " vs ".join(arms)
-    figure.suptitle(f"{title}: RMS over t = {t0:g} .. {t1:g} s, {what}", fontsize=10)
+    figure.suptitle(f"{title}: RMS over t = {t0:g} .. {t1:g} s, {what}", fontsize=10, y=1.0 - 0.08 / height, va="top")
     width = 0.8 / len(arms)
     x = np.arange(len(names))
     for ax, (key, label, scale) in zip(axes, RMS_PANELS):
@@ -440,14 +529,9 @@ def write_rms_bars(metrics_by_arm: dict, path, *, title: str) -> Path:
         ax.grid(axis="x", visible=False)
         ax.margins(y=0.15)
     handles, labels = axes[0].get_legend_handles_labels()
-    figure.legend(handles, labels, loc="outside lower center", ncol=len(arms), frameon=False)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.stem}.tmp.png")
-    figure.savefig(temporary, dpi=DPI)
-    plt.close(figure)
-    temporary.replace(path)
-    return path
+    figure.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, LEGEND_PAD_IN / height), ncol=len(arms),
+                  frameon=False, borderaxespad=0.0, borderpad=0.0)
+    return _save(plt, figure, Path(path))
 
 
 __all__ = ["write_figures", "write_rms_bars", "ARM_TITLES"]
