@@ -212,10 +212,10 @@ def command_compare(args: argparse.Namespace) -> int:
     arms = comparison_arms(scenario, args.arms)  # bad arms are refused before anything is written
     what = "adaptation off and on" if args.arms is None else ", ".join(arms)
     print(f"running {scenario.name!r}: {scenario.duration:g} s, {what} ({args.jobs} processes) ...", flush=True)
-    results = compare_logged(scenario, out, jobs=args.jobs, progress=None, arms=args.arms, write_arms=True)
     from mjbench.sim.report import format_metrics_table, write_comparison
 
-    write_comparison(out, results, arms_written=True)
+    results = compare_logged(scenario, out, jobs=args.jobs, progress=None, arms=args.arms, write_arms=True,
+                             while_writing=lambda done: write_comparison(out, done, arms_written=True))
     print(format_metrics_table({arm: r.metrics for arm, r in results.items()}))
     print(f"wrote {out}/comparison.json, {out}/figures/ (with rms_bars.png) and one folder per arm (run.mcap, figures/)")
     return 0

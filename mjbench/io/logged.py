@@ -41,12 +41,9 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent passes Ctrl-C on as SIGTERM
 
 
-def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None = None, line: int = 0,
-             write: bool = False):
+def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None = None, line: int = 0):
     """("completed", RunResult) or ("interrupted", RunStatus): RunInterrupted itself does not
-    survive pickling (its constructor takes a RunStatus, pickle passes the message).
-    ``write``: also write the arm's run folder (metrics, time series, figures) here, in the
-    worker, so that the arms' folders are written in parallel."""
+    survive pickling (its constructor takes a RunStatus, pickle passes the message)."""
     from mjbench.sim.runner import RunInterrupted
 
     global _running
@@ -57,18 +54,23 @@ def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None 
         return "interrupted", error.status
     finally:
         _running = False
-    if write:
-        from mjbench.sim.report import write_run
-
-        write_run(Path(log_path).parent, result)
     return "completed", result
 
 
+def _write_arm(folder: str, result) -> None:
+    """An arm's run folder (metrics, time series, figures), written in a worker process."""
+    from mjbench.sim.report import write_run
+
+    write_run(Path(folder), result)
+
+
 def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = None, arms=None,
-                   write_arms: bool = False) -> dict:
+                   write_arms: bool = False, while_writing=None) -> dict:
     """The arms of :func:`mjbench.sim.runner.compare` (default: adaptation off and on), each
-    logging to OUT/ARM/run.mcap. ``write_arms``: each arm's process also writes its run folder
-    OUT/ARM (:func:`mjbench.sim.report.write_run`) as soon as it ends."""
+    logging to OUT/ARM/run.mcap. ``write_arms``: also write each arm's run folder OUT/ARM
+    (:func:`mjbench.sim.report.write_run`), in the worker processes, while this process calls
+    ``while_writing(results)`` (e.g. the side-by-side figures): the figures of the arms and of
+    the comparison are drawn at the same time."""
     from concurrent.futures import ProcessPoolExecutor
 
     from mjbench.sim.runner import RunInterrupted, RunStatus, check_design, comparison_arms
@@ -83,9 +85,9 @@ def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = 
         for name, arm in arms.items():
             results[name] = run_logged(arm, logs[name], progress=progress)
             if write_arms:
-                from mjbench.sim.report import write_run
-
-                write_run(out / name, results[name])
+                _write_arm(str(out / name), results[name])
+        if while_writing is not None:
+            while_writing(results)
         return results
     results, stopped = {}, {}
     show = sys.stderr.isatty() if progress is None else progress  # one bar per arm, each on its own line
@@ -98,7 +100,7 @@ def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = 
             stopped[name] = value
 
     with ProcessPoolExecutor(max_workers=min(jobs, len(arms)), initializer=_worker_init) as pool:
-        futures = {name: pool.submit(_run_arm, arm, str(logs[name]), show, name, line % jobs, write_arms)
+        futures = {name: pool.submit(_run_arm, arm, str(logs[name]), show, name, line % jobs)
                    for line, (name, arm) in enumerate(arms.items())}
         try:
             for name, future in futures.items():
@@ -118,6 +120,12 @@ def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = 
                     stopped[name] = RunStatus("interrupted", float("nan"), f"{type(error).__name__}: {error}")
             if not stopped:
                 raise
+        if not stopped and (write_arms or while_writing is not None):
+            writes = [pool.submit(_write_arm, str(out / name), result) for name, result in results.items()] if write_arms else []
+            if while_writing is not None:
+                while_writing(results)
+            for future in writes:
+                future.result()
     if stopped:
         where = "; ".join(f"{name} at t = {status.time_s:.3f} s (log {logs[name]})" for name, status in stopped.items())
         first = min(stopped.values(), key=lambda s: s.time_s if s.time_s == s.time_s else float("inf"))
