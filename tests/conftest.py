@@ -22,3 +22,18 @@ def no_control_callback_left_behind():
     leftover = mujoco.get_mjcb_control()
     mujoco.set_mjcb_control(None)
     assert leftover is None, "this test left an mjcb_control callback installed"
+
+
+@pytest.fixture(autouse=True)
+def sigint_handler_left_as_found(request):
+    """A test that leaves another SIGINT handler behind makes later Ctrl-C tests lie: say which."""
+    import signal
+    import warnings
+
+    before = signal.getsignal(signal.SIGINT)
+    yield
+    after = signal.getsignal(signal.SIGINT)
+    if after is not before:
+        warnings.warn(f"{request.node.nodeid} left SIGINT handled by {after!r} (was {before!r}); restored")
+        if before is not None:
+            signal.signal(signal.SIGINT, before)

@@ -6,6 +6,8 @@ cable, the leader moving, the adaptation switched on mid-run (W_hat sub-steps an
 projection). On this machine kind it is in fact bit for bit (docs/performance.md).
 """
 
+import signal
+
 import mujoco
 import numpy as np
 import pytest
@@ -204,11 +206,18 @@ def test_ctrl_c_inside_on_tick_is_raised_once_mj_step_returns():
 
     dispatcher.on_tick = hook
     steps = 0
-    with control_callback(dispatcher):
-        with pytest.raises(KeyboardInterrupt):
-            for _ in range(50):
-                mujoco.mj_step(plant.model, data)
-                steps += 1
+    # the kernel raises it with PyErr_SetInterrupt, which goes through Python's SIGINT handler
+    previous = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with control_callback(dispatcher):
+            with pytest.raises(KeyboardInterrupt):
+                for _ in range(50):
+                    mujoco.mj_step(plant.model, data)
+                    steps += 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     # the mj_step of tick 7 completes (t = 8 ms), then Python raises as the call returns
     assert steps == 7 and data.time == pytest.approx(0.008)
 

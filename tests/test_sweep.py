@@ -176,15 +176,16 @@ def test_failing_runs_are_recorded_and_the_sweep_goes_on(tmp_path, capsys):
 @pytest.mark.parametrize("path_taken", ["processes", "batch"])
 def test_interrupt_and_resume_lose_and_redo_nothing(tmp_path, capsys, path_taken):
     """Ctrl-C once the first run is recorded. Worker processes: each run is recorded as it
-    finishes. Batched (16 runs of 12 s, 8 to a batch with 2 jobs): a whole batch is recorded
+    finishes. Batched (24 runs of 12 s, 8 to a batch with 2 jobs): a whole batch is recorded
     at once, the Ctrl-C waiting until it is."""
+    # runs long enough that the sweep cannot end between the first record and the Ctrl-C (they
+    # got fast), and in the batched case a third batch that starts only after the first two
     if path_taken == "processes":
         values, extra, runs = "[0.0, 0.5, 1.0, 2.0]", ["--no-batch"], 8
     else:
-        values, extra, runs = "[0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0]", [], 16
+        values, extra, runs = "[" + ", ".join(str(0.25 * k) for k in range(12)) + "]", [], 24
     path = _sweep(tmp_path, "eight", f"axes:\n  - {{key: uncertainty.cable.stiffness_n_per_m, values: {values}}}\n")
-    if path_taken == "batch":
-        path.write_text(path.read_text().replace('"duration=3"', '"duration=12"'))
+    path.write_text(path.read_text().replace('"duration=3"', '"duration=12"' if path_taken == "batch" else '"duration=10"'))
     out = tmp_path / "out"
     process = subprocess.Popen([sys.executable, "-m", "mjbench.sweep", str(path), "--out", str(out), "--jobs", "2", *extra],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -198,8 +199,8 @@ def test_interrupt_and_resume_lose_and_redo_nothing(tmp_path, capsys, path_taken
     assert "Traceback" not in stderr and "run the same command again to resume" in stderr
     before = log.read_text().splitlines()
     assert 1 <= len(before) < runs and all(json.loads(line)["status"] == "ok" for line in before)
-    if path_taken == "batch":
-        assert len(before) == 8 and {json.loads(line)["batched"] for line in before} == {8}
+    if path_taken == "batch":  # whole batches of 8: the first one, or the first two (they run side by side)
+        assert len(before) in (8, 16) and {json.loads(line)["batched"] for line in before} == {8}
     assert (out / "runs.csv").read_text().count("\n") == len(before) + 1  # the tables cover what is recorded
 
     # resume: only the runs not recorded run, and the recorded lines stay as they were
