@@ -24,7 +24,6 @@ other tenants of a shared machine than wall time); the command's are wall time.
 from __future__ import annotations
 
 import os
-import statistics
 import subprocess
 import sys
 import tempfile

@@ -281,10 +281,6 @@ def _dumps(message: dict) -> bytes:
     return text.encode()
 
 
-def _floats(values) -> list:
-    return [float(v) for v in np.asarray(values, dtype=float).reshape(-1)]
-
-
 def _color(rgba) -> dict:
     r, g, b, a = (float(v) for v in rgba)
     return {"r": r, "g": g, "b": b, "a": a}
