@@ -206,7 +206,8 @@ def test_ctrl_c_inside_on_tick_is_raised_once_mj_step_returns():
 
     dispatcher.on_tick = hook
     steps = 0
-    # the kernel raises it with PyErr_SetInterrupt, which goes through Python's SIGINT handler
+    # the kernel raises it with PyErr_SetInterrupt, which goes through Python's SIGINT handler;
+    # Python installs none when it starts with SIGINT ignored (a shell's background job)
     previous = signal.getsignal(signal.SIGINT)
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:

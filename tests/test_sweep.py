@@ -187,8 +187,11 @@ def test_interrupt_and_resume_lose_and_redo_nothing(tmp_path, capsys, path_taken
     path = _sweep(tmp_path, "eight", f"axes:\n  - {{key: uncertainty.cable.stiffness_n_per_m, values: {values}}}\n")
     path.write_text(path.read_text().replace('"duration=3"', '"duration=12"' if path_taken == "batch" else '"duration=10"'))
     out = tmp_path / "out"
+    def default_sigint():  # a shell's background job inherits SIGINT ignored; Ctrl-C in a terminal is not
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
     process = subprocess.Popen([sys.executable, "-m", "mjbench.sweep", str(path), "--out", str(out), "--jobs", "2", *extra],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
     log = out / "runs.jsonl"
     deadline = time.monotonic() + 60
     while not (log.exists() and log.stat().st_size > 0) and time.monotonic() < deadline and process.poll() is None:
