@@ -79,7 +79,8 @@ def test_run_writes_a_complete_log_with_every_signal(short_run):
             assert encodings[topic] == ("cdr", "ros2msg")
         for topic in (TOPIC_EVENTS, "/log", TOPIC_SCENE):
             assert encodings[topic] == ("json", "jsonschema")
-            json.loads(summary.schemas[topics[topic].schema_id].data)  # a valid JSON schema document
+            schema = summary.schemas[topics[topic].schema_id]
+            assert json.loads(schema.data)["title"] == schema.name  # a JSON schema document, titled as registered
         assert summary.schemas[topics[TOPIC_SCENE].schema_id].name == "foxglove.SceneUpdate"
         assert summary.schemas[topics["/log"].schema_id].name == "foxglove.Log"
         counts = {ch.topic: summary.statistics.channel_message_counts[ch.id] for ch in summary.channels.values()}

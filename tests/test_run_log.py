@@ -35,7 +35,7 @@ from mcap_ros2._dynamic import generate_dynamic
 from mjbench.control.from_scenario import communication_graph
 from mjbench.io.cdr import Field, MessageLayout, msg_field_name
 from mjbench.io.forces import AppliedForces
-from mjbench.io.mcap_log import _dumps, _SceneBuilder
+from mjbench.io.mcap_log import _dumps, _SceneBuilder, to_ns, to_ns_many
 from mjbench.io.mcap_writer import BlockWriter, FixedRows
 from mjbench.io.replay import read_log
 from mjbench.laws.build import make_laws
@@ -92,7 +92,8 @@ def test_the_kernels_full_rows_are_what_the_python_recorder_records(law):
         assert ours.keys() == theirs.keys()
         for key in ours:
             np.testing.assert_array_equal(np.asarray(ours[key]).reshape(theirs[key].shape), theirs[key], err_msg=key)
-    assert a.adaptation_on.any() and not a.adaptation_on.all() if law == "thesis" else True
+    if law == "thesis":  # the switch at 1 s is in the rows
+        assert a.adaptation_on.any() and not a.adaptation_on.all()
     np.testing.assert_array_equal(a.qpos, b.qpos)
     np.testing.assert_array_equal(a.ctrl[:, 0], a.voltage_v[:, 0])  # agent1's actuator is ctrl[0]
     # the series with the laws' fields is the Recorder's
@@ -139,7 +140,7 @@ def test_the_scene_template_gives_the_dictionary_paths_bytes():
         for g in range(plant.model.ngeom):
             mujoco.mju_mat2Quat(xquat[r, g], d.geom_xmat[g])
     times, y0 = np.array([0.0, 0.05, 0.1, 7.3]), np.array([0.0, 0.1, 0.1, 0.2])
-    stamps, floats = scene.values_matrix(times, xpos, xquat, y0)
+    stamps, floats = scene.values_matrix(to_ns_many(times), xpos, xquat, y0)
     for r, message in enumerate(scene.encode_matrix(stamps, floats)):
         assert message == _dumps(scene.message(times[r], datas[r], y0[r]))
     assert scene.encode_matrix(stamps[:1], floats[:1])[0] == _dumps(scene.message(times[0], datas[0], y0[0]))
@@ -177,6 +178,11 @@ def test_fixed_cdr_layouts_decode_with_mcap_ros2(kinds, rows, seed):
                 assert list(got) == list(values[f.name][r]) == list(ours[f.name][r])
             else:
                 assert got == values[f.name][r] == ours[f.name][r]
+
+
+def test_log_times_of_many_rows_are_those_of_one_at_a_time():
+    times = np.array([0.0, 0.001, 0.30000000000000004, 1.25, 499.99, 2.5e-10, 1.5e-9, -1e-12])
+    assert to_ns_many(times).tolist() == [max(0, to_ns(t)) for t in times]
 
 
 def test_msg_field_names_are_ros2_names():

@@ -57,7 +57,7 @@ import numpy as np
 
 from mjbench import __version__
 from mjbench.io.cdr import Field, MessageLayout, msg_field_name
-from mjbench.io.mcap_writer import BlockWriter
+from mjbench.io.mcap_writer import BlockWriter, FixedRows
 
 SCHEMA_VERSION = "2"  # 1: JSON messages on every channel (mjbench before issue 11)
 PENDULUM_LIMIT_DEG = 20.0  # Quanser's own safety limit for the IP02 pendulums (REFERENCE.md Sec. 1)
@@ -84,6 +84,12 @@ def agent_topic(name: str) -> str:
 def to_ns(t: float) -> int:
     """Simulation time (s) as MCAP log time (ns)."""
     return int(round(float(t) * 1e9))
+
+
+def to_ns_many(times) -> np.ndarray:
+    """:func:`to_ns` of many times (s) at once, clipped at 0: (T,) int64 ns (numpy rounds half to
+    even as Python's round does)."""
+    return np.maximum(0, np.rint(np.asarray(times, dtype=float) * 1e9)).astype(np.int64)
 
 
 def stamp(t: float) -> dict:
@@ -343,11 +349,12 @@ class _SceneBuilder:
             out += [float(position[0]), float(position[1]), float(position[2] + 0.08)]
         return out
 
-    def values_matrix(self, time_s, xpos, xquat, y0) -> tuple[list, np.ndarray]:
-        """:meth:`values` for R scenes at once: ``time_s`` (R,), ``xpos`` (R, ngeom, 3), ``xquat``
-        (R, ngeom, 4, w x y z), ``y0`` (R,) -> (the stamps [[sec, nsec]] and the (R, n) floats
-        after them, in :meth:`values`' order; the same numbers, tested)."""
-        ns = np.maximum(0, np.rint(np.asarray(time_s, dtype=float) * 1e9)).astype(np.int64)
+    def values_matrix(self, ns, xpos, xquat, y0) -> tuple[list, np.ndarray]:
+        """:meth:`values` for R scenes at once: ``ns`` (R,) their log times (:func:`to_ns_many`),
+        ``xpos`` (R, ngeom, 3), ``xquat`` (R, ngeom, 4, w x y z), ``y0`` (R,) -> (the stamps
+        [[sec, nsec]] and the (R, n) floats after them, in :meth:`values`' order; the same
+        numbers, tested)."""
+        ns = np.asarray(ns, dtype=np.int64)
         stamps = np.stack([ns // 1_000_000_000, ns % 1_000_000_000], axis=1).tolist()
         geoms = np.array([g for g, _, _, _ in self.geoms], dtype=int)
         quat = xquat[:, geoms][:, :, [1, 2, 3, 0]]  # x y z w
@@ -359,7 +366,7 @@ class _SceneBuilder:
         return stamps, np.concatenate(columns, axis=1)
 
     def encode_matrix(self, stamps: list, floats: np.ndarray) -> list[bytes]:
-        """:meth:`encode_many` for :meth:`values_matrix`'s output. Numbers equal in every scene
+        """The messages of :meth:`values_matrix`'s output (as :meth:`encode_many` gives them). Numbers equal in every scene
         of the call (the static geoms, the carts' heights and orientations) are turned into text
         once and written into the template; only the others are formatted per scene."""
         R = len(stamps)
@@ -450,10 +457,6 @@ class _SceneBuilder:
 
     def message(self, t: float, data, y0: float) -> dict:
         return self.build(self.values(t, data, y0))
-
-    def encoded(self, t: float, data, y0: float) -> bytes:
-        """``_dumps(message(t, data, y0))`` (tested equal), from a JSON template: see :meth:`encode_many`."""
-        return self.encode_many([self.values(t, data, y0)])[0]
 
     def encode_many(self, rows: list) -> list[bytes]:
         """The messages of many :meth:`values` lists: the numbers of all of them are turned into
@@ -762,8 +765,8 @@ class McapSink:
         if not T:
             return
         time_s = block.time_s
-        ns = np.maximum(0, np.rint(time_s * 1e9)).astype(np.int64)
-        friction, cable, contacts, scenes = self._replay_rows(block)
+        ns = to_ns_many(time_s)
+        friction, cable, contacts, scenes = self._replay_rows(block, ns)
         y0 = block.leader_output_m
         payloads, channels = [], []
         for k, name in enumerate(self.names):
@@ -777,10 +780,7 @@ class McapSink:
             law_values = block.fields[k] if block.fields else {}
             for f in self._law_fields:
                 value = law_values.get(f.name)
-                if value is not None:
-                    values[self._field_keys[f.name]] = value
-                else:
-                    values[self._field_keys[f.name]] = np.nan
+                values[self._field_keys[f.name]] = np.nan if value is None else value
             payloads.append(self._agent_layouts[k].encode(T, values))
             channels.append(self._channels[agent_topic(name)])
         payloads.append(self._leader_layout.encode(T, {"timestamp": ns, "time_s": time_s, "y0_m": y0, "c_m": block.command_m}))
@@ -806,13 +806,11 @@ class McapSink:
                     extras.append((r, channel, log_time, data))
             if scenes[r] is not None:
                 extras.append((r, self._channels[TOPIC_SCENE], int(ns[r]), scenes[r]))
-        from mjbench.io.mcap_writer import FixedRows
-
         self._writer.write_chunk(FixedRows(channels, payloads, ns), extras)
         self.records += T
         self.last_time_s = float(time_s[-1])
 
-    def _replay_rows(self, block):
+    def _replay_rows(self, block, ns):
         """Per row: the friction and cable forces (T, N), the contacts {(kind, agent): detail} and
         the scene message (or None), from the rest of that step's mj_forward (:mod:`mjbench.io.forces`)."""
         T = len(block)
@@ -837,7 +835,7 @@ class McapSink:
             contacts.append(found)
         scenes = [None] * T
         if scene_rows:
-            stamps, floats = self._scene.values_matrix(block.time_s[scene_rows], replayed.xpos[scene_rows],
+            stamps, floats = self._scene.values_matrix(ns[scene_rows], replayed.xpos[scene_rows],
                                                        replayed.xquat[scene_rows], block.leader_output_m[scene_rows])
             for r, message in zip(scene_rows, self._scene.encode_matrix(stamps, floats)):
                 scenes[r] = message
@@ -858,7 +856,7 @@ class McapSink:
                     now[("pendulum_limit", self.names[k])] = (
                         f"|theta| = {math.degrees(abs(float(angles[k]))):.1f} deg > {math.degrees(self.pendulum_limit_rad):g} deg"
                     )
-        now.update({key: detail for key, detail in contacts.items() if key not in now})
+        now.update(contacts)  # other kinds than the pendulum's: no key in common
         for key, detail in now.items():
             if key not in self._active:
                 self._active[key] = t

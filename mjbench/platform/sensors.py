@@ -176,14 +176,14 @@ class CartSensors:
         # [positions..., velocities...] (its positions, then its velocities)
         channels = len(position_qpos)
         self._resolution_floats = [float(r) for r in resolutions]
-        self._pick_positions = _picker([int(i) for i in position_qpos])
-        self._pick_velocities = _picker([int(i) for i in velocity_dofs])
+        self._pick_positions = picker([int(i) for i in position_qpos])
+        self._pick_velocities = picker([int(i) for i in velocity_dofs])
         order = [[*range(s.start, s.stop), *range(channels + s.start, channels + s.stop)] for s in slices]
-        self._pick_readings = _picker([i for part in order for i in part])
+        self._pick_readings = picker([i for part in order for i in part])
         self._pack_readings = struct.Struct(f"{2 * channels}d").pack
         bounds = np.cumsum([0] + [len(part) for part in order]).tolist()
         self._reading_slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
-        self._split_readings = _picker(self._reading_slices)  # readings -> tuple of each cart's view
+        self._split_readings = picker(self._reading_slices)  # readings -> tuple of each cart's view
         self._views = (None, None, None)  # (data, qpos, qvel) memoryviews, made once per MjData (see _state_views)
 
     def reset(self, data) -> None:
@@ -256,8 +256,9 @@ class CartSensors:
         return self._split_readings(readings)
 
 
-def _picker(keys: list):
-    """``values -> tuple(values[k] for k in keys)``: operator.itemgetter (one C call), also for 0 or 1 key."""
+def picker(keys):
+    """``values -> tuple(values[k] for k in keys)``: operator.itemgetter (one C call), also for 0 or 1 key
+    (the sensors' and the dispatcher's gathers of readings and messages)."""
     if len(keys) >= 2:
         return operator.itemgetter(*keys)
     if len(keys) == 1:

@@ -24,7 +24,6 @@ closes its sinks (the log stays readable) and the CLI exits with code 2.
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass
 from functools import partial
 
@@ -34,7 +33,7 @@ from mjbench.control.agent_law import DistributedAdaptiveAgent
 from mjbench.control.graph import CommunicationGraph
 from mjbench.laws.api import Command, Inputs, LawError, check_command, law_label
 from mjbench.platform.builder import Plant
-from mjbench.platform.sensors import CartSensors
+from mjbench.platform.sensors import CartSensors, picker
 from mjbench.scenario.schema import Scenario
 from mjbench.sim.leader import Leader
 
@@ -125,7 +124,7 @@ class NetworkDispatcher:
         # in-neighbours' messages, hears the leader, global view); the laws that report an
         # adaptation switch; MuJoCo's ctrl array (per MjData: making the view costs a few us)
         self._plan = tuple(
-            (k, law, law_label(law), name, _picker(self.in_neighbours[k]), bool(self.leader_gains[k]), self.global_view[k])
+            (k, law, law_label(law), name, picker(self.in_neighbours[k]), bool(self.leader_gains[k]), self.global_view[k])
             for k, (law, name) in enumerate(zip(self.laws, self.names))
         )
         self._any_global = any(self.global_view)
@@ -277,16 +276,6 @@ class NetworkDispatcher:
 
 # _new_tuple(Inputs, fields) is Inputs(*fields) without the named tuple's Python-level __new__
 _new_tuple = tuple.__new__
-
-
-def _picker(indices: tuple[int, ...]):
-    """``values -> tuple(values[j] for j in indices)``, as one C call (operator.itemgetter) when it can."""
-    if len(indices) >= 2:
-        return operator.itemgetter(*indices)
-    if len(indices) == 1:
-        only = indices[0]
-        return lambda values: (values[only],)
-    return lambda values: ()
 
 
 def _as_law(agent, graph: CommunicationGraph, name: str, period_s: float, adaptation: AdaptationSchedule):

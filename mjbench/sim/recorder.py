@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from mjbench.platform.builder import Plant
@@ -88,8 +89,6 @@ class RecordBlock:
 
 def physics_state_spec() -> int:
     """The ``mj_getState`` spec of :attr:`RecordBlock.physics_state`."""
-    import mujoco
-
     s = mujoco.mjtState
     return int(s.mjSTATE_TIME | s.mjSTATE_QPOS | s.mjSTATE_QVEL | s.mjSTATE_ACT | s.mjSTATE_WARMSTART | s.mjSTATE_CTRL)
 
@@ -131,6 +130,8 @@ class Recorder:
         self.law = "thesis"
         self._capacity = 0
         self._arrays: dict[str, np.ndarray] = {}
+        self._model = plant.model
+        self._spec = physics_state_spec()
         self._shapes = self._signal_shapes(plant.model, len(names))
         self._grow(max(1, n_ticks // every + 1))
 
@@ -138,10 +139,6 @@ class Recorder:
         shapes = {"time_s": (), "leader_output_m": (), "command_m": (), "adaptation_on": (), "output_m": (n,),
                   "reference_output_m": (n,), "angle_rad": (n,), "voltage_v": (n,), "weight_norm": (n,)}
         if self.full:
-            import mujoco
-
-            self._model = model
-            self._spec = physics_state_spec()
             shapes.update({"commanded_voltage_v": (n,), "physics_state": (mujoco.mj_stateSize(model, self._spec),)})
         return shapes
 
@@ -229,7 +226,7 @@ class Recorder:
             a["commanded_voltage_v"][k] = latest.voltages_v if commanded is None else commanded
             for column, measured in enumerate(latest.measurements or ()):
                 self._measurements[column][k] = np.asarray(measured, dtype=float).reshape(-1)
-            mujoco_get_state(self._model, data, a["physics_state"][k], self._spec)
+            mujoco.mj_getState(self._model, data, a["physics_state"][k], self._spec)
         self.count += 1
 
     def block(self, start: int, stop: int) -> RecordBlock:
@@ -265,12 +262,6 @@ class Recorder:
             field_units=dict(self.field_units),
             law=self.law,
         )
-
-
-def mujoco_get_state(model, data, out: np.ndarray, spec: int) -> None:
-    import mujoco
-
-    mujoco.mj_getState(model, data, out, spec)
 
 
 def _n_states(law) -> int:

@@ -184,20 +184,20 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     # sinks with ``advance`` (the run log) encode its rows a block at a time between chunks of steps
     blocks = [sink for sink in sinks if hasattr(sink, "advance")]
     per_record = [sink for sink in sinks if not hasattr(sink, "advance")]
-    store = None
-    if hasattr(dispatcher, "attach_log"):
+    compiled = hasattr(dispatcher, "attach_log")
+    if compiled:
         dispatcher.attach_log(n_ticks // record_every + 1, record_every, full=bool(blocks))
         store = dispatcher.records() if blocks else None
-        recorded = store.series if store is not None else dispatcher.log_series
+        recorded = store.series if blocks else dispatcher.log_series
     else:
         store = Recorder(plant, dispatcher.names, n_ticks, record_every, data, full=bool(blocks))
         recorded = store.series
-    if per_record or not hasattr(dispatcher, "attach_log"):
-        python_store = store if not hasattr(dispatcher, "attach_log") else None
+    if per_record or not compiled:
+        recorder = None if compiled else store
 
         def on_tick(d) -> None:
-            if python_store is not None:
-                python_store(d)
+            if recorder is not None:
+                recorder(d)
             if per_record and d.last_tick % record_every == 0:
                 for sink in per_record:
                     sink.record(d, data)
@@ -277,8 +277,7 @@ def _nonfinite_commands(dispatcher, law_name: str) -> list[Event]:
     """A ``nonfinite`` event naming the law and agent whose latest voltage is NaN or inf (MuJoCo
     would zero it with a warning; the run stops on it like on a non-finite state)."""
     commanded = dispatcher.commanded_voltages()
-    if commanded is None or math.isfinite(commanded.sum() if hasattr(commanded, "sum") else sum(commanded)):
-        # (a NaN or inf makes the sum non-finite)
+    if commanded is None or math.isfinite(sum(commanded)):  # a NaN or inf makes the sum non-finite
         return []
     k = int(np.flatnonzero(~np.isfinite(commanded))[0])
     t = float(dispatcher.latest.time_s)
