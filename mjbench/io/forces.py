@@ -81,15 +81,23 @@ class AppliedForces:
         self._dry_rows = None  # (efc rows, tendon slots) of the cable tendons' frictionloss constraints
 
     def evaluate(self, data) -> tuple[np.ndarray, np.ndarray]:
-        """(friction (N,), cable (N,)) on the carts for the step starting at ``data.time``."""
+        """(friction (N,), cable (N,)) on the carts for the step starting at ``data.time``, from a
+        copy of the live ``data`` run through the remaining stages (the formulas of
+        :meth:`replay_rows`, one row)."""
+        from mjbench.sim.recorder import physics_state_spec
+
         model, scratch = self.model, self.scratch
         mujoco.mj_copyData(scratch, model, data)
-        mujoco.mj_fwdPosition(model, scratch)
-        mujoco.mj_fwdVelocity(model, scratch)
-        mujoco.mj_fwdActuation(model, scratch)
-        mujoco.mj_fwdAcceleration(model, scratch)
-        mujoco.mj_fwdConstraint(model, scratch)
-        return self.friction(scratch), self.cable(scratch)
+        for stage in FORWARD_STAGES:
+            stage(model, scratch)
+        spec = physics_state_spec()
+        state = np.empty((1, mujoco.mj_stateSize(model, spec)))
+        mujoco.mj_getState(model, scratch, state[0], spec)
+        raw = _RawRows(1, model, self._cable_tendons.size)
+        raw.pairs_list = []
+        self._collect_row(raw, 0, False)
+        replayed = self._forces_of(state, raw)
+        return replayed.friction[0], replayed.cable[0]
 
     def evaluate_rows(self, physics_state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(friction (T, N), cable (T, N)) for T states recorded inside the control callback
@@ -148,29 +156,32 @@ class AppliedForces:
 
     def _forward_python(self, states, spec: int, want, raw) -> None:
         model, scratch = self.model, self.scratch
-        s_force, s_length, s_velocity = scratch.actuator_force, scratch.ten_length, scratch.ten_velocity
-        stages = (mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity, mujoco.mj_fwdActuation, mujoco.mj_fwdAcceleration,
-                  mujoco.mj_fwdConstraint)
         raw.pairs_list = []
         for r in range(states.shape[0]):
             mujoco.mj_setState(model, scratch, states[r], spec)
-            for stage in stages:
+            for stage in FORWARD_STAGES:
                 stage(model, scratch)
-            raw.force[r] = s_force
-            raw.length[r] = s_length
-            raw.velocity[r] = s_velocity
-            if self._cable_tendons.size:
-                rows = self._dry_rows
-                if not (rows[0].size == 0 or (rows[0].max() < scratch.nefc and (scratch.efc_type[rows[0]] == FRICTION_TENDON).all())):
-                    rows = self._dry_friction_rows(scratch)
-                if rows[0].size:
-                    raw.dry[r, rows[1]] += scratch.efc_force[rows[0]]  # 0.0 + f: -0.0 becomes 0.0, as before
-            raw.ncon[r] = scratch.ncon
-            raw.pairs_list.append(scratch.contact.geom[: scratch.ncon].copy())
-            if want[r]:
-                raw.xpos[r] = scratch.geom_xpos
-                for g in range(model.ngeom):
-                    mujoco.mju_mat2Quat(raw.xquat[r, g], scratch.geom_xmat[g])
+            self._collect_row(raw, r, want[r])
+
+    def _collect_row(self, raw, r: int, want_pose) -> None:
+        """Row ``r`` of ``raw`` from the forwarded scratch data (what ``mjb_forward_rows`` copies)."""
+        model, scratch = self.model, self.scratch
+        raw.force[r] = scratch.actuator_force
+        raw.length[r] = scratch.ten_length
+        raw.velocity[r] = scratch.ten_velocity
+        if self._cable_tendons.size:
+            rows = self._dry_rows
+            if rows is None or not (rows[0].size == 0 or (rows[0].max() < scratch.nefc
+                                                         and (scratch.efc_type[rows[0]] == FRICTION_TENDON).all())):
+                rows = self._dry_rows = self._dry_friction_rows(scratch)
+            if rows[0].size:
+                raw.dry[r, rows[1]] += scratch.efc_force[rows[0]]  # 0.0 + f: -0.0 becomes 0.0, as before
+        raw.ncon[r] = scratch.ncon
+        raw.pairs_list.append(scratch.contact.geom[: scratch.ncon].copy())
+        if want_pose:
+            raw.xpos[r] = scratch.geom_xpos
+            for g in range(model.ngeom):
+                mujoco.mju_mat2Quat(raw.xquat[r, g], scratch.geom_xmat[g])
 
     def _forces_of(self, states, raw) -> "ReplayedRows":
         model = self.model
@@ -213,43 +224,11 @@ class AppliedForces:
             raise RuntimeError("a cable tendon with two frictionloss rows: not a plant mjbench built")
         return np.array([row for row, _ in pairs], dtype=int), np.array([slot for _, slot in pairs], dtype=int)
 
-    def friction(self, data) -> np.ndarray:
-        """LuGre friction on each cart from a fully forwarded ``data`` (0 where the cart has none)."""
-        model = self.model
-        low, high = model.actuator_ctrlrange[self.actuators].T
-        voltage = data.ctrl[self.actuators]
-        limited = model.actuator_ctrllimited[self.actuators].astype(bool)
-        voltage = np.where(limited, np.clip(voltage, low, high), voltage)
-        speed = data.qvel[self.dofs]
-        electrical = self.gears * self.k * (voltage - self.k * self.gears * speed) / self.resistance
-        total = self.gears * data.actuator_force[self.actuators]
-        return np.where(self.has_friction, total - electrical, 0.0)
-
-    def cable(self, data) -> np.ndarray:
-        """Cable force (spring + damper + dry drag) on each cart from a fully forwarded ``data``."""
-        out = np.zeros(len(self.carts))
-        if not self._cabled.size:
-            return out
-        tendons = self._cable_tendons
-        length = data.ten_length[tendons]
-        low, high = self._spring_low, self._spring_high
-        spring = -self._stiffness * (np.maximum(length - high, 0.0) + np.minimum(length - low, 0.0))
-        damper = -self._damping * data.ten_velocity[tendons]
-        nefc = data.nefc
-        dry = np.zeros(tendons.size)
-        if nefc:
-            efc_type, efc_id, efc_force = data.efc_type[:nefc], data.efc_id[:nefc], data.efc_force[:nefc]
-            rows = np.flatnonzero(efc_type == int(mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON))
-            for row in rows.tolist():
-                slot = self._slot_of_tendon.get(int(efc_id[row]))
-                if slot is not None:
-                    dry[slot] += efc_force[row]
-        out[self._cabled] = self._coefficients * (spring + damper + dry)
-        return out
-
-
 MAX_CONTACTS = 64  # contacts per row the compiled pass reports; more: the Python path
 FRICTION_TENDON = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_TENDON)
+# the stages of mj_forward after the control callback's point (none calls mjcb_control)
+FORWARD_STAGES = (mujoco.mj_fwdPosition, mujoco.mj_fwdVelocity, mujoco.mj_fwdActuation, mujoco.mj_fwdAcceleration,
+                  mujoco.mj_fwdConstraint)
 
 
 class _RawRows:
