@@ -36,7 +36,11 @@ sensors:
   ideal: false
   cart_encoder_m_per_count: 22.7485e-6
   pendulum_encoder_rad_per_count: 1.5339807878856412e-3   # 2 pi / 4096
-  velocity_filter_cutoff_hz: 50.0
+  # Quanser's IP02 set-up scripts (SETUP_IP02_SIP): H(s) = wc^2 s / (s^2 + 2 zeta wc s + wc^2),
+  # wc = 2 pi 10 rad/s, zeta = 0.9, on every encoder (docs/platform.md, Sensors)
+  velocity_filter_order: 2
+  velocity_filter_cutoff_hz: 10.0
+  velocity_filter_damping: 0.9
 graph:
   preset: ring                   # leader -> agent1 -> agent2 -> agent3 -> agent1: rho(FA) = 0.794
 leader:

@@ -29,7 +29,7 @@ from mjbench.envs import (
 )
 from mjbench.platform.builder import build_plant
 from mjbench.platform.design_model import design_model
-from mjbench.platform.sensors import DerivativeFilter, quantize
+from mjbench.platform.sensors import DerivativeFilter, SecondOrderDerivativeFilter, quantize
 from mjbench.scenario import Scenario, load_scenario_text
 from mjbench.scenario.schema import ControlTiming
 from mjbench.sim.leader import Leader
@@ -251,15 +251,29 @@ def test_zero_voltage_pendulum_falls_the_way_the_design_model_says(theta0):
 # -- sensors -----------------------------------------------------------------------------
 
 
-def test_readings_are_whole_encoder_counts_and_filtered_velocities():
+@pytest.mark.parametrize(
+    "filter_yaml",
+    [
+        "",  # the default: Quanser's 2nd-order 10 Hz filter on every channel
+        "sensors: {cart_velocity_filter_cutoff_hz: 50.0, pendulum_velocity_filter_cutoff_hz: 10.0}",
+        "sensors: {velocity_filter_order: 1, cart_velocity_filter_cutoff_hz: 50.0, pendulum_velocity_filter_cutoff_hz: 20.0}",
+    ],
+    ids=["default", "2nd_order_cart_50_pendulum_10", "1st_order_cart_50_pendulum_20"],
+)
+def test_readings_are_whole_encoder_counts_and_filtered_velocities(filter_yaml):
     """Not ideal: positions are whole counts; velocities equal an independent derivative filter
-    fed once per control step with the quantized true positions."""
-    scenario = scenario_text(angle=0.03)
+    (each channel at its own cutoff) fed once per control step with the quantized true positions."""
+    scenario = scenario_text(filter_yaml, angle=0.03)
     sensors = scenario.sensors
     assert not sensors.ideal
     env = load(scenario)
     timestep = env.reset()
-    reference = DerivativeFilter(sensors.velocity_filter_cutoff_hz, scenario.control.period_s, 2)
+    cutoffs = [sensors.cart_velocity_filter_cutoff_hz or sensors.velocity_filter_cutoff_hz,
+               sensors.pendulum_velocity_filter_cutoff_hz or sensors.velocity_filter_cutoff_hz]
+    if sensors.velocity_filter_order == 2:
+        reference = SecondOrderDerivativeFilter(cutoffs, sensors.velocity_filter_damping, scenario.control.period_s, 2)
+    else:
+        reference = DerivativeFilter(cutoffs, scenario.control.period_s, 2)
     resolution = np.array([sensors.cart_encoder_m_per_count, sensors.pendulum_encoder_rad_per_count])
 
     def true_positions():

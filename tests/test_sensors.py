@@ -102,5 +102,90 @@ def test_second_order_filter_in_the_compiled_controller_matches_the_reference():
     got = run_scenario(load_scenario("scenarios/paper.yaml", overrides + ["controller.implementation=fast"]), progress=False)
     for name in ("output_m", "reference_output_m", "angle_rad", "voltage_v", "weight_norm"):
         assert np.array_equal(getattr(ref.series, name), getattr(got.series, name), equal_nan=True), name
-    first = run_scenario(load_scenario("scenarios/paper.yaml", overrides[:4]), progress=False)
+    first = run_scenario(load_scenario("scenarios/paper.yaml", overrides[:4] + ["sensors.velocity_filter_order=1"]), progress=False)
     assert not np.array_equal(first.series.voltage_v, got.series.voltage_v)  # the order is used
+
+
+# --- per-channel cutoffs (sensors.cart_/pendulum_velocity_filter_cutoff_hz) ---------------
+
+def _analog_derivative_filter(order: int, cutoff_hz: float, zeta: float, f_in: float, period: float) -> complex:
+    """The analog H(s) at the Tustin pre-warped frequency: the discrete filter's closed form."""
+    s = 1j * (2 / period) * math.tan(math.pi * f_in * period)
+    wc = 2 * math.pi * cutoff_hz
+    return wc * s / (s + wc) if order == 1 else wc * wc * s / (s * s + 2 * zeta * wc * s + wc * wc)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_each_sensor_channel_is_filtered_at_its_own_cutoff(order):
+    """CartSensors on the paper's three carts, cart channels at 50 Hz and pendulum channels at
+    10 Hz (one Quanser IP02 set-up): each channel's steady-state response to a sine, fed through
+    the sensors' own filter, is the bilinear closed form at its kind's cutoff, not the other's."""
+    from mjbench.platform.builder import build_plant
+    from mjbench.platform.sensors import CartSensors
+    from mjbench.scenario import load_scenario
+
+    overrides = [f"sensors.velocity_filter_order={order}", "sensors.cart_velocity_filter_cutoff_hz=50",
+                 "sensors.pendulum_velocity_filter_cutoff_hz=10"]
+    scenario = load_scenario("scenarios/paper.yaml", overrides)
+    period, zeta = scenario.control.period_s, scenario.sensors.velocity_filter_damping
+    sensors = CartSensors(build_plant(scenario).carts, scenario.sensors, period)
+    index = sensors.channel_index(("agent1", "agent2", "agent3"))
+    carts = [channels["position"] for channels in index.values()]
+    pendulums = [channels["angle"] for channels in index.values() if "angle" in channels]
+    assert sorted(carts + pendulums) == list(range(5)) and len(pendulums) == 2
+    expected_cutoff = {**{ch: 50.0 for ch in carts}, **{ch: 10.0 for ch in pendulums}}
+    for f_in in (2.0, 10.0, 30.0):
+        sensors.filter.reset(np.zeros(5))
+        t = np.arange(0.0, 3.0, period)
+        out = np.array([sensors.filter.update_floats([math.sin(2 * math.pi * f_in * tk)] * 5) for tk in t])
+        steady = out[t > 1.5]
+        # the sine's amplitude and phase at the output: least squares on sin and cos
+        basis = np.column_stack([np.sin(2 * math.pi * f_in * t[t > 1.5]), np.cos(2 * math.pi * f_in * t[t > 1.5])])
+        coefficients = np.linalg.lstsq(basis, steady, rcond=None)[0]
+        measured = coefficients[0] + 1j * coefficients[1]  # H(jw) = a + j b for a sin + b cos
+        for ch, cutoff in expected_cutoff.items():
+            own = _analog_derivative_filter(order, cutoff, zeta, f_in, period)
+            other = _analog_derivative_filter(order, 60.0 - cutoff, zeta, f_in, period)
+            assert abs(measured[ch] - own) < 1e-3 * abs(own), (f_in, ch, measured[ch], own)
+            assert abs(own - other) > 0.05 * abs(own)  # the two cutoffs are told apart at f_in
+            assert abs(sensors.filter.frequency_response(f_in, period, ch) - own) < 1e-9 * abs(own)
+
+
+def test_a_bare_channel_count_is_refused_when_the_cutoffs_differ():
+    from mjbench.platform.sensors import velocity_filter
+    from mjbench.scenario.schema import SensorConfig
+
+    same = velocity_filter(SensorConfig(), 1e-3, 3)
+    assert same.cutoff_hz == [10.0] * 3
+    with pytest.raises(ValueError, match="differ"):
+        velocity_filter(SensorConfig(cart_velocity_filter_cutoff_hz=50.0), 1e-3, 3)
+    assert velocity_filter(SensorConfig(cart_velocity_filter_cutoff_hz=50.0), 1e-3, ["pendulum", "cart"]).cutoff_hz == [10.0, 50.0]
+
+
+def test_the_default_filter_is_quanser_s_ip02_set_up():
+    """SETUP_IP02_SIP: 2nd order, w_c = 2 pi 10 rad/s, zeta 0.9, on every encoder channel."""
+    from mjbench.scenario import load_scenario
+    from mjbench.scenario.schema import SensorConfig
+
+    for config in (SensorConfig(), load_scenario("scenarios/paper.yaml").sensors, load_scenario("scenarios/paper_ring.yaml").sensors):
+        assert (config.velocity_filter_order, config.velocity_filter_cutoff_hz, config.velocity_filter_damping) == (2, 10.0, 0.9)
+        assert config.channel_cutoff_hz("cart") == config.channel_cutoff_hz("pendulum") == 10.0
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_per_channel_cutoffs_in_the_compiled_controller_match_the_reference(order):
+    """Cart channels at 50 Hz, pendulum channels at 10 Hz: the compiled controller's per-channel
+    coefficients give the Python controller's run bit for bit, and differ from one cutoff for all."""
+    from mjbench.scenario import load_scenario
+    from mjbench.sim.runner import run_scenario
+
+    pytest.importorskip("mjbench.fast.dispatcher", reason="needs a C compiler")
+    overrides = ["duration=6", "analysis.window_start_s=1", "adaptation.switch_time_s=2", "leader.command.start_s=1",
+                 f"sensors.velocity_filter_order={order}"]
+    split = ["sensors.cart_velocity_filter_cutoff_hz=50", "sensors.pendulum_velocity_filter_cutoff_hz=10"]
+    ref = run_scenario(load_scenario("scenarios/paper.yaml", overrides + split + ["controller.implementation=reference"]), progress=False)
+    got = run_scenario(load_scenario("scenarios/paper.yaml", overrides + split + ["controller.implementation=fast"]), progress=False)
+    for name in ("output_m", "reference_output_m", "angle_rad", "voltage_v", "weight_norm"):
+        assert np.array_equal(getattr(ref.series, name), getattr(got.series, name), equal_nan=True), name
+    common = run_scenario(load_scenario("scenarios/paper.yaml", overrides + ["controller.implementation=fast"]), progress=False)
+    assert not np.array_equal(common.series.voltage_v, got.series.voltage_v)  # the per-channel cutoffs are used

@@ -42,7 +42,7 @@ from dm_control.rl import control
 from dm_env import specs
 
 from mjbench.platform.builder import build_plant
-from mjbench.platform.sensors import DerivativeFilter, quantize
+from mjbench.platform.sensors import DerivativeFilter, SecondOrderDerivativeFilter, quantize
 from mjbench.platform.sensors import velocity_filter as make_velocity_filter
 from mjbench.scenario.schema import Scenario
 from mjbench.sim.leader import Leader
@@ -204,7 +204,7 @@ class TrackingTask(control.Task):
         self._angle_penalty = angle_penalty_m2_per_rad2
         self._leader = Leader(scenario.leader, scenario.control.period_s)
         self._control_step = 0
-        self._velocity_filters: dict[str, DerivativeFilter] = {}
+        self._velocity_filters: dict[str, DerivativeFilter | SecondOrderDerivativeFilter] = {}
         self._filtered_velocities: dict[str, np.ndarray] = {}
 
     @property
@@ -245,7 +245,8 @@ class TrackingTask(control.Task):
         self._filtered_velocities = {}
         for name in self._agents:
             positions = self._measured_positions(physics, name)
-            velocity_filter = make_velocity_filter(sensors, self._scenario.control.period_s, positions.size)
+            channels = ("cart", "pendulum")[: positions.size]  # the order of _measured_positions
+            velocity_filter = make_velocity_filter(sensors, self._scenario.control.period_s, channels)
             velocity_filter.reset(positions)
             self._velocity_filters[name] = velocity_filter
             self._filtered_velocities[name] = np.zeros(positions.size)

@@ -32,7 +32,7 @@ from pathlib import Path
 import mujoco
 
 SOURCE = Path(__file__).with_name("kernel.c")
-ABI = 9  # must equal MJB_ABI in kernel.c
+ABI = 10  # must equal MJB_ABI in kernel.c
 BASE_FLAGS = ("-O2", "-fPIC", "-shared", "-std=c11", "-ffp-contract=off", "-fno-fast-math", "-fvisibility=default")
 
 _lock = threading.Lock()

@@ -44,7 +44,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 9              /* bump when a struct below changes (checked from Python) */
+#define MJB_ABI 10             /* bump when a struct below changes (checked from Python) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
 
@@ -142,9 +142,13 @@ typedef struct {
   const int* dof_adr;       /* (nchan) */
   const double* resolution; /* (nchan) */
   int ideal;
-  double filt_a, filt_b;            /* first order: v = a v1 + b (p - p1) */
+  /* velocity filter, coefficients per channel (each channel has its own cutoff) */
+  const double* filt_a;             /* (nchan) first order: v = a v1 + b (p - p1) */
+  const double* filt_b;             /* (nchan) */
   int filt_order;                   /* 1 or 2 */
-  double filt_b0, filt_a1, filt_a2; /* second order: v = b0 (p - p2) - a1 v1 - a2 v2 */
+  const double* filt_b0;            /* (nchan) second order: v = b0 (p - p2) - a1 v1 - a2 v2 */
+  const double* filt_a1;            /* (nchan) */
+  const double* filt_a2;            /* (nchan) */
   /* timing, limits */
   double period;
   double voltage_limit;
@@ -705,13 +709,13 @@ static void network_tick(const mjbInstance* inst, double* st, const mjModel* m, 
       } else if (net->filt_order == 2) {
         double* prev2 = st + net->off_prev2;
         double* vel2 = st + net->off_vel2;
-        v = net->filt_b0 * (p - prev2[ch]) - net->filt_a1 * vel[ch] - net->filt_a2 * vel2[ch];
+        v = net->filt_b0[ch] * (p - prev2[ch]) - net->filt_a1[ch] * vel[ch] - net->filt_a2[ch] * vel2[ch];
         prev2[ch] = prev[ch];
         prev[ch] = p;
         vel2[ch] = vel[ch];
         vel[ch] = v;
       } else {
-        v = net->filt_a * vel[ch] + net->filt_b * (p - prev[ch]);
+        v = net->filt_a[ch] * vel[ch] + net->filt_b[ch] * (p - prev[ch]);
         vel[ch] = v;
         prev[ch] = p;
       }

@@ -65,7 +65,7 @@ class NetStruct(ctypes.Structure):
     _fields_ = [
         ("abi", _i), ("nagent", _i), ("agents", _p), ("nq", _i), ("nv", _i), ("nu", _i),
         ("nchan", _i), ("qpos_adr", _p), ("dof_adr", _p), ("resolution", _p), ("ideal", _i),
-        ("filt_a", _d), ("filt_b", _d), ("filt_order", _i), ("filt_b0", _d), ("filt_a1", _d), ("filt_a2", _d),
+        ("filt_a", _p), ("filt_b", _p), ("filt_order", _i), ("filt_b0", _p), ("filt_a1", _p), ("filt_a2", _p),
         ("period", _d), ("voltage_limit", _d),
         ("leader_decay", _d), ("cmd_kind", _i), ("cmd_amp", _d), ("cmd_half", _d), ("cmd_start", _d),
         ("cmd_slope", _d), ("slide_qpos", _p), ("hinge_qpos", _p),
@@ -216,17 +216,19 @@ class NetworkParams:
         self._keep: list[np.ndarray] = []
         carts = [plant.cart(name) for name in names]
         # sensor channels exactly as CartSensors orders them
-        qpos_adr, dof_adr, resolution, chan0 = [], [], [], []
+        qpos_adr, dof_adr, resolution, kinds, chan0 = [], [], [], [], []
         cfg = scenario.sensors
         for cart in carts:
             chan0.append(len(qpos_adr))
             qpos_adr.append(cart.slide_qpos)
             dof_adr.append(cart.slide_dof)
             resolution.append(cfg.cart_encoder_m_per_count)
+            kinds.append("cart")
             if cart.has_pendulum:
                 qpos_adr.append(cart.hinge_qpos)
                 dof_adr.append(cart.hinge_dof)
                 resolution.append(cfg.pendulum_encoder_rad_per_count)
+                kinds.append("pendulum")
         nchan = len(qpos_adr)
         sizes = []
         self.kinds = tuple(law_kind(law) for law in agents)  # ValueError for a law the kernel lacks
@@ -302,13 +304,14 @@ class NetworkParams:
         net.dof_adr = self._ints(dof_adr)
         net.resolution = self._doubles(resolution)
         net.ideal = int(cfg.ideal)
-        filt = velocity_filter(cfg, period, nchan)  # the reference's own coefficients
+        filt = velocity_filter(cfg, period, kinds)  # the reference's own per-channel coefficients
+        self.channel_kinds = tuple(kinds)
         if isinstance(filt, SecondOrderDerivativeFilter):
             net.filt_order = 2
-            net.filt_b0, net.filt_a1, net.filt_a2 = filt.b0, filt.a1, filt.a2
+            net.filt_b0, net.filt_a1, net.filt_a2 = self._doubles(filt.b0), self._doubles(filt.a1), self._doubles(filt.a2)
         else:
             net.filt_order = 1
-            net.filt_a, net.filt_b = filt.a, filt.b
+            net.filt_a, net.filt_b = self._doubles(filt.a), self._doubles(filt.b)
         net.period = period
         net.voltage_limit = scenario.platform.motor.voltage_limit_v
         leader = Leader(scenario.leader, period)

@@ -5,18 +5,22 @@ The controller never reads MuJoCo's exact state. Each control period it receives
 * the cart position from an encoder with resolution ``cart_encoder_m_per_count``
   (22.7485 um/count) and the pendulum angle from one with 2 pi / 4096 rad/count; a reading
   is the nearest whole count times the resolution, relative to the zero at start-up;
-* velocities from the derivative filter H(s) = w_c s / (s + w_c) applied to the quantized
-  positions, discretized with the bilinear (Tustin) rule at the control period T:
-
-      v[k] = a v[k-1] + b (p[k] - p[k-1]),  a = (2 - w_c T) / (2 + w_c T),  b = 2 w_c / (2 + w_c T);
-
-  or, with ``velocity_filter_order: 2``, the second-order derivative filter
-  H(s) = w_c^2 s / (s^2 + 2 zeta w_c s + w_c^2) (zeta = ``velocity_filter_damping``), the form
-  common in Quanser's lab material, discretized the same way (k = 2 / T,
-  D = k^2 + 2 zeta w_c k + w_c^2):
+* velocities from a derivative filter applied to the quantized positions. The default
+  (``velocity_filter_order: 2``) is the filter of Quanser's IP02 set-up scripts
+  (SETUP_IP02_SIP: w_c = 2 pi 10 rad/s, zeta = 0.9), the thesis' "derivative filters provided
+  by the manufacturer", H(s) = w_c^2 s / (s^2 + 2 zeta w_c s + w_c^2), discretized with the
+  bilinear (Tustin) rule at the control period T (k = 2 / T, D = k^2 + 2 zeta w_c k + w_c^2):
 
       v[k] = b0 (p[k] - p[k-2]) - a1 v[k-1] - a2 v[k-2],
-      b0 = w_c^2 k / D,  a1 = 2 (w_c^2 - k^2) / D,  a2 = (k^2 - 2 zeta w_c k + w_c^2) / D.
+      b0 = w_c^2 k / D,  a1 = 2 (w_c^2 - k^2) / D,  a2 = (k^2 - 2 zeta w_c k + w_c^2) / D;
+
+  or, with ``velocity_filter_order: 1``, H(s) = w_c s / (s + w_c), discretized the same way:
+
+      v[k] = a v[k-1] + b (p[k] - p[k-1]),  a = (2 - w_c T) / (2 + w_c T),  b = 2 w_c / (2 + w_c T).
+
+  Each channel (a cart position or a pendulum angle) has its own w_c: the sensors'
+  ``cart_velocity_filter_cutoff_hz`` / ``pendulum_velocity_filter_cutoff_hz``, or the common
+  ``velocity_filter_cutoff_hz`` (:func:`channel_cutoffs_hz`).
 
 With ``ideal: true`` (the nominal plant) the exact positions and velocities pass through.
 """
@@ -42,15 +46,21 @@ class DerivativeFilter:
     :meth:`update_floats` (no numpy call); :meth:`update` is the same arithmetic on arrays.
 
     Args:
-        cutoff_hz: corner frequency f_c (Hz), w_c = 2 pi f_c.
+        cutoff_hz: corner frequency f_c (Hz), w_c = 2 pi f_c: one for every channel, or a
+            sequence of ``size``, one per channel.
         period_s: sample period T (s).
         size: number of channels filtered in parallel.
+
+    ``a`` and ``b`` are the per-channel coefficients (lists of ``size`` floats).
     """
 
-    def __init__(self, cutoff_hz: float, period_s: float, size: int):
-        wc = 2.0 * math.pi * cutoff_hz
-        self.a = (2.0 - wc * period_s) / (2.0 + wc * period_s)
-        self.b = 2.0 * wc / (2.0 + wc * period_s)
+    def __init__(self, cutoff_hz, period_s: float, size: int):
+        self.cutoff_hz = _per_channel(cutoff_hz, size)
+        self.a, self.b = [], []
+        for fc in self.cutoff_hz:
+            wc = 2.0 * math.pi * fc
+            self.a.append((2.0 - wc * period_s) / (2.0 + wc * period_s))
+            self.b.append(2.0 * wc / (2.0 + wc * period_s))
         self._previous_input = [0.0] * size
         self._output = [0.0] * size
 
@@ -65,15 +75,17 @@ class DerivativeFilter:
 
     def update_floats(self, position: list[float]) -> list[float]:
         """:meth:`update` on a list of floats: v[k] = a v[k-1] + b (p[k] - p[k-1]), per channel."""
-        a, b = self.a, self.b
-        self._output = [a * v + b * (p - p1) for v, p, p1 in zip(self._output, position, self._previous_input)]
+        self._output = [
+            a * v + b * (p - p1) for a, b, v, p, p1 in zip(self.a, self.b, self._output, position, self._previous_input)
+        ]
         self._previous_input = list(position)
         return list(self._output)
 
-    def frequency_response(self, frequency_hz: float, period_s: float) -> complex:
-        """H(e^{j w T}) of the discrete filter, for tests and documentation."""
+    def frequency_response(self, frequency_hz: float, period_s: float, channel: int = 0) -> complex:
+        """H(e^{j w T}) of ``channel``'s discrete filter, for tests and documentation."""
+        a, b = self.a[channel], self.b[channel]
         z = complex(math.cos(2 * math.pi * frequency_hz * period_s), math.sin(2 * math.pi * frequency_hz * period_s))
-        return self.b * (z - 1.0) / (z - self.a)
+        return b * (z - 1.0) / (z - a)
 
 
 class SecondOrderDerivativeFilter:
@@ -82,19 +94,25 @@ class SecondOrderDerivativeFilter:
     :class:`DerivativeFilter`.
 
     Args:
-        cutoff_hz: natural frequency f_c (Hz), w_c = 2 pi f_c.
+        cutoff_hz: natural frequency f_c (Hz), w_c = 2 pi f_c: one for every channel, or a
+            sequence of ``size``, one per channel.
         damping: zeta (dimensionless).
         period_s: sample period T (s).
         size: number of channels filtered in parallel.
+
+    ``b0``, ``a1`` and ``a2`` are the per-channel coefficients (lists of ``size`` floats).
     """
 
-    def __init__(self, cutoff_hz: float, damping: float, period_s: float, size: int):
-        wc = 2.0 * math.pi * cutoff_hz
+    def __init__(self, cutoff_hz, damping: float, period_s: float, size: int):
+        self.cutoff_hz = _per_channel(cutoff_hz, size)
         k = 2.0 / period_s
-        D = k * k + 2.0 * damping * wc * k + wc * wc
-        self.b0 = wc * wc * k / D
-        self.a1 = 2.0 * (wc * wc - k * k) / D
-        self.a2 = (k * k - 2.0 * damping * wc * k + wc * wc) / D
+        self.b0, self.a1, self.a2 = [], [], []
+        for fc in self.cutoff_hz:
+            wc = 2.0 * math.pi * fc
+            D = k * k + 2.0 * damping * wc * k + wc * wc
+            self.b0.append(wc * wc * k / D)
+            self.a1.append(2.0 * (wc * wc - k * k) / D)
+            self.a2.append((k * k - 2.0 * damping * wc * k + wc * wc) / D)
         self._p1 = [0.0] * size
         self._p2 = [0.0] * size
         self._v1 = [0.0] * size
@@ -113,17 +131,20 @@ class SecondOrderDerivativeFilter:
 
     def update_floats(self, position: list[float]) -> list[float]:
         """:meth:`update` on a list of floats: v[k] = b0 (p[k] - p[k-2]) - a1 v[k-1] - a2 v[k-2]."""
-        b0, a1, a2 = self.b0, self.a1, self.a2
-        output = [b0 * (p - p2) - a1 * v1 - a2 * v2 for p, p2, v1, v2 in zip(position, self._p2, self._v1, self._v2)]
+        output = [
+            b0 * (p - p2) - a1 * v1 - a2 * v2
+            for b0, a1, a2, p, p2, v1, v2 in zip(self.b0, self.a1, self.a2, position, self._p2, self._v1, self._v2)
+        ]
         self._p2, self._p1 = self._p1, list(position)
         self._v2, self._v1 = self._v1, output
         return list(output)
 
-    def frequency_response(self, frequency_hz: float, period_s: float) -> complex:
-        """H(e^{j w T}) of the discrete filter, for tests and documentation."""
+    def frequency_response(self, frequency_hz: float, period_s: float, channel: int = 0) -> complex:
+        """H(e^{j w T}) of ``channel``'s discrete filter, for tests and documentation."""
+        b0, a1, a2 = self.b0[channel], self.a1[channel], self.a2[channel]
         w = 2 * math.pi * frequency_hz * period_s
         zi = complex(math.cos(w), -math.sin(w))  # z^-1
-        return self.b0 * (1.0 - zi * zi) / (1.0 + self.a1 * zi + self.a2 * zi * zi)
+        return b0 * (1.0 - zi * zi) / (1.0 + a1 * zi + a2 * zi * zi)
 
 
 def _float_list(values) -> list[float]:
@@ -131,11 +152,45 @@ def _float_list(values) -> list[float]:
     return np.asarray(values, dtype=float).reshape(-1).tolist()
 
 
-def velocity_filter(config, period_s: float, size: int):
-    """The scenario's velocity filter (``SensorConfig``): first or second order."""
+def _per_channel(cutoff_hz, size: int) -> list[float]:
+    """``cutoff_hz`` (one number, or one per channel) as a list of ``size`` floats."""
+    if isinstance(cutoff_hz, (int, float, np.integer, np.floating)):
+        return [float(cutoff_hz)] * size
+    cutoffs = [float(fc) for fc in cutoff_hz]
+    if len(cutoffs) != size:
+        raise ValueError(f"{len(cutoffs)} cutoffs for {size} channels")
+    return cutoffs
+
+
+def channel_cutoffs_hz(config, channels) -> list[float]:
+    """Each channel's filter cutoff f_c (Hz) from a ``SensorConfig``.
+
+    ``channels``: the channels' kinds in order, each ``"cart"`` (a cart position) or
+    ``"pendulum"`` (a pendulum angle).
+    """
+    return [config.channel_cutoff_hz(kind) for kind in channels]
+
+
+def velocity_filter(config, period_s: float, channels):
+    """The scenario's velocity filter (``SensorConfig``): first or second order, one cutoff per channel.
+
+    ``channels``: the channels' kinds in order (``"cart"`` or ``"pendulum"``, see
+    :func:`channel_cutoffs_hz`). A bare count is accepted only when the cart and pendulum
+    cutoffs are the same (it cannot tell the channels apart).
+    """
+    if isinstance(channels, (int, np.integer)):
+        common = {config.channel_cutoff_hz("cart"), config.channel_cutoff_hz("pendulum")}
+        if len(common) != 1:
+            raise ValueError(
+                "the cart and pendulum velocity-filter cutoffs differ: pass the channels' kinds "
+                "('cart' / 'pendulum'), not a count"
+            )
+        cutoffs = [common.pop()] * int(channels)
+    else:
+        cutoffs = channel_cutoffs_hz(config, channels)
     if config.velocity_filter_order == 2:
-        return SecondOrderDerivativeFilter(config.velocity_filter_cutoff_hz, config.velocity_filter_damping, period_s, size)
-    return DerivativeFilter(config.velocity_filter_cutoff_hz, period_s, size)
+        return SecondOrderDerivativeFilter(cutoffs, config.velocity_filter_damping, period_s, len(cutoffs))
+    return DerivativeFilter(cutoffs, period_s, len(cutoffs))
 
 
 class CartSensors:
@@ -156,22 +211,25 @@ class CartSensors:
 
     def __init__(self, carts, config, period_s: float):
         self.ideal = config.ideal
-        position_qpos, velocity_dofs, resolutions, slices = [], [], [], []
+        position_qpos, velocity_dofs, resolutions, kinds, slices = [], [], [], [], []
         for cart in carts:
             start = len(position_qpos)
             position_qpos.append(cart.slide_qpos)
             velocity_dofs.append(cart.slide_dof)
             resolutions.append(config.cart_encoder_m_per_count)
+            kinds.append("cart")
             if cart.has_pendulum:
                 position_qpos.append(cart.hinge_qpos)
                 velocity_dofs.append(cart.hinge_dof)
                 resolutions.append(config.pendulum_encoder_rad_per_count)
+                kinds.append("pendulum")
             slices.append(slice(start, len(position_qpos)))
         self.position_qpos = np.array(position_qpos)
         self.velocity_dofs = np.array(velocity_dofs)
         self.resolutions = np.array(resolutions)
         self.slices = slices
-        self.filter = velocity_filter(config, period_s, len(position_qpos))
+        self.channel_kinds = tuple(kinds)  # "cart" or "pendulum", per channel
+        self.filter = velocity_filter(config, period_s, kinds)
         # for the per-tick path: pickers of plain floats, and each cart's reading as a run of
         # [positions..., velocities...] (its positions, then its velocities)
         channels = len(position_qpos)

@@ -24,7 +24,7 @@ def plant_summary(scenario: Scenario, plant: Plant) -> str:
             if scenario.sensors.ideal
             else f" ({scenario.sensors.cart_encoder_m_per_count * 1e6:.4f} um, "
             f"{scenario.sensors.pendulum_encoder_rad_per_count:.3e} rad per count), "
-            f"velocity filter {scenario.sensors.velocity_filter_cutoff_hz:g} Hz"
+            f"velocity filter {_velocity_filter_text(scenario.sensors)}"
         ),
     ]
     motor = scenario.platform.motor.parameters()
@@ -62,3 +62,12 @@ def _format_pole(value: complex) -> str:
     if abs(value.imag) < 1e-9:
         return f"{value.real:.4g}"
     return f"{value.real:.4g}{value.imag:+.4g}j"
+
+
+def _velocity_filter_text(sensors) -> str:
+    """E.g. "2nd order 10 Hz, zeta 0.9" or "1st order cart 50 Hz / pendulum 10 Hz"."""
+    cart, pendulum = sensors.channel_cutoff_hz("cart"), sensors.channel_cutoff_hz("pendulum")
+    cutoffs = f"{cart:g} Hz" if cart == pendulum else f"cart {cart:g} Hz / pendulum {pendulum:g} Hz"
+    if sensors.velocity_filter_order == 2:
+        return f"2nd order {cutoffs}, zeta {sensors.velocity_filter_damping:g}"
+    return f"1st order {cutoffs}"

@@ -220,18 +220,46 @@ class SensorConfig(Strict):
     """Encoders and velocity estimation as on the hardware (REFERENCE.md Sec. 1).
 
     ``ideal: true`` (as in the nominal plant) passes exact positions and velocities.
-    Velocities are otherwise estimated from the quantized positions by the derivative
-    filter H(s) = w_c s / (s + w_c), w_c = 2 pi ``velocity_filter_cutoff_hz``, or with
-    ``velocity_filter_order: 2`` by H(s) = w_c^2 s / (s^2 + 2 zeta w_c s + w_c^2),
-    zeta = ``velocity_filter_damping`` (mjbench/platform/sensors.py).
+    Velocities are otherwise estimated from the quantized positions by a derivative filter
+    (mjbench/platform/sensors.py). The default is the filter of Quanser's IP02 set-up scripts
+    (SETUP_IP02_SIP and siblings), the "derivative filters provided by the manufacturer" of
+    thesis Sec. 2.5: second order, H(s) = w_c^2 s / (s^2 + 2 zeta w_c s + w_c^2) with
+    w_c = 2 pi 10 rad/s and zeta = 0.9. ``velocity_filter_order: 1`` selects the first-order
+    H(s) = w_c s / (s + w_c) instead (this package's default before, at 50 Hz).
+
+    A channel is one encoder: a cart position or a pendulum angle. Each channel's cutoff is
+    ``cart_velocity_filter_cutoff_hz`` or ``pendulum_velocity_filter_cutoff_hz`` when set, and
+    ``velocity_filter_cutoff_hz`` otherwise (one of Quanser's IP02 set-ups uses 2 pi 50 rad/s
+    for the cart channel and 2 pi 10 rad/s for the pendulum channel).
     """
 
     ideal: bool = False
     cart_encoder_m_per_count: PositiveFloat = P.CART_ENCODER_M_PER_COUNT
     pendulum_encoder_rad_per_count: PositiveFloat = P.PENDULUM_ENCODER_RAD_PER_COUNT
-    velocity_filter_cutoff_hz: Annotated[float, Field(gt=0.0, le=1e5)] = 50.0
-    velocity_filter_order: Literal[1, 2] = 1
+    velocity_filter_cutoff_hz: Annotated[float, Field(gt=0.0, le=1e5)] = 10.0
+    """f_c (Hz) of every channel's filter, w_c = 2 pi f_c: the natural frequency of the
+    second-order filter, the corner of the first-order one. Default 10 Hz (w_c = 2 pi 10 rad/s,
+    Quanser IP02 set-up scripts)."""
+    velocity_filter_order: Literal[1, 2] = 2
+    """1: H(s) = w_c s / (s + w_c); 2 (default, Quanser IP02 set-up): H(s) = w_c^2 s / (s^2 + 2 zeta w_c s + w_c^2)."""
     velocity_filter_damping: Annotated[float, Field(gt=0.0, le=10.0)] = 0.9
+    """zeta (dimensionless) of the second-order filter; 0.9 as in Quanser's IP02 set-up scripts."""
+    cart_velocity_filter_cutoff_hz: Annotated[float, Field(gt=0.0, le=1e5)] | None = None
+    """f_c (Hz) of the cart-position channels' filter; None: ``velocity_filter_cutoff_hz``.
+    One Quanser IP02 set-up uses 50 Hz (w_c = 2 pi 50 rad/s) here."""
+    pendulum_velocity_filter_cutoff_hz: Annotated[float, Field(gt=0.0, le=1e5)] | None = None
+    """f_c (Hz) of the pendulum-angle channels' filter; None: ``velocity_filter_cutoff_hz``.
+    Quanser's IP02 set-ups use 10 Hz (w_c = 2 pi 10 rad/s) here."""
+
+    def channel_cutoff_hz(self, channel: str) -> float:
+        """The filter cutoff f_c (Hz) of a ``"cart"`` (position) or ``"pendulum"`` (angle) channel."""
+        if channel == "cart":
+            own = self.cart_velocity_filter_cutoff_hz
+        elif channel == "pendulum":
+            own = self.pendulum_velocity_filter_cutoff_hz
+        else:
+            raise ValueError(f"unknown sensor channel {channel!r}: 'cart' or 'pendulum'")
+        return self.velocity_filter_cutoff_hz if own is None else own
 
 
 class PhysicsConfig(Strict):

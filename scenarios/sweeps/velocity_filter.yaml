@@ -1,8 +1,8 @@
 # How much of the Sec. 2.6 result is the velocity estimate? The paper comparison at four
-# derivative-filter cutoffs (the default is 50 Hz; the thesis does not document its filter),
-# first- and second-order filters (zeta 0.9), and the hardware's two control periods (1 ms
-# here, 2 ms Quanser's lab default). Adaptation off and on, 150 s each: 32 runs, about 30 s
-# on 2 cores.
+# derivative-filter cutoffs, first- and second-order filters (zeta 0.9), and the hardware's
+# two control periods (1 ms here, 2 ms Quanser's lab default). The grid holds the default,
+# Quanser's IP02 set-up filter (2nd order, 10 Hz, 1 ms), and this package's earlier default
+# (1st order, 50 Hz). Adaptation off and on, 150 s each: 32 runs, about 30 s on 2 cores.
 #   mjbench sweep scenarios/sweeps/velocity_filter.yaml --out runs/sweeps/velocity_filter
 name: velocity_filter
 description: >-
