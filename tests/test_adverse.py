@@ -43,12 +43,13 @@ EXPECTED = {
     # kind: (agent, metric, at least this ratio to the fault-free run)
     "sensor_bias": ("agent3", R, 1.3),  # the cart sits 2 cm off its reference
     "sensor_drift": ("agent1", R, 1.5),
-    "sensor_noise": ("agent3", TH, 1.3),
+    # 10 mrad: x1.20-1.25 over 5 noise seeds on the 2nd-order 10 Hz filter (docs/adverse.md); 3 mrad gives x1.03
+    "sensor_noise": ("agent3", TH, 1.1),
     "sensor_stuck": ("agent2", R, 10.0),  # the integrator drives a cart it cannot see
-    "sensor_dropout": ("agent1", TH, 1.5),
+    "sensor_dropout": ("agent1", TH, 1.5),  # 93 %: x2.2-4.9 over 5 seeds and a perturbed start
     "actuator_bias": ("agent2", R, 1.3),
     "actuator_gain": ("agent3", R, 1.3),
-    "actuator_saturation": ("agent1", R, 1.5),
+    "actuator_saturation": ("agent1", R, 1.5),  # 1 V: the pendulum falls, x22
     "actuator_deadzone": ("agent3", R, 1.15),  # like extra stiction
     "link_delay": ("agent2", E, 1.1),  # its reference lags the leader more
     "link_loss": ("agent3", E, 1.1),
@@ -73,8 +74,14 @@ def test_faults_on_the_reference_leave_reference_tracking_alone(fault_runs):
 
 
 def test_saturation_caps_the_applied_voltage(fault_runs):
-    assert fault_runs["actuator_saturation"]["agents"]["agent1"]["max_abs_voltage_v"] <= 4.0 + 1e-12
-    assert fault_runs["baseline"]["agents"]["agent1"]["max_abs_voltage_v"] > 4.0
+    """The cap (1 V, below the fault-free run's 90th percentile of |u|, 1.29 V) acts, and it takes
+    the authority agent 1 needs: its pendulum falls soon after the cap starts at 40 s."""
+    cap = load_scenario(REPO / "scenarios" / "adverse" / "actuator_saturation.yaml").faults[0].limit_v
+    assert fault_runs["actuator_saturation"]["agents"]["agent1"]["max_abs_voltage_v"] <= cap + 1e-12
+    assert fault_runs["baseline"]["agents"]["agent1"]["max_abs_voltage_v"] > cap
+    falls = [e["time_s"] for e in fault_runs["actuator_saturation"]["events"]
+             if e["kind"] == "pendulum_limit" and e.get("agent") == "agent1"]
+    assert falls and 40.0 < falls[0] < 45.0
 
 
 def test_a_stuck_encoder_ends_in_a_collision_that_is_reported(fault_runs):

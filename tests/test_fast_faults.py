@@ -23,7 +23,9 @@ FAULTS = {
     "sensor_dropout": f"{{kind: sensor_dropout, agent: agent2, channel: position, probability: 0.5, {WINDOW}}}",
     "actuator_bias": f"{{kind: actuator_bias, agent: agent2, volts: 1.5, {WINDOW}}}",
     "actuator_gain": f"{{kind: actuator_gain, agent: agent1, gain: 0.3, {WINDOW}}}",
-    "actuator_saturation": f"{{kind: actuator_saturation, agent: agent1, limit_v: 2.0, {WINDOW}}}",
+    # 1 V: agent 1's |u| in the window peaks at 1.47 V (90th percentile 1.04 V) on the default
+    # 2nd-order 10 Hz velocity filter, so a 2 V cap would never act
+    "actuator_saturation": f"{{kind: actuator_saturation, agent: agent1, limit_v: 1.0, {WINDOW}}}",
     "actuator_deadzone": f"{{kind: actuator_deadzone, agent: agent3, width_v: 1.0, {WINDOW}}}",
     "false_reference": f"{{kind: false_reference, agent: agent1, offset_m: 0.05, {WINDOW}}}",
     "false_reference_value": f"{{kind: false_reference, agent: agent2, value_m: -0.03, {WINDOW}}}",
