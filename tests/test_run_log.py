@@ -250,13 +250,16 @@ def test_the_chunk_writer_writes_what_mcap_readers_read_in_order():
 
 
 BEFORE = json.loads((DATA / "before_issue11.json").read_text())
+# the reference runs were made with the velocity filter that was the default then (issue 12 made
+# Quanser's second-order 10 Hz filter the default): the comparison pins it
+BEFORE_FILTER = ["--set", "sensors.velocity_filter_order=1", "--set", "sensors.velocity_filter_cutoff_hz=50"]
 
 
 @pytest.mark.parametrize("name", sorted(BEFORE["runs"]))
 def test_a_run_gives_what_mjbench_gave_before_the_binary_log(name, tmp_path):
     run = BEFORE["runs"][name]
     out = tmp_path / name
-    done = subprocess.run([sys.executable, "-m", "mjbench.cli", "run", *run["args"], "--out", str(out)], cwd=REPO,
+    done = subprocess.run([sys.executable, "-m", "mjbench.cli", "run", *run["args"], *BEFORE_FILTER, "--out", str(out)], cwd=REPO,
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     log = read_log(out / "run.mcap")
