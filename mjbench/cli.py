@@ -356,6 +356,9 @@ def build_parser() -> argparse.ArgumentParser:
     from mjbench.sweep.cli import register_sweep_command
 
     register_sweep_command(sub)
+    from mjbench.calibrate.cli import register_calibrate_commands
+
+    register_calibrate_commands(sub)
     from mjbench.bench_cli import register_bench_command  # the parser only: mjbench.bench loads when it runs
 
     register_bench_command(sub)
