@@ -18,7 +18,7 @@ import scipy.io
 from mjbench.calibrate.calibration import POOR_FIT_RATIO, calibrate
 from mjbench.calibrate.excite import common_amplitude_m, excitation_profile, simulate_profile
 from mjbench.calibrate.fit import CartProblem, lugre_steady_state, single_cart_scenario
-from mjbench.calibrate.measured import read_measured_log
+from mjbench.calibrate.measured import CartLog, MeasuredLog, read_measured_log
 from mjbench.calibrate.segments import MOVING_M, RESTING_SHARE
 from mjbench.calibrate.parameters import QUANTITIES, FitKey, current_value, default_keys, with_values
 from mjbench.calibrate.report import write_calibration
@@ -129,6 +129,19 @@ def test_a_log_the_model_cannot_explain_gives_a_poor_fit_warning(paper, experime
     ratio = result.fits[0].residual_rms_after_m / result.noise_floor_m["agent3"]
     good = bare_cart_calibration.fits[0].residual_rms_after_m / bare_cart_calibration.noise_floor_m["agent2"]
     assert ratio > POOR_FIT_RATIO > 2 * good
+
+
+def test_a_log_without_fast_motion_gives_a_weak_excitation_warning(paper, experiment):
+    """The profile's first 24 s are the slow triangles at 2-10 mm/s: friction and damping
+    cannot be told apart there, and the fit must say so rather than answer."""
+    keep = experiment.time_s < 24.0
+    slow = MeasuredLog(experiment.time_s[keep], {"agent2": CartLog(experiment.carts["agent2"].voltage_v[keep],
+                                                                   experiment.carts["agent2"].position_m[keep], None)}, "slow")
+    keys = [FitKey("agent2", Q[k]) for k in ("friction.coulomb_n", "viscous_damping_n_s_per_m")]
+    result = calibrate(paper, slow, keys, max_segments=15, max_iterations=5)
+    assert any("agent2: weak excitation" in w for w in result.warnings), result.warnings
+    assert not any("weak excitation" in w for w in calibrate(paper, experiment, keys, max_segments=15,
+                                                                max_iterations=3).warnings)
 
 
 @pytest.mark.slow

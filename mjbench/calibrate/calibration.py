@@ -13,6 +13,12 @@ member's interval is the range the sum allows (the log cannot tell how it splits
 * ``kinetic_total`` = Coulomb + cable dry friction (both a constant force against sliding);
 * ``static_total`` = static + cable dry friction (both hold the cart at rest).
 
+Weak excitation: when no segment starts at a cart speed above ``WEAK_SPEED_M_S``, the force
+changes with speed too little for Coulomb friction, the Stribeck curve and viscous damping to
+be told apart, and the fit is flagged. Measured (docs/calibration.md): on a 60 s log of the
+paper's own closed loop the bare cart never exceeds 24 mm/s, and the fit there ends in a
+wrong split (B_eq at 0, Coulomb 15 % high) with a residual 5 times that of the true values.
+
 Poor fit: a plant the model explains leaves residuals near the encoder's noise (quantization
 and noise, plus the small error of each segment's estimated initial state). The fit is
 flagged when the after-fit position residual RMS exceeds ``POOR_FIT_RATIO`` times the noise
@@ -31,6 +37,7 @@ from mjbench.calibrate.fit import DEFAULT_SEGMENT_S, CartFit, CartProblem, fit_c
 from mjbench.calibrate.parameters import FitKey, with_values
 
 POOR_FIT_RATIO = 5.0
+WEAK_SPEED_M_S = 0.05  # below this top speed, Coulomb friction, the Stribeck curve and viscous damping trade off
 
 GROUPS = (  # (name of the sum, its members' key suffixes)
     ("viscous_total_n_s_per_m", ("viscous_damping_n_s_per_m", "cable.damping_n_s_per_m")),
@@ -142,7 +149,17 @@ def _identifiability(result: Calibration) -> None:
 
 def _poor_fit_check(result: Calibration) -> None:
     resolution = result.scenario.sensors.cart_encoder_m_per_count
+    speed_keys = {"friction.coulomb_n", "friction.static_n", "friction.stribeck_velocity_m_s", "viscous_damping_n_s_per_m",
+                  "cable.damping_n_s_per_m", "cable.dry_friction_n"}
     for fit in result.fits:
+        problem = fit.problem
+        top_speed = float(np.abs(problem.segments.qvel0[:, problem.index.slide_dof]).max())
+        if top_speed < WEAK_SPEED_M_S and any(k.quantity.suffix in speed_keys for k in fit.keys):
+            result.warnings.append(
+                f"{fit.cart}: weak excitation: the cart never moves faster than {top_speed * 1e3:.0f} mm/s in the fitted "
+                f"segments (below {WEAK_SPEED_M_S * 1e3:.0f} mm/s), so friction and damping cannot be told apart; "
+                "record the identification experiment of mjbench excite"
+            )
         floor = max(fit.noise_position_m, resolution / math.sqrt(12.0))
         result.noise_floor_m[fit.cart] = floor
         ratio = fit.residual_rms_after_m / floor
