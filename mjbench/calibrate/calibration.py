@@ -23,7 +23,7 @@ Poor fit: a plant the model explains leaves residuals near the encoder's noise (
 and noise, plus the small error of each segment's estimated initial state). The fit is
 flagged when the after-fit position residual RMS exceeds ``POOR_FIT_RATIO`` times the noise
 floor, max(local-fit RMS, resolution / sqrt 12); the ratio was measured on simulated logs
-(docs/calibration.md: about 2 for a plant the model explains, and the threshold's margin).
+(docs/calibration.md: 0.9-1.4 for carts the model explains, 51 for one it does not).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mjbench.calibrate.fit import DEFAULT_SEGMENT_S, CartFit, CartProblem, fit_cart
+from mjbench.calibrate.fit import DEFAULT_MAX_SEGMENTS, DEFAULT_SEGMENT_S, CartFit, CartProblem, fit_cart
 from mjbench.calibrate.parameters import FitKey, with_values
 
 POOR_FIT_RATIO = 5.0
@@ -88,7 +88,7 @@ class Calibration:
 
 
 def calibrate(scenario, log, keys: list[FitKey], *, segment_s: float = DEFAULT_SEGMENT_S,
-              max_segments: int | None = 150, max_iterations: int = 30, progress=None) -> Calibration:
+              max_segments: int | None = DEFAULT_MAX_SEGMENTS, max_iterations: int = 30, progress=None) -> Calibration:
     """Fit ``keys`` (grouped by cart) to ``log``; see the module docstring."""
     carts = [c.name for c in scenario.platform.carts if any(k.cart == c.name for k in keys)]
     fits = []

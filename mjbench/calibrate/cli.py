@@ -29,8 +29,8 @@ def register_calibrate_commands(sub) -> None:
                            help="for a .mat log: where each signal is, e.g. agent1.position_m=cart1:1 (repeatable)")
     calibrate.add_argument("--segment", type=float, default=None, metavar="S",
                            help="segment length in s (default 0.2)")
-    calibrate.add_argument("--max-segments", type=int, default=150, metavar="N",
-                           help="segments per cart, spread over the log (default 150; 0 for all)")
+    calibrate.add_argument("--max-segments", type=int, default=60, metavar="N",
+                           help="segments per cart, spread over the log (default 60; 0 for all)")
     calibrate.add_argument("--iterations", type=int, default=30, help="least-squares iterations per cart (default 30)")
     calibrate.set_defaults(handler=command_calibrate)
 

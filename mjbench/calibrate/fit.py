@@ -37,6 +37,7 @@ PRIOR_WEIGHT = 0.1  # a weak pull to the initial values (per unit of scaled vari
 # directions the log cannot see (the confounded sums of calibration.GROUPS) and costs the
 # objective 0.01 for a 100 % change, against ~1e3-1e5 scaled residuals from the data
 DEFAULT_SEGMENT_S = 0.2
+DEFAULT_MAX_SEGMENTS = 60  # per cart: 12 s of the log; the recovery of docs/calibration.md was measured with it
 
 
 def single_cart_scenario(scenario, name: str):
