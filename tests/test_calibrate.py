@@ -379,3 +379,23 @@ def test_segments_start_from_the_measured_state(paper, experiment):
     span = np.nanmax(seg.position_m, axis=1) - np.nanmin(seg.position_m, axis=1)
     assert (span <= MOVING_M).sum() == round(RESTING_SHARE * 30)
     assert np.all(np.diff(seg.start_s) > 0)
+
+
+def test_a_log_with_uneven_sample_times_replays_at_the_true_parameters(paper, experiment):
+    """Samples as a logger drops them (70 % kept, at random): the voltage is held from each
+    kept sample to the next, and the true parameters reproduce the kept positions to the
+    encoder's noise while the scenario's own do not."""
+    keep = np.sort(np.random.default_rng(0).choice(experiment.time_s.size, int(0.7 * experiment.time_s.size), replace=False))
+    cart = experiment.carts["agent2"]
+    uneven = MeasuredLog(experiment.time_s[keep], {"agent2": CartLog(cart.voltage_v[keep], cart.position_m[keep], None)}, "uneven")
+    assert np.ptp(np.diff(uneven.time_s)) > 0.002
+    keys = [FitKey("agent2", Q[k]) for k in SECRET]
+    problem = CartProblem.build(paper, "agent2", keys, uneven, 0.2, max_segments=20)
+    true = np.array([SECRET[k.quantity.suffix] for k in keys]) / problem.scale
+    position, _ = problem.simulate(np.column_stack([true, problem.initial / problem.scale]))
+    mask = problem.segments.mask()
+    rms = np.sqrt(np.mean(np.square(position - problem.segments.position_m[None])[:, mask], axis=1))
+    # the voltage between kept samples is not the applied one (a dropped sample's change is
+    # missed), so the floor here is above the full log's 9 um
+    print(f"uneven log: RMS {rms[0] * 1e6:.1f} um at the true parameters, {rms[1] * 1e6:.1f} um at the initial")
+    assert rms[0] < 30e-6 and rms[1] > 3 * rms[0], rms  # measured: 17.3 and 84.0 um
