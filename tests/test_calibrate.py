@@ -120,7 +120,7 @@ def test_the_residual_falls_to_the_encoder_noise(bare_cart_calibration):
     assert fit.residual_rms_after_m < 2 * floor
 
 
-def test_a_log_the_model_cannot_explain_gives_a_poor_fit_warning(paper, experiment, bare_cart_calibration):
+def test_a_log_the_model_cannot_explain_gives_a_poor_fit_warning(paper, experiment, bare_cart_calibration, tmp_path):
     """agent3's friction depends on where it is on the track: the fit must not return a
     confident answer, it must say the model does not explain the log."""
     keys = [FitKey("agent3", Q[k]) for k in ("friction.coulomb_n", "friction.static_n", "cable.stiffness_n_per_m")]
@@ -129,6 +129,9 @@ def test_a_log_the_model_cannot_explain_gives_a_poor_fit_warning(paper, experime
     ratio = result.fits[0].residual_rms_after_m / result.noise_floor_m["agent3"]
     good = bare_cart_calibration.fits[0].residual_rms_after_m / bare_cart_calibration.noise_floor_m["agent2"]
     assert ratio > POOR_FIT_RATIO > 2 * good
+    document = json.loads((write_calibration(result, tmp_path)[0].parent / "calibration.json").read_text())
+    assert document["warnings"] == result.warnings and (tmp_path / "figures" / "agent3.png").is_file()
+    assert document["angle_residual_rms"]["after"]["agent3"] > 0
 
 
 def test_a_log_without_fast_motion_gives_a_weak_excitation_warning(paper, experiment):
@@ -257,9 +260,14 @@ def test_an_mjbench_run_log_is_a_measured_log(tmp_path, paper):
     result = run_logged(scenario, tmp_path / "run.mcap", progress=False)
     log = read_measured_log(tmp_path / "run.mcap", paper)
     assert set(log.carts) == {"agent1", "agent2", "agent3"} and log.carts["agent2"].angle_rad is None
+    assert not log.notes
     k = list(result.series.agents).index("agent3")
     np.testing.assert_allclose(log.carts["agent3"].voltage_v, result.series.voltage_v[:, k])
     np.testing.assert_allclose(log.carts["agent3"].angle_rad, result.series.angle_rad[:, k])
+    sparse = load_scenario(PAPER, ["duration=2.0", "analysis.window_start_s=0.5", "outputs.record_period_s=0.01"])
+    run_logged(sparse, tmp_path / "sparse.mcap", progress=False)
+    notes = read_measured_log(tmp_path / "sparse.mcap", paper).notes
+    assert len(notes) == 1 and "record at the control period" in notes[0]
 
 
 # --- the command ---------------------------------------------------------------------------------

@@ -84,6 +84,8 @@ def command_calibrate(args: argparse.Namespace) -> int:
         raise MjbenchInputError("--max-segments must be >= 0 and --iterations >= 1")
     scenario = load_scenario(args.scenario, args.overrides)
     log = read_measured_log(args.log, scenario, columns=_columns(args.column))
+    for note in log.notes:
+        print(f"mjbench calibrate: warning: {note}", file=sys.stderr)
     keys = parse_keys(args.fit, scenario, log.carts) if args.fit else default_keys(list(log.carts))
     if log.duration_s < segment + 0.05:
         raise MjbenchInputError(f"{args.log}: the log lasts {log.duration_s:.3g} s, shorter than one segment "

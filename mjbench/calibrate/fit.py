@@ -252,6 +252,8 @@ class CartFit:
     position_before: np.ndarray = field(repr=False)  # (S, K) predicted positions, initial parameters
     position_after: np.ndarray = field(repr=False)
     problem: CartProblem = field(repr=False)
+    angle_before: np.ndarray | None = field(default=None, repr=False)  # (S, K) predicted angles, a pendulum cart
+    angle_after: np.ndarray | None = field(default=None, repr=False)
 
 
 def fit_cart(problem: CartProblem, *, max_iterations: int = 30) -> CartFit:
@@ -283,6 +285,7 @@ def fit_cart(problem: CartProblem, *, max_iterations: int = 30) -> CartFit:
         noise_position_m=problem.segments.noise_position_m, segments=problem.segments.count,
         evaluations=problem.evaluations, correlation=correlation, covariance=covariance,
         position_before=p0[0], position_after=p1[0], problem=problem,
+        angle_before=a0[0] if a0 is not None else None, angle_after=a1[0] if a1 is not None else None,
     )
 
 

@@ -58,6 +58,7 @@ class MeasuredLog:
     time_s: np.ndarray
     carts: dict[str, CartLog]
     source: str
+    notes: tuple[str, ...] = ()  # what the reader wants the user to know (printed as warnings)
 
     @property
     def duration_s(self) -> float:
@@ -93,12 +94,15 @@ def read_measured_log(path: str | Path, scenario, *, columns: dict[str, str] | N
     if suffix == ".csv":
         table = _read_csv_table(path)
     elif suffix == ".mcap":
-        table = _read_mcap_table(path)
+        table, notes = _read_mcap_table(path)
     elif suffix == ".mat":
         table = _read_mat_table(path, columns or {})
     else:
         raise MjbenchInputError(f"{path}: unknown log format {suffix!r}; give a .csv, .mcap or .mat file")
-    return _checked_log(table, scenario, source=str(path))
+    log = _checked_log(table, scenario, source=str(path))
+    if suffix == ".mcap" and notes:
+        log = MeasuredLog(log.time_s, log.carts, log.source, tuple(notes))
+    return log
 
 
 def _read_csv_table(path: Path) -> dict[str, np.ndarray]:
@@ -137,18 +141,30 @@ def _is_float(text: str) -> bool:
         return False
 
 
-def _read_mcap_table(path: Path) -> dict[str, np.ndarray]:
+def _read_mcap_table(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
+    """The log's columns, and a note when its records are sparser than the control period (the
+    voltage changed between records, and the replay holds it)."""
     from mjbench.io.replay import read_log
 
     log = read_log(path)
     series = log.series
+    notes = []
+    try:
+        run = log.scenario()
+        period, record = run.control.period_s, float(np.median(np.diff(series.time_s))) if series.time_s.size > 1 else 0.0
+        if record > 1.5 * period:
+            notes.append(f"{path}: records every {record * 1e3:g} ms, the controller ran every {period * 1e3:g} ms: "
+                         "the voltage between records is taken as held, which the fit cannot tell from friction; "
+                         "record at the control period (--set outputs.record_period_s=" + f"{period:g})")
+    except Exception:  # noqa: BLE001 - a log from another mjbench version: no note
+        pass
     table = {"time_s": np.asarray(series.time_s, dtype=float)}
     for k, name in enumerate(series.agents):
         table[f"{name}.voltage_v"] = series.voltage_v[:, k]
         table[f"{name}.position_m"] = series.output_m[:, k]
         if not np.all(np.isnan(series.angle_rad[:, k])):  # NaN for a bare cart
             table[f"{name}.angle_rad"] = series.angle_rad[:, k]
-    return table
+    return table, notes
 
 
 def _read_mat_table(path: Path, columns: dict[str, str]) -> dict[str, np.ndarray]:

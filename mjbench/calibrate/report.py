@@ -121,6 +121,7 @@ def write_calibration(result: Calibration, out: Path, *, figures: bool = True) -
 
 
 def _figure(fit, path: Path) -> None:
+    """Measured against simulated positions (and angles), initial and fitted parameters, and the residuals."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -129,29 +130,34 @@ def _figure(fit, path: Path) -> None:
     seg = fit.problem.segments
     mask = seg.mask()
     dt = fit.problem.scenario.physics.timestep_s
-    times = seg.start_s[:, None] + (seg.sample_step + 1) * dt
-    t = times[mask]
+    t = (seg.start_s[:, None] + (seg.sample_step + 1) * dt)[mask]
     order = np.argsort(t)
-    measured = seg.position_m[mask][order] * 1e3
-    before = fit.position_before[mask][order] * 1e3
-    after = fit.position_after[mask][order] * 1e3
     t = t[order]
-    figure, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
-    axes[0].plot(t, measured, ".", color="black", markersize=1.5, label="measured")
-    axes[0].plot(t, before, ".", color="tab:orange", markersize=1.0, label="simulated, initial parameters")
-    axes[0].plot(t, after, ".", color="tab:blue", markersize=1.0, label="simulated, fitted parameters")
-    axes[0].set_ylabel("cart position (mm)")
-    axes[0].legend(loc="upper right", markerscale=6, fontsize=8)
-    axes[0].set_title(f"{fit.cart}: {fit.segments} segments of {seg.nstep * dt:g} s, each restarted from the measured state")
-    axes[1].plot(t, (before - measured), ".", color="tab:orange", markersize=1.0,
-                 label=f"initial: RMS {fit.residual_rms_before_m * 1e3:.3f} mm")
-    axes[1].plot(t, (after - measured), ".", color="tab:blue", markersize=1.0,
-                 label=f"fitted: RMS {fit.residual_rms_after_m * 1e3:.3f} mm")
-    axes[1].set_ylabel("simulated - measured (mm)")
-    axes[1].set_xlabel("time (s)")
-    axes[1].legend(loc="upper right", markerscale=6, fontsize=8)
-    limit = max(np.percentile(np.abs(after - measured), 99.5) * 4, 0.05)
-    axes[1].set_ylim(-limit, limit)
+    panels = [("cart position (mm)", 1e3, seg.position_m, fit.position_before, fit.position_after, "mm",
+               fit.residual_rms_before_m, fit.residual_rms_after_m)]
+    if fit.angle_after is not None:
+        panels.append(("pendulum angle (deg)", 180 / np.pi, seg.angle_rad, fit.angle_before, fit.angle_after, "deg",
+                       fit.residual_rms_before_rad, fit.residual_rms_after_rad))
+    figure, axes = plt.subplots(2 * len(panels), 1, figsize=(10, 3.3 * 2 * len(panels)), sharex=True)
+    for k, (label, unit_scale, measured, before, after, unit, rms_before, rms_after) in enumerate(panels):
+        measured, before, after = (np.asarray(a)[mask][order] * unit_scale for a in (measured, before, after))
+        top, bottom = axes[2 * k], axes[2 * k + 1]
+        top.plot(t, measured, ".", color="black", markersize=1.5, label="measured")
+        top.plot(t, before, ".", color="tab:orange", markersize=1.0, label="simulated, initial parameters")
+        top.plot(t, after, ".", color="tab:blue", markersize=1.0, label="simulated, fitted parameters")
+        top.set_ylabel(label)
+        top.legend(loc="upper right", markerscale=6, fontsize=8)
+        bottom.plot(t, before - measured, ".", color="tab:orange", markersize=1.0,
+                    label=f"initial: RMS {rms_before * unit_scale:.3g} {unit}")
+        bottom.plot(t, after - measured, ".", color="tab:blue", markersize=1.0,
+                    label=f"fitted: RMS {rms_after * unit_scale:.3g} {unit}")
+        bottom.set_ylabel(f"simulated - measured ({unit})")
+        bottom.legend(loc="upper right", markerscale=6, fontsize=8)
+        limit = np.percentile(np.abs(after - measured), 99.5) * 4
+        if np.isfinite(limit) and limit > 0:
+            bottom.set_ylim(-limit, limit)
+    axes[0].set_title(f"{fit.cart}: {fit.segments} segments of {seg.nstep * dt:g} s, each from its measured state")
+    axes[-1].set_xlabel("time (s)")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
