@@ -298,7 +298,7 @@ def test_the_command_line_end_to_end_on_a_short_log(tmp_path, paper, experiment,
     out = tmp_path / "cal"
     keys = [FitKey("agent2", Q[k]).key for k in IDENTIFIABLE]
     code = main(["calibrate", str(log), "--scenario", PAPER, "--fit", *keys, "--out", str(out),
-                 "--max-segments", "20", "--iterations", "12"])
+                 "--max-segments", "20"])
     assert code == 0
     assert (out / "calibration.json").is_file() and (out / "figures" / "agent2.png").is_file()
     assert "uncertainty.carts.agent2.friction.coulomb_n" in capsys.readouterr().out
@@ -399,11 +399,29 @@ def test_a_log_with_uneven_sample_times_replays_at_the_true_parameters(paper, ex
     assert np.ptp(np.diff(uneven.time_s)) > 0.002
     keys = [FitKey("agent2", Q[k]) for k in SECRET]
     problem = CartProblem.build(paper, "agent2", keys, uneven, 0.2, max_segments=20)
-    true = np.array([SECRET[k.quantity.suffix] for k in keys]) / problem.scale
-    position, _ = problem.simulate(np.column_stack([true, problem.initial / problem.scale]))
+    true = problem.to_x(np.array([SECRET[k.quantity.suffix] for k in keys]))
+    position, _ = problem.simulate(np.column_stack([true, problem.to_x(problem.initial)]))
     mask = problem.segments.mask()
     rms = np.sqrt(np.mean(np.square(position - problem.segments.position_m[None])[:, mask], axis=1))
     # the voltage between kept samples is not the applied one (a dropped sample's change is
     # missed), so the floor here is above the full log's 9 um
     print(f"uneven log: RMS {rms[0] * 1e6:.1f} um at the true parameters, {rms[1] * 1e6:.1f} um at the initial")
     assert rms[0] < 30e-6 and rms[1] > 3 * rms[0], rms  # measured: 17.3 and 84.0 um
+
+
+@pytest.mark.slow
+def test_the_example_calibrates_a_cart_with_other_friction(tmp_path):
+    """examples/calibration/calibrate_a_simulated_cart.py, run as a user runs it (from another
+    folder): the identified sums of its hidden plant come back, without a warning."""
+    import subprocess
+    import sys
+
+    script = Path(PAPER).parents[1] / "examples" / "calibration" / "calibrate_a_simulated_cart.py"
+    done = subprocess.run([sys.executable, str(script), str(tmp_path / "out")], cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "warnings: none" in done.stdout
+    document = json.loads((tmp_path / "out" / "calibration.json").read_text())
+    sums = document["combinations"]
+    assert sums["agent2.kinetic_total_n"]["value"] == pytest.approx(0.7 + 0.1, rel=0.02)
+    assert sums["agent2.static_total_n"]["value"] == pytest.approx(1.1 + 0.1, rel=0.02)
+    assert sums["agent2.viscous_total_n_s_per_m"]["value"] == pytest.approx(4.3 + 0.2, rel=0.02)

@@ -14,6 +14,7 @@ _PUBLIC = {
     "MeasuredLog": "mjbench.calibrate.measured",
     "CartLog": "mjbench.calibrate.measured",
     "excitation_profile": "mjbench.calibrate.excite",
+    "Profile": "mjbench.calibrate.excite",
     "simulate_profile": "mjbench.calibrate.excite",
     "default_keys": "mjbench.calibrate.parameters",
     "parse_keys": "mjbench.calibrate.parameters",

@@ -10,7 +10,8 @@ each channel in units of its encoder count (q_x = 22.7485 um, q_theta = 2 pi / 4
 the scenario's ``sensors``), so that each is weighed by the resolution it was measured with. x_sim comes from ``mujoco.rollout`` of the cart's single-cart plant from each
 segment's estimated initial state with the logged voltage (:mod:`mjbench.calibrate.segments`).
 The optimizer works on p / scale (scale = the initial value, or the parameter's typical size
-when it starts at 0) and evaluates a whole finite-difference Jacobian in one batched
+when it starts at 0; a static friction fitted with its Coulomb friction as its excess over it,
+:func:`static_as_excess`) and evaluates a whole finite-difference Jacobian in one batched
 rollout (one model per perturbed column, every segment, threaded).
 
 The least squares is MuJoCo's system-identification toolbox, ``mujoco.sysid.optimize`` with
@@ -55,10 +56,11 @@ class CartProblem:
     cart: str
     keys: list[FitKey]
     segments: CartSegments
+    initial: np.ndarray  # (n,) the parameters' initial values (their units)
+    scale: np.ndarray  # (n,) the scale of each optimizer variable
+    transform: np.ndarray  # (n, n) T: parameters = T (scale * x)
     count_m: float  # the cart encoder's count (m): the position residuals' unit
     count_rad: float  # the pendulum encoder's count (rad)
-    initial: np.ndarray
-    scale: np.ndarray
     index: object  # the cart's CartIndex in the single-cart plant
     threads: int = field(default_factory=lambda: max(1, min(8, os.cpu_count() or 1)))
     evaluations: int = 0
@@ -74,14 +76,28 @@ class CartProblem:
         segments = cut_segments(log.time_s, log.carts[cart], index, scenario.physics.timestep_s, length_s,
                                 plant.model.nq, plant.model.nv, max_segments)
         initial = np.array([current_value(scenario, k) for k in keys])
-        scale = np.array([abs(v) if abs(v) > 0 else k.quantity.typical for v, k in zip(initial, keys)])
+        transform = static_as_excess(keys)
+        internal = np.linalg.solve(transform, initial)
+        typical = np.array([k.quantity.typical for k in keys])
+        scale = np.where(np.abs(internal) > 0, np.abs(internal), typical)
         sensors = scenario.sensors
-        return cls(scenario, cart, keys, segments, sensors.cart_encoder_m_per_count,
-                   sensors.pendulum_encoder_rad_per_count, initial, scale, index)
+        return cls(scenario, cart, keys, segments, initial, scale, transform, sensors.cart_encoder_m_per_count,
+                   sensors.pendulum_encoder_rad_per_count, index)
 
     # --- parameters -> models -------------------------------------------------------------
+    def to_physical(self, x: np.ndarray) -> np.ndarray:
+        """The parameters (their units) of optimizer variables x, (n,) or (n, k)."""
+        x = np.asarray(x, dtype=float)
+        return self.transform @ (x * (self.scale if x.ndim == 1 else self.scale[:, None]))
+
+    def to_x(self, physical: np.ndarray) -> np.ndarray:
+        """The optimizer variables of parameters (their units), (n,) or (n, k)."""
+        physical = np.asarray(physical, dtype=float)
+        internal = np.linalg.solve(self.transform, physical)
+        return internal / (self.scale if physical.ndim == 1 else self.scale[:, None])
+
     def values(self, x: np.ndarray) -> dict[FitKey, float]:
-        return {k: float(v) for k, v in zip(self.keys, np.asarray(x) * self.scale)}
+        return {k: float(v) for k, v in zip(self.keys, self.to_physical(x))}
 
     def scenario_at(self, x: np.ndarray):
         """The full scenario with the parameters ``x`` (scaled) set, validated."""
@@ -165,7 +181,7 @@ class CartProblem:
         x = np.asarray(x, dtype=float)
         columns = x.reshape(x.shape[0], -1)
         position, angle = self.simulate(columns)
-        prior = PRIOR_WEIGHT * (columns - (self.initial / self.scale)[:, None])
+        prior = PRIOR_WEIGHT * (columns - self.to_x(self.initial)[:, None])
         r = np.concatenate([self.residual_from(position, angle), prior], axis=0)
         return r[:, 0] if x.ndim == 1 else r
 
@@ -178,9 +194,28 @@ class CartProblem:
         return np.concatenate(parts, axis=1).T  # (m_res, k)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Box bounds of the optimizer variables (a static friction's excess over Coulomb: >= 0)."""
         lower = np.array([k.quantity.lower for k in self.keys]) / self.scale
         upper = np.array([k.quantity.upper for k in self.keys]) / self.scale
         return lower, upper
+
+
+def static_as_excess(keys: list[FitKey]) -> np.ndarray:
+    """T of ``parameters = T internal``: where a cart's Coulomb and static friction are both
+    fitted, the optimizer's variable for the static one is its excess F_s - F_c >= 0.
+
+    Fitting F_s directly needs a clamp F_s >= F_c, and a trial point beyond it sees a flat
+    residual in F_s (and in the Stribeck speed, which then acts on nothing): measured, a fit
+    from F_s 1.4 to a plant with 1.1 fell into that corner (F_s = F_c, v_s 0.0028 instead of
+    0.02, poor-fit warning); with the excess as the variable it did not.
+    """
+    transform = np.eye(len(keys))
+    index = {(k.cart, k.quantity.suffix): i for i, k in enumerate(keys)}
+    for (cart, suffix), i in index.items():
+        j = index.get((cart, "friction.coulomb_n"))
+        if suffix == "friction.static_n" and j is not None:
+            transform[i, j] = 1.0
+    return transform
 
 
 def lugre_steady_state(model: mujoco.MjModel, index, velocity_m_s: np.ndarray) -> np.ndarray | None:
@@ -258,24 +293,24 @@ class CartFit:
 
 def fit_cart(problem: CartProblem, *, max_iterations: int = 30) -> CartFit:
     """Least squares over the cart's segments (module docstring); returns values and intervals."""
-    x0 = problem.initial / problem.scale
     lower, upper = problem.bounds()
-    x0 = np.clip(x0, lower + 1e-6 * (upper - lower), upper - 1e-6 * (upper - lower))
+    x0 = np.clip(problem.to_x(problem.initial), lower + 1e-6 * (upper - lower), upper - 1e-6 * (upper - lower))
     p0, a0 = problem.simulate(x0[:, None])
     x = _least_squares(problem, x0, (lower, upper), max_iterations)
     r1, jac = _jacobian(problem, x, (lower, upper))
     p1, a1 = problem.simulate(x[:, None])
-    half, covariance = _intervals(r1, jac, problem.segments)
-    covariance = covariance * np.outer(problem.scale, problem.scale)
+    half_x, covariance_x = _intervals(r1, jac, problem.segments)
+    to_physical = problem.transform * problem.scale[None, :]  # parameters = M x
+    covariance = to_physical @ covariance_x @ to_physical.T
+    blind = (np.abs(to_physical) > 0) & ~np.isfinite(half_x)[None, :]
+    half = np.where(blind.any(axis=1), np.inf, 1.959964 * np.sqrt(np.clip(np.diag(covariance), 0.0, None)))
     d = np.sqrt(np.clip(np.diag(covariance), 1e-300, None))
     correlation = covariance / np.outer(d, d)
-    value = x * problem.scale
-    values = _static_at_least_coulomb(problem.scenario, dict(zip(problem.keys, value)))
+    values = _static_at_least_coulomb(problem.scenario, problem.values(x))
     value = np.array([values[k] for k in problem.keys])
-    ci = np.column_stack([value - half * problem.scale, value + half * problem.scale])
     lo = np.array([k.quantity.lower for k in problem.keys])
     hi = np.array([k.quantity.upper for k in problem.keys])
-    ci = np.column_stack([np.maximum(ci[:, 0], lo), np.minimum(ci[:, 1], hi)])
+    ci = np.column_stack([np.maximum(value - half, lo), np.minimum(value + half, hi)])
     return CartFit(
         cart=problem.cart, keys=problem.keys, initial=problem.initial, value=value, ci95=ci,
         residual_rms_before_m=_rms(p0[0], problem.segments.position_m, problem.segments.mask()),
