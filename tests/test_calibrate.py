@@ -171,10 +171,11 @@ def test_every_parameter_of_a_bare_cart_and_the_confounded_sums(paper, experimen
 
 
 @pytest.mark.slow
-def test_a_pendulum_cart_is_fitted_with_its_pendulum_hanging(true_plant, paper):
-    """agent1 (long pendulum, hanging): the angle is in the residual, in encoder counts."""
-    log = simulate_profile(true_plant, excitation_profile(true_plant), noise_position_m=NOISE_M, seed=5)
-    result = calibrate(paper, log, default_keys(["agent1"]), max_segments=60)
+def test_a_pendulum_cart_is_fitted_with_its_pendulum_hanging(paper, experiment):
+    """agent1 (long pendulum, hanging): the angle is in the residual, in encoder counts. On this
+    log the first least squares stops at 2.9 noise floors with the cable's damping and dry
+    friction on their 0 bound (kinetic_total 3 % high); the restart off the bounds gets it back."""
+    result = calibrate(paper, experiment, default_keys(["agent1"]), max_segments=60)
     assert not result.warnings
     assert _combination(result, "agent1", "kinetic_total_n").value == pytest.approx(0.95, rel=0.02)
     assert _combination(result, "agent1", "static_total_n").value == pytest.approx(1.35, rel=0.02)

@@ -297,6 +297,7 @@ def fit_cart(problem: CartProblem, *, max_iterations: int = 30) -> CartFit:
     x0 = np.clip(problem.to_x(problem.initial), lower + 1e-6 * (upper - lower), upper - 1e-6 * (upper - lower))
     p0, a0 = problem.simulate(x0[:, None])
     x = _least_squares(problem, x0, (lower, upper), max_iterations)
+    x = _restart_off_bounds(problem, x, x0, (lower, upper), max_iterations)
     r1, jac = _jacobian(problem, x, (lower, upper))
     p1, a1 = problem.simulate(x[:, None])
     half_x, covariance_x = _intervals(r1, jac, problem.segments)
@@ -322,6 +323,32 @@ def fit_cart(problem: CartProblem, *, max_iterations: int = 30) -> CartFit:
         position_before=p0[0], position_after=p1[0], problem=problem,
         angle_before=a0[0] if a0 is not None else None, angle_after=a1[0] if a1 is not None else None,
     )
+
+
+RESTART_RATIO = 1.5  # a fit whose residual is above this many noise floors is tried once more
+
+
+def _restart_off_bounds(problem: CartProblem, x, x0, bounds, max_iterations: int) -> np.ndarray:
+    """One more least squares when the fit stopped above the noise with variables on a bound.
+
+    Levenberg-Marquardt stalls in a box corner (measured: agent 1 of docs/calibration.md's log
+    stopped at 2.9 noise floors with the cable's damping and dry friction both at 0). The
+    restart puts the variables on a bound back at their initial values and keeps whichever
+    result leaves the smaller residual.
+    """
+    lower, upper = bounds
+    span = upper - lower
+    on_bound = (x - lower <= 1e-6 * span) | (upper - x <= 1e-6 * span)
+    seg = problem.segments
+    floor = max(seg.noise_position_m, problem.count_m / np.sqrt(12.0))
+    position, _ = problem.simulate(x[:, None])
+    rms = _rms(position[0], seg.position_m, seg.mask())
+    if rms <= RESTART_RATIO * floor or not on_bound.any():
+        return x
+    start = np.where(on_bound, x0, x)
+    again = _least_squares(problem, start, bounds, max_iterations)
+    position, _ = problem.simulate(again[:, None])
+    return again if _rms(position[0], seg.position_m, seg.mask()) < rms else x
 
 
 def _least_squares(problem: CartProblem, x0, bounds, max_iterations: int) -> np.ndarray:
