@@ -23,7 +23,7 @@ Poor fit: a plant the model explains leaves residuals near the encoder's noise (
 and noise, plus the small error of each segment's estimated initial state). The fit is
 flagged when the after-fit position residual RMS exceeds ``POOR_FIT_RATIO`` times the noise
 floor, max(local-fit RMS, resolution / sqrt 12); the ratio was measured on simulated logs
-(docs/calibration.md: 0.9-1.4 for carts the model explains, 51 for one it does not).
+(docs/calibration.md: 0.8-1.4 for carts the model explains, 51 for one it does not).
 """
 
 from __future__ import annotations
