@@ -426,3 +426,16 @@ def test_the_example_calibrates_a_cart_with_other_friction(tmp_path):
     assert sums["agent2.kinetic_total_n"]["value"] == pytest.approx(0.7 + 0.1, rel=0.02)
     assert sums["agent2.static_total_n"]["value"] == pytest.approx(1.1 + 0.1, rel=0.02)
     assert sums["agent2.viscous_total_n_s_per_m"]["value"] == pytest.approx(4.3 + 0.2, rel=0.02)
+
+
+def test_every_trial_plant_keeps_the_sizes_one_batched_rollout_needs(paper, experiment):
+    """At the lower bounds friction and the cable stay in the model (a plant built without them
+    has no LuGre state or tendon, and the batched rollout refused the mixed sizes)."""
+    problem = CartProblem.build(paper, "agent3", default_keys(["agent3"]), experiment, 0.2, max_segments=4)
+    lower, upper = problem.bounds()
+    base = problem.model_at(problem.to_x(problem.initial))
+    for x in (lower, upper):
+        model = problem.model_at(x)
+        assert (model.na, model.ntendon, model.nq) == (base.na, base.ntendon, base.nq)
+    position, angle = problem.simulate(np.column_stack([lower, upper]))
+    assert np.isfinite(position).all() and np.isfinite(angle).all()

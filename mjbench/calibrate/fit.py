@@ -230,9 +230,9 @@ def lugre_steady_state(model: mujoco.MjModel, index, velocity_m_s: np.ndarray) -
     ``actuator_dynprm[5]`` = sigma_0 (MuJoCo 4's layout; tests/test_calibrate.py checks it
     against a simulated slide).
     """
-    if index.friction_act is None:
-        return None
     actuator = index.actuator
+    if index.friction_act is None or model.actuator_actnum[actuator] == 0:
+        return None
     coulomb, static, stribeck = model.actuator_biasprm[actuator, 3:6]
     stiffness = model.actuator_dynprm[actuator, 5]
     gear = model.actuator_gear[actuator, 0]

@@ -43,11 +43,13 @@ class Quantity:
 
 
 QUANTITIES = (
-    Quantity("friction.coulomb_n", "friction", "coulomb_n", "N", 0.0, 20.0, 1.0),
-    Quantity("friction.static_n", "friction", "static_n", "N", 0.0, 30.0, 1.0),
+    # the lower bounds keep friction and the cable in the model: a plant built without them has
+    # other sizes (no LuGre state, no tendon), and one batched rollout needs one size for all
+    Quantity("friction.coulomb_n", "friction", "coulomb_n", "N", 1e-3, 20.0, 1.0),
+    Quantity("friction.static_n", "friction", "static_n", "N", 1e-3, 30.0, 1.0),
     Quantity("friction.stribeck_velocity_m_s", "friction", "stribeck_velocity_m_s", "m/s", 1e-4, 1.0, 0.01),
     Quantity("viscous_damping_n_s_per_m", "cart", "viscous_damping_n_s_per_m", "N s/m", 0.0, 50.0, 4.0),
-    Quantity("cable.stiffness_n_per_m", "cable", "stiffness_n_per_m", "N/m", 0.0, 50.0, 0.5),
+    Quantity("cable.stiffness_n_per_m", "cable", "stiffness_n_per_m", "N/m", 1e-4, 50.0, 0.5),
     Quantity("cable.damping_n_s_per_m", "cable", "damping_n_s_per_m", "N s/m", 0.0, 20.0, 0.5),
     Quantity("cable.dry_friction_n", "cable", "dry_friction_n", "N", 0.0, 10.0, 0.1),
 )
