@@ -298,8 +298,7 @@ def fit_cart(problem: CartProblem, *, max_iterations: int = 30) -> CartFit:
     p0, a0 = problem.simulate(x0[:, None])
     x = _least_squares(problem, x0, (lower, upper), max_iterations)
     x = _restart_off_bounds(problem, x, x0, (lower, upper), max_iterations)
-    r1, jac = _jacobian(problem, x, (lower, upper))
-    p1, a1 = problem.simulate(x[:, None])
+    r1, jac, p1, a1 = _jacobian(problem, x, (lower, upper))
     half_x, covariance_x = _intervals(r1, jac, problem.segments)
     to_physical = problem.transform * problem.scale[None, :]  # parameters = M x
     covariance = to_physical @ covariance_x @ to_physical.T
@@ -386,16 +385,16 @@ def _rms(predicted: np.ndarray, measured: np.ndarray, mask: np.ndarray) -> float
     return float(np.sqrt(np.mean(np.square(predicted - measured)[mask])))
 
 
-def _jacobian(problem: CartProblem, x: np.ndarray, bounds) -> tuple[np.ndarray, np.ndarray]:
-    """(residual at x, forward-difference Jacobian) from one batched rollout; a step that would
-    leave the box goes the other way."""
+def _jacobian(problem: CartProblem, x: np.ndarray, bounds) -> tuple:
+    """(residual at x, forward-difference Jacobian, predicted positions and angles at x) from one
+    batched rollout; a step that would leave the box goes the other way."""
     lower, upper = bounds
     n = x.size
     step = np.where(x + FD_STEP <= upper, FD_STEP, -FD_STEP)
     columns = np.column_stack([x] + [x + step[i] * np.eye(n)[i] for i in range(n)])
     position, angle = problem.simulate(columns)
     r = problem.residual_from(position, angle)
-    return r[:, 0], (r[:, 1:] - r[:, :1]) / step[None, :]
+    return r[:, 0], (r[:, 1:] - r[:, :1]) / step[None, :], position[:1], (angle[:1] if angle is not None else None)
 
 
 def _intervals(residual: np.ndarray, jac: np.ndarray, segments: CartSegments):

@@ -255,9 +255,4 @@ def _check_finite(values: np.ndarray, column: str, source: str) -> None:
         raise MjbenchInputError(f"{source}: {column} is {values[k]!r} at sample {k}; every sample must be a finite number")
 
 
-def uniform_period_s(time_s: np.ndarray) -> float:
-    """The median sample period (s), for messages and the default segment length."""
-    return float(np.median(np.diff(time_s))) if time_s.size > 1 else math.nan
-
-
-__all__ = ["CartLog", "MeasuredLog", "read_measured_log", "uniform_period_s"]
+__all__ = ["CartLog", "MeasuredLog", "read_measured_log"]
