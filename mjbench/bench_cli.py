@@ -56,7 +56,7 @@ def register_bench_command(subparsers) -> argparse.ArgumentParser:
         help="measure the cost per physics step: raw, reference and fast controller, batch, scaling",
         description=DESCRIPTION,
     )
-    parser.add_argument("scenario", nargs="?", default="scenarios/paper.yaml", help="scenario YAML (default scenarios/paper.yaml)")
+    parser.add_argument("scenario", nargs="?", default="paper", help="scenario YAML file or built-in name (default paper)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
                         help="override a scenario key (repeatable)")
     parser.add_argument("--out", default="runs/bench/bench.json", help="JSON file to write (default runs/bench/bench.json)")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -42,7 +43,7 @@ def _import_mujoco_without_gl() -> None:
 
 
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", help="scenario YAML file (see scenarios/)")
+    parser.add_argument("scenario", help="scenario YAML file, or a built-in scenario's name such as paper ('mjbench scenarios' lists them)")
     parser.add_argument(
         "--set",
         dest="overrides",
@@ -86,6 +87,30 @@ def command_laws(args: argparse.Namespace) -> int:
         print(f"{name:<{width}}  {summary}{tag}")
     print(f"{'adaptive_off':<{width}}  (compare arm) thesis with the adaptive part off")
     print(f"{'adaptive_on':<{width}}  (compare arm) thesis with the adaptive part on as the scenario says")
+    return 0
+
+
+def command_scenarios(args: argparse.Namespace) -> int:
+    """List the built-in scenarios, sweeps and suites; with NAME, print that file's path and text."""
+    from mjbench.resources import builtin_scenarios, resolve_input_path, scenarios_dir
+
+    if args.name:
+        path = resolve_input_path(args.name)
+        print(f"# {path}")
+        print(path.read_text(encoding="utf-8"), end="")
+        return 0
+    found = builtin_scenarios()
+    if args.kind:
+        found = [b for b in found if b.kind == args.kind.replace("network", "network scenario")]
+    width = max(len(b.name) for b in found)
+    kinds = max(len(b.kind) for b in found)
+    columns = shutil.get_terminal_size((120, 20)).columns
+    print(f"built-in scenarios in {scenarios_dir()}; run one by name (mjbench run paper), "
+          "print one with mjbench scenarios NAME, copy it to edit")
+    for b in found:
+        room = max(20, columns - width - kinds - 4)
+        text = b.description if len(b.description) <= room else b.description[: room - 3].rstrip() + "..."
+        print(f"{b.name:<{width}}  {b.kind:<{kinds}}  {text}")
     return 0
 
 
@@ -344,6 +369,10 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", help="output .mp4 (default RUN_DIR/clip.mp4)")
     _add_video_arguments(render)
     render.set_defaults(handler=command_render)
+    scenarios = sub.add_parser("scenarios", help="list the built-in scenarios, sweeps and suites (run any by name)")
+    scenarios.add_argument("name", nargs="?", help="print this built-in's path and YAML (e.g. paper, adverse/link_cut)")
+    scenarios.add_argument("--kind", choices=["scenario", "network", "sweep", "suite"], help="list only this kind")
+    scenarios.set_defaults(handler=command_scenarios)
     laws = sub.add_parser("laws", help="list the registered control laws, one line each")
     _add_plugin_argument(laws)
     laws.set_defaults(handler=command_laws)
@@ -390,6 +419,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"mjbench {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # mjbench scenarios | head: the reader left; say nothing more
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except Exception as error:  # a run that stopped early says where; anything else is a bug and shows its traceback
         from mjbench.sim.runner import RunInterrupted
 

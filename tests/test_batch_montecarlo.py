@@ -2,11 +2,12 @@
 
 import numpy as np
 import pytest
+from fast_path import fast_path_or_skip
 
 from mjbench.errors import MjbenchInputError
 from mjbench.scenario import load_scenario
 
-pytest.importorskip("mjbench.fast.dispatcher", reason="the batched controller needs a C compiler")
+fast_path_or_skip("the batched controller needs a C compiler")
 
 from mjbench.batch import MonteCarlo, grid, random_variations, run_batch, with_overrides, with_seed  # noqa: E402
 from mjbench.sim.runner import run_scenario  # noqa: E402

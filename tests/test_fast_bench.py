@@ -4,8 +4,9 @@ import argparse
 import json
 
 import pytest
+from fast_path import fast_path_or_skip
 
-pytest.importorskip("mjbench.fast.dispatcher", reason="the benchmark's fast path needs a C compiler")
+fast_path_or_skip("the benchmark's fast path needs a C compiler")
 
 from mjbench.bench import format_report, register_bench_command, run_benchmarks, write_plot  # noqa: E402
 

@@ -17,8 +17,9 @@ from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario, load_scenario_text
 from mjbench.sim.callbacks import control_callback
 from mjbench.sim.dispatcher import AdaptationSchedule, NetworkDispatcher
+from fast_path import fast_path_or_skip
 
-fast = pytest.importorskip("mjbench.fast.dispatcher", reason="the fast controller needs a C compiler")
+fast = fast_path_or_skip("the fast controller needs a C compiler")
 FastNetworkDispatcher = fast.FastNetworkDispatcher
 
 TOL = 1e-12

@@ -15,8 +15,9 @@ Runs are short (3 s of the paper scenario at most) to keep this file under a min
 import mujoco
 import numpy as np
 import pytest
+from fast_path import fast_path_or_skip
 
-fast = pytest.importorskip("mjbench.fast.dispatcher", reason="the compiled controller needs a C compiler")
+fast = fast_path_or_skip("the compiled controller needs a C compiler")
 
 from mjbench.control.agent_law import DistributedAdaptiveAgent  # noqa: E402
 from mjbench.control.from_scenario import communication_graph, make_agents  # noqa: E402

@@ -10,6 +10,7 @@ from mjbench.errors import MjbenchInputError
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario
 from mjbench.scenario.generators import n_cart_scenario
+from fast_path import fast_path_or_skip
 
 NAMES = [f"a{k}" for k in range(9)]
 
@@ -56,7 +57,7 @@ def test_fast_controller_matches_reference_on_a_random_six_cart_network():
     from mjbench.sim.callbacks import control_callback
     from mjbench.sim.dispatcher import AdaptationSchedule, NetworkDispatcher
 
-    fast = pytest.importorskip("mjbench.fast.dispatcher", reason="the fast controller needs a C compiler")
+    fast = fast_path_or_skip("the fast controller needs a C compiler")
     base = load_scenario("scenarios/paper.yaml", ["leader.command.start_s=0.1", "leader.command.half_period_s=0.4"])
     scenario = n_cart_scenario(6, graph="random", base=base, seed=3, extra_edges=4)
     out = []

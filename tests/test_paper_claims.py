@@ -5,7 +5,8 @@
 * the pendulum-angle RMS falls with adaptation for agents 1 and 3;
 * ||What_1|| and ||What_3|| reach W_max and never exceed it; ||What_2|| stays small;
 * at three friction levels, not one tuned point; and the regression values of
-  tests/golden/paper_rms.json (regenerate: ``python tests/golden/regenerate.py``);
+  tests/golden/paper_rms.json (regenerate: ``python tests/golden/regenerate.py``), exact on the
+  MuJoCo version that made them and within a measured tolerance on any other;
 * the voltages of Fig. 2.9 (500 s): no sustained saturation; agent 1's voltage amplitude
   rises only slightly with adaptation; agent 3's voltage frequency rises.
 
@@ -105,18 +106,39 @@ def test_more_friction_means_larger_non_adaptive_reference_error(friction_study)
         assert errors == sorted(errors) and errors[-1] > 1.5 * errors[0]
 
 
-@pytest.mark.parametrize("arm", ["adaptive_off", "adaptive_on"])
-def test_regression_rms_150_s(friction_study, arm):
-    assert GOLDEN["mujoco_version"] == mujoco.__version__, "golden values were made with another MuJoCo; regenerate"
-    expected = GOLDEN["values"]["short"][arm]
-    actual = friction_study[f"default/{arm}"]
-    tolerance = GOLDEN["relative_tolerance"]
-    for agent, values in expected.items():
+def golden_tolerance() -> float:
+    """Exact (1e-9) on the MuJoCo that made the golden values, the measured cross-version
+    tolerance on any other (tests/golden/regenerate.py says how it was measured)."""
+    if GOLDEN["mujoco_version"] == mujoco.__version__:
+        return GOLDEN["same_version_relative_tolerance"]
+    return GOLDEN["cross_version_relative_tolerance"]
+
+
+def assert_golden(horizon: str, arm: str, actual: dict) -> None:
+    tolerance = golden_tolerance()
+    for agent, values in GOLDEN["values"][horizon][arm].items():
         for key, value in values.items():
             if value is None:
                 assert actual[agent][key] is None
             else:
-                assert actual[agent][key] == pytest.approx(value, rel=tolerance), f"{arm} {agent} {key}"
+                assert actual[agent][key] == pytest.approx(value, rel=tolerance), (
+                    f"{horizon} {arm} {agent} {key} (golden from MuJoCo {GOLDEN['mujoco_version']}, "
+                    f"this is {mujoco.__version__}, rel. tolerance {tolerance:g})")
+
+
+def test_golden_tolerances_are_what_was_measured():
+    """The cross-version tolerance is twice the larger of the measured chaotic spread and the
+    measured change between MuJoCo versions, and wider than neither (a tightening that the
+    measurements do not support, or a loosening past them, fails here)."""
+    measured = [GOLDEN["spread"]["max_relative_change"]] + [m["max_relative_change"] for m in GOLDEN["measured_across_versions"]]
+    assert GOLDEN["spread"]["max_relative_change"] > 0, "the spread was never measured: regenerate.py --spread 8"
+    assert GOLDEN["cross_version_relative_tolerance"] == pytest.approx(2 * max(measured), abs=1e-4)
+    assert GOLDEN["same_version_relative_tolerance"] <= 1e-9
+
+
+@pytest.mark.parametrize("arm", ["adaptive_off", "adaptive_on"])
+def test_regression_rms_150_s(friction_study, arm):
+    assert_golden("short", arm, friction_study[f"default/{arm}"])
 
 
 @pytest.fixture(scope="module")
@@ -131,12 +153,8 @@ def test_full_500_s_paper_experiment(full_experiment):
     _, results = full_experiment
     off, on = (results[arm].metrics["agents"] for arm in ("adaptive_off", "adaptive_on"))
     assert_paper_claims(off, on)
-    tolerance = GOLDEN["relative_tolerance"]
     for arm, metrics in (("adaptive_off", off), ("adaptive_on", on)):
-        for agent, values in GOLDEN["values"]["full"][arm].items():
-            for key, value in values.items():
-                if value is not None:
-                    assert metrics[agent][key] == pytest.approx(value, rel=tolerance), f"{arm} {agent} {key}"
+        assert_golden("full", arm, metrics)
 
 
 # --- Fig. 2.9: the voltages ------------------------------------------------------------------

@@ -8,6 +8,7 @@ from hypothesis import given, strategies as st
 
 from mjbench.platform.parameters import CART_ENCODER_M_PER_COUNT, PENDULUM_ENCODER_RAD_PER_COUNT
 from mjbench.platform.sensors import DerivativeFilter, quantize
+from fast_path import fast_path_or_skip
 
 
 @given(st.floats(min_value=-1.0, max_value=1.0, allow_nan=False))
@@ -95,7 +96,7 @@ def test_second_order_filter_in_the_compiled_controller_matches_the_reference():
     from mjbench.scenario import load_scenario
     from mjbench.sim.runner import run_scenario
 
-    pytest.importorskip("mjbench.fast.dispatcher", reason="needs a C compiler")
+    fast_path_or_skip("needs a C compiler")
     overrides = ["duration=6", "analysis.window_start_s=1", "adaptation.switch_time_s=2", "leader.command.start_s=1",
                  "sensors.velocity_filter_order=2", "sensors.velocity_filter_damping=0.7"]
     ref = run_scenario(load_scenario("scenarios/paper.yaml", overrides + ["controller.implementation=reference"]), progress=False)
@@ -179,7 +180,7 @@ def test_per_channel_cutoffs_in_the_compiled_controller_match_the_reference(orde
     from mjbench.scenario import load_scenario
     from mjbench.sim.runner import run_scenario
 
-    pytest.importorskip("mjbench.fast.dispatcher", reason="needs a C compiler")
+    fast_path_or_skip("needs a C compiler")
     overrides = ["duration=6", "analysis.window_start_s=1", "adaptation.switch_time_s=2", "leader.command.start_s=1",
                  f"sensors.velocity_filter_order={order}"]
     split = ["sensors.cart_velocity_filter_cutoff_hz=50", "sensors.pendulum_velocity_filter_cutoff_hz=10"]

@@ -6,8 +6,9 @@ import shutil
 from pathlib import Path
 
 import pytest
+from fast_path import fast_path_or_skip
 
-pytest.importorskip("mjbench.fast.dispatcher", reason="the batched path needs the compiled controller (a C compiler)")
+fast_path_or_skip("the batched path needs the compiled controller (a C compiler)")
 
 from mjbench.scenario import load_scenario  # noqa: E402
 from mjbench.sweep.batched import batch_groups  # noqa: E402

@@ -19,7 +19,7 @@ def register_calibrate_commands(sub) -> None:
     calibrate = sub.add_parser("calibrate", help="fit the plant's friction and cable parameters to a measured log")
     calibrate.add_argument("log", help="the measured log: a CSV (time_s, NAME.voltage_v, NAME.position_m, "
                            "NAME.angle_rad), an mjbench run.mcap, or a QUARC .mat file (with --column)")
-    calibrate.add_argument("--scenario", required=True, help="the scenario whose plant is calibrated (YAML)")
+    calibrate.add_argument("--scenario", required=True, help="the scenario whose plant is calibrated (YAML file or built-in name)")
     calibrate.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                            help="override a scenario value before fitting (repeatable)")
     calibrate.add_argument("--fit", nargs="+", metavar="KEY", help="the parameters to fit, as --set paths (default: "
@@ -35,7 +35,7 @@ def register_calibrate_commands(sub) -> None:
     calibrate.set_defaults(handler=command_calibrate)
 
     excite = sub.add_parser("excite", help="write an identification experiment: a setpoint profile for a position loop")
-    excite.add_argument("scenario", help="the scenario (its carts and track)")
+    excite.add_argument("scenario", help="the scenario (its carts and track): YAML file or built-in name")
     excite.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     excite.add_argument("--out", required=True, help="the profile, a CSV: time_s and NAME.setpoint_m per cart")
     excite.add_argument("--simulate", metavar="LOG.csv", help="also run the experiment on the scenario's plant and "

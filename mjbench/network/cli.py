@@ -23,7 +23,7 @@ def register_network_command(subparsers) -> argparse.ArgumentParser:
         "and write DIR/steady_state.json, report.json, trajectories.npz, trajectories.png, graph.png "
         "(and placement.json when the scenario has a placement section).",
     )
-    parser.add_argument("scenario", help="network scenario YAML file (see scenarios/network/)")
+    parser.add_argument("scenario", help="network scenario YAML file, or a built-in name such as network/thesis_fig37_driver5 (mjbench scenarios --kind network)")
     parser.add_argument(
         "--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
         help="override a scenario key; the value is parsed as YAML, never evaluated (repeatable)",

@@ -16,6 +16,7 @@ import pydantic
 
 from mjbench.errors import MjbenchInputError
 from mjbench.network.schema import NetworkScenario
+from mjbench.resources import resolve_input_path
 from mjbench.scenario.loader import apply_overrides
 from mjbench.scenario.problems import located, problem_lines, problem_message, strip_union_tags
 from mjbench.scenario.yaml_io import parse_yaml_mapping, read_yaml_file
@@ -24,7 +25,7 @@ from mjbench.scenario.yaml_io import parse_yaml_mapping, read_yaml_file
 
 def load_network_scenario(path: str | Path, overrides: Iterable[str] = ()) -> NetworkScenario:
     """Read, override and validate a network scenario file; MjbenchInputError on any problem."""
-    path = Path(path)
+    path = resolve_input_path(path, what="network scenario")
     text = read_yaml_file(path, what="network scenario", where="scenarios/network/")
     return load_network_text(text, source=str(path), overrides=overrides)
 

@@ -23,13 +23,12 @@ Unmodeled uncertainty (off in the nominal plant):
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import mujoco
 
 from mjbench.platform.parameters import MotorParameters
+from mjbench.resources import models_dir
 from mjbench.scenario.schema import CableConfig, CartConfig, FrictionConfig, Scenario
 
 STOP_HALF_THICKNESS_M = 0.01
@@ -37,12 +36,6 @@ CART_BODY_HALF_HEIGHT_M = 0.035
 CABLE_DRY_FRICTION_SOLIMP = [0.9999, 0.9999, 0.001, 0.5, 2.0]
 
 
-def models_dir() -> Path:
-    """The folder with the part MJCF files (``$MJBENCH_MODELS`` or the repository's ``models/``)."""
-    override = os.environ.get("MJBENCH_MODELS")
-    if override:
-        return Path(override)
-    return Path(__file__).resolve().parents[2] / "models"
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ import pydantic
 import yaml
 
 from mjbench.errors import MjbenchInputError
+from mjbench.resources import resolve_input_path
 from mjbench.scenario.problems import located, problem_lines, problem_message, strip_union_tags
 from mjbench.scenario.schema import Scenario
 from mjbench.scenario.yaml_io import parse_yaml, parse_yaml_mapping, read_yaml_file
@@ -29,7 +30,7 @@ def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
             List items are addressed by index (``platform.carts.0.mass_kg``) or, for carts,
             by name (``platform.carts.agent1.mass_kg``).
     """
-    path = Path(path)
+    path = resolve_input_path(path, what="scenario")
     document = read_document(path)
     document = resolve_base(document, path, chain=())
     document = apply_overrides(document, overrides, source=str(path))
@@ -38,7 +39,7 @@ def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
 
 def read_document(path: Path) -> dict:
     """Read and parse one scenario file into a mapping (clear errors for every way it can fail)."""
-    return parse_document(read_yaml_file(path), source=str(path))
+    return parse_document(read_yaml_file(path), source=str(path), empty_ok=False)
 
 
 MAX_BASE_DEPTH = 8
@@ -97,9 +98,11 @@ def load_scenario_text(text: str, *, source: str = "<scenario>", overrides: Iter
     return validate_document(document, source=source)
 
 
-def parse_document(text: str, *, source: str) -> dict:
-    """Parse YAML text into a scenario mapping (an empty document is the default scenario)."""
-    return parse_yaml_mapping(text, source=source, empty_ok=True)
+def parse_document(text: str, *, source: str, empty_ok: bool = True) -> dict:
+    """Parse YAML text into a scenario mapping. An empty text is the default scenario when
+    ``empty_ok`` (:func:`load_scenario_text`); an empty *file* is refused (:func:`read_document`):
+    it is far more likely a mistake than a request for every default, which ``{}`` spells."""
+    return parse_yaml_mapping(text, source=source, empty_ok=empty_ok)
 
 
 def validate_document(document: dict, *, source: str) -> Scenario:

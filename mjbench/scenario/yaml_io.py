@@ -92,7 +92,11 @@ def parse_yaml_mapping(
         raise MjbenchInputError(f"{source}: malformed YAML{at}: {problem}") from None
     if document is None and empty_ok:
         return {}
+    if document is None:
+        raise MjbenchInputError(
+            f"{source}: the file is empty (or only comments); a {what} is a mapping of keys ({keys}); "
+            "write {} to take every default"
+        )
     if not isinstance(document, dict):
-        got = "an empty file" if document is None else f"a {type(document).__name__}"
-        raise MjbenchInputError(f"{source}: a {what} must be a mapping of keys ({keys}), got {got}")
+        raise MjbenchInputError(f"{source}: a {what} must be a mapping of keys ({keys}), got a {type(document).__name__}")
     return document

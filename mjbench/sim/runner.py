@@ -125,11 +125,13 @@ def make_dispatcher(scenario: Scenario, plant, graph, agents, schedule):
         if choice == "fast":
             raise MjbenchInputError(f"controller.implementation: fast: {reason}; use implementation: auto or reference")
         return NetworkDispatcher(scenario, plant, graph, agents, schedule)
+    from mjbench.fast.build import FastPathUnavailable  # no compiler needed to import this
+
     try:
         from mjbench.fast.dispatcher import FastNetworkDispatcher
 
         return FastNetworkDispatcher(scenario, plant, graph, compiled, schedule)
-    except ImportError as error:  # FastPathUnavailable is an ImportError
+    except FastPathUnavailable as error:  # no compiler, no libmujoco: not an import bug, which must show
         if choice == "fast":
             raise MjbenchInputError(f"controller.implementation: fast is not available ({error})") from None
         _warn_once(f"mjbench: the compiled controller is not available, using the reference one ({error})")

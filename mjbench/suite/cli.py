@@ -16,7 +16,7 @@ def register_suite_command(subparsers, add_plugin_argument) -> argparse.Argument
         "(local worker processes or Ray; DIR/runs.jsonl, resumable), then write DIR/leaderboard.json, "
         "leaderboard.csv, leaderboard.md and leaderboard.png (docs/laws.md).",
     )
-    parser.add_argument("suite", help="suite YAML file (see scenarios/suites/)")
+    parser.add_argument("suite", help="suite YAML file, or a built-in name such as suites/thesis (mjbench scenarios --kind suite)")
     parser.add_argument("--executor", default="local", choices=("local", "ray"))
     parser.add_argument("--address", help="Ray cluster address; default: a local Ray")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes or local Ray CPUs (default 2)")

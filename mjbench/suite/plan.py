@@ -51,7 +51,9 @@ def read_suite(path: str | Path) -> Suite:
     from mjbench.scenario.problems import located, problem_message
     from mjbench.scenario.yaml_io import parse_yaml_mapping, read_yaml_file
 
-    path = Path(path)
+    from mjbench.resources import resolve_input_path
+
+    path = resolve_input_path(path, what="suite")
     text = read_yaml_file(path, what="suite", where="scenarios/suites/")
     document = parse_yaml_mapping(text, source=str(path), what="suite", keys="name, scenarios, laws, seeds, ...")
     try:
@@ -66,9 +68,10 @@ def read_suite(path: str | Path) -> Suite:
 
 def load_suite_plan(path: str | Path) -> SuitePlan:
     """Read the suite and expand it (every scenario and law checked before anything runs)."""
+    from mjbench.resources import resolve_input_path
     from mjbench.scenario import load_scenario
 
-    path = Path(path)
+    path = resolve_input_path(path, what="suite")
     suite = read_suite(path)
     arms = tuple(parse_arm(spec) for spec in suite.laws)
     labels = [a.label for a in arms]

@@ -21,7 +21,7 @@ EXIT_INTERRUPTED = 130
 
 
 def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("sweep", help="sweep YAML file (see scenarios/sweeps/ and docs/sweeps.md)")
+    parser.add_argument("sweep", help="sweep YAML file, or a built-in name such as sweeps/friction (mjbench scenarios --kind sweep; docs/sweeps.md)")
     parser.add_argument("--executor", default="local", choices=("local", "ray"),
                         help="local: this machine, runs that can share a mujoco.batch stepped together on --jobs "
                              "threads, the rest in --jobs worker processes (default); ray: Ray tasks on a cluster")

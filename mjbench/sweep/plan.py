@@ -26,6 +26,7 @@ import numpy as np
 import pydantic
 
 from mjbench.errors import MjbenchInputError
+from mjbench.resources import resolve_input_path
 from mjbench.scenario.loader import (
     apply_overrides,
     read_document,
@@ -97,7 +98,7 @@ class SweepPlan:
 
 def load_plan(path: str | Path) -> SweepPlan:
     """Read, validate and expand a sweep file. Bad input raises :class:`MjbenchInputError` (one line)."""
-    path = Path(path)
+    path = resolve_input_path(path, what="sweep")
     sweep = read_sweep(path)
     base_document = read_base(sweep, path)
     return expand(sweep, base_document, path)

@@ -1,1 +1,1 @@
-# expect: got an empty file
+# expect: the file is empty

@@ -1,0 +1,230 @@
+"""Installing and running mjbench anywhere (issue 13).
+
+* the built-in scenarios, sweeps and suites are found by name from any folder, and a wheel
+  carries them and the MJCF parts: a wheel is built, installed in a fresh virtual environment
+  and ``mjbench run paper`` runs from a temporary folder, reading the wheel's own files;
+* ``mjbench scenarios`` lists every shipped file with its description;
+* an empty scenario file is refused (exit 2), not run with every default;
+* without a C compiler the ``auto`` controller falls back to the reference one, and
+  ``implementation: fast`` is refused in one line with exit 2.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+import pytest
+
+from mjbench.cli import main
+from mjbench.errors import MjbenchInputError
+from mjbench.resources import builtin_scenarios, models_dir, resolve_input_path, scenarios_dir
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _mjbench(args, cwd, env=None, python=sys.executable, timeout=300):
+    environment = dict(os.environ, **(env or {}))
+    environment.pop("PYTHONPATH", None)
+    return subprocess.run([python, "-m", "mjbench.cli", *args], cwd=cwd, env=environment, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+# --- built-in names ------------------------------------------------------------------------------
+
+def test_a_checkout_reads_the_repositorys_own_folders():
+    assert scenarios_dir() == REPO / "scenarios" and models_dir() == REPO / "models"
+
+
+@pytest.mark.parametrize("argument, what, expected", [
+    ("paper", "scenario", "paper.yaml"),
+    ("paper.yaml", "scenario", "paper.yaml"),
+    ("scenarios/paper.yaml", "scenario", "paper.yaml"),
+    ("adverse/link_cut", "scenario", "adverse/link_cut.yaml"),
+    ("thesis_fig37_driver5", "network scenario", "network/thesis_fig37_driver5.yaml"),
+    ("network/thesis_fig37_driver5", "network scenario", "network/thesis_fig37_driver5.yaml"),
+    ("friction", "sweep", "sweeps/friction.yaml"),
+    ("sweeps/friction", "sweep", "sweeps/friction.yaml"),
+    ("thesis", "suite", "suites/thesis.yaml"),
+])
+def test_built_in_names_resolve_from_any_folder(argument, what, expected, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert resolve_input_path(argument, what=what) == REPO / "scenarios" / expected
+
+
+def test_a_file_that_exists_wins_over_a_built_in_name(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper.yaml").write_text("name: mine\n")
+    assert resolve_input_path("paper.yaml") == Path("paper.yaml")
+
+
+def test_an_unknown_name_says_so_and_suggests_the_closest(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(MjbenchInputError, match=r"no built-in scenario has that name.*mjbench scenarios.*did you mean paper"):
+        resolve_input_path("papper")
+
+
+def test_run_by_name_from_another_folder(tmp_path):
+    result = _mjbench(["run", "paper", "--set", "duration=11", "--out", "out"], cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert set(metrics["agents"]) == {"agent1", "agent2", "agent3"}
+
+
+def test_an_unknown_name_on_the_command_line_is_one_line_and_exit_2(tmp_path):
+    result = _mjbench(["run", "no_such_scenario", "--out", "out"], cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [result.stderr.strip()]
+    assert "no_such_scenario: scenario file not found" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+# --- mjbench scenarios -----------------------------------------------------------------------------
+
+def test_scenarios_lists_every_shipped_file_with_a_description(capsys):
+    shipped = sorted(p.relative_to(REPO / "scenarios").with_suffix("").as_posix() for p in (REPO / "scenarios").rglob("*.yaml"))
+    assert main(["scenarios"]) == 0
+    rows = capsys.readouterr().out.splitlines()[1:]
+    listed = [row.split()[0] for row in rows]
+    assert listed == shipped
+    for built_in in builtin_scenarios():
+        assert built_in.description, f"{built_in.name} has no description: line"
+    kinds = {b.name: b.kind for b in builtin_scenarios()}
+    assert kinds["paper"] == "scenario" and kinds["sweeps/friction"] == "sweep" and kinds["suites/thesis"] == "suite"
+    assert kinds["network/ring_nonunique_path"] == "network scenario"
+
+
+def test_scenarios_kind_filter_and_show(capsys):
+    assert main(["scenarios", "--kind", "sweep"]) == 0
+    rows = capsys.readouterr().out.splitlines()[1:]
+    assert rows and all(row.startswith("sweeps/") for row in rows)
+    assert main(["scenarios", "adverse/link_cut"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0] == f"# {REPO / 'scenarios' / 'adverse' / 'link_cut.yaml'}"
+    assert out.split("\n", 1)[1] == (REPO / "scenarios" / "adverse" / "link_cut.yaml").read_text()
+
+
+def test_every_built_in_loads_by_name_with_its_loader():
+    from mjbench.network.loader import load_network_scenario
+    from mjbench.scenario import load_scenario
+    from mjbench.suite.plan import read_suite
+    from mjbench.sweep.plan import read_sweep
+
+    loaders = {"scenario": load_scenario, "network scenario": load_network_scenario,
+               "sweep": lambda name: read_sweep(resolve_input_path(name, what="sweep")),
+               "suite": read_suite}
+    for built_in in builtin_scenarios():
+        loaded = loaders[built_in.kind](built_in.name)
+        assert loaded.name, built_in.name
+
+
+# --- empty input ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("text", ["", "\n\n", "# only a comment\n"])
+def test_an_empty_scenario_file_is_refused(text, tmp_path, capsys):
+    path = tmp_path / "empty.yaml"
+    path.write_text(text)
+    code = main(["run", str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "the file is empty" in err and str(path) in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_empty_mapping_still_means_every_default(tmp_path):
+    from mjbench.scenario import load_scenario
+
+    path = tmp_path / "defaults.yaml"
+    path.write_text("{}\n")
+    assert load_scenario(path).duration > 0
+
+
+# --- no C compiler -------------------------------------------------------------------------------
+
+NO_COMPILER = {"CC": "no-such-cc", "MJBENCH_FAST_REBUILD": "1"}
+
+
+def test_without_a_compiler_auto_falls_back_to_the_reference_controller(tmp_path):
+    env = dict(NO_COMPILER, MJBENCH_CACHE_DIR=str(tmp_path / "cache"))
+    result = _mjbench(["run", "paper", "--set", "duration=11", "--out", "out"], cwd=tmp_path, env=env)
+    assert result.returncode == 0, result.stderr
+    assert "the compiled controller is not available, using the reference one" in result.stderr
+    assert "no C compiler found" in result.stderr
+    assert (tmp_path / "out" / "metrics.json").is_file()
+
+
+def test_without_a_compiler_implementation_fast_is_refused_in_one_line(tmp_path):
+    env = dict(NO_COMPILER, MJBENCH_CACHE_DIR=str(tmp_path / "cache"))
+    result = _mjbench(["run", "paper", "--set", "duration=11", "--set", "controller.implementation=fast",
+                       "--out", "out"], cwd=tmp_path, env=env)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr
+    assert "controller.implementation: fast is not available" in lines[0] and "no C compiler found" in lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_without_a_compiler_the_fast_tests_skip_and_say_why(tmp_path):
+    """The collection that errored with pytest 9 (importorskip does not skip FastPathUnavailable)."""
+    env = dict(os.environ, **NO_COMPILER, MJBENCH_CACHE_DIR=str(tmp_path / "cache"))
+    result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider",
+                             str(REPO / "tests" / "test_sensors.py"), str(REPO / "tests" / "test_fast_faults.py")],
+                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout[-2000:]
+    summary = result.stdout.strip().splitlines()[-1]
+    assert "passed" in summary and "skipped" in summary and "error" not in summary, summary
+    skips = [line for line in result.stdout.splitlines() if line.startswith("SKIPPED")]
+    assert skips and all("needs a C compiler: no C compiler found" in line for line in skips), skips
+    assert any("test_fast_faults" in line or "fast_path.py" in line for line in skips)
+
+
+# --- a wheel, installed elsewhere ----------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def installed_wheel(tmp_path_factory):
+    """A wheel of this checkout, installed (without its dependencies, which this environment has)
+    into a fresh virtual environment that sees this environment's packages."""
+    where = tmp_path_factory.mktemp("wheel")
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(where / "dist"), str(REPO)],
+                           capture_output=True, text=True, timeout=600)
+    assert build.returncode == 0, build.stderr[-3000:]
+    wheel = next((where / "dist").glob("mjbench-*.whl"))
+    venv.EnvBuilder(system_site_packages=True, with_pip=False).create(where / "venv")
+    python = where / "venv" / "bin" / "python"
+    install = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps",
+                              "--no-index", str(wheel)], capture_output=True, text=True, timeout=300)
+    if install.returncode != 0 and "no such option: --python" in install.stderr:  # pip < 22.3
+        pytest.skip("this pip cannot install into another environment (pip >= 22.3 needed)")
+    assert install.returncode == 0, install.stderr[-3000:]
+    return python, where
+
+
+def test_the_wheel_runs_a_built_in_scenario_from_a_temporary_folder(installed_wheel, tmp_path):
+    python, _ = installed_wheel
+    where = subprocess.run([str(python), "-c", "import mjbench, mjbench.resources as r; print(mjbench.__file__); "
+                            "print(r.models_dir()); print(r.scenarios_dir())"], cwd=tmp_path, capture_output=True, text=True)
+    package, models, scenarios = where.stdout.split()
+    site = Path(package).parent
+    assert REPO not in Path(package).parents, "the wheel's copy must run, not the checkout"
+    assert Path(models) == site / "_data" / "models" and Path(scenarios) == site / "_data" / "scenarios"
+    result = _mjbench(["run", "paper", "--set", "duration=11", "--out", "out"], cwd=tmp_path, python=str(python))
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert json.loads((tmp_path / "out" / "metrics.json").read_text())["agents"]["agent1"]["rms_reference_error_m"] >= 0
+    listing = _mjbench(["scenarios"], cwd=tmp_path, python=str(python))
+    assert listing.returncode == 0 and "adverse/link_cut" in listing.stdout and "suites/thesis" in listing.stdout
+
+
+def test_the_wheel_carries_every_model_and_scenario(installed_wheel):
+    _, where = installed_wheel
+    import zipfile
+
+    names = set(zipfile.ZipFile(next((where / "dist").glob("mjbench-*.whl"))).namelist())
+    for folder in ("models", "scenarios"):
+        for path in (REPO / folder).rglob("*"):
+            if path.is_file() and "__pycache__" not in path.parts:
+                assert f"mjbench/_data/{path.relative_to(REPO).as_posix()}" in names
+    assert "mjbench/fast/kernel.c" in names
