@@ -96,6 +96,13 @@ def command_scenarios(args: argparse.Namespace) -> int:
 
     if args.name:
         path = resolve_input_path(args.name)
+        if args.resolved:
+            from mjbench.scenario import load_scenario
+            from mjbench.sim.report import scenario_yaml
+
+            print(f"# {args.name}: {path} with its base: chain merged, every default written out")
+            print(scenario_yaml(load_scenario(path)), end="")
+            return 0
         print(f"# {path}")
         print(path.read_text(encoding="utf-8"), end="")
         return 0
@@ -372,6 +379,8 @@ def build_parser() -> argparse.ArgumentParser:
     scenarios = sub.add_parser("scenarios", help="list the built-in scenarios, sweeps and suites (run any by name)")
     scenarios.add_argument("name", nargs="?", help="print this built-in's path and YAML (e.g. paper, adverse/link_cut)")
     scenarios.add_argument("--kind", choices=["scenario", "network", "sweep", "suite"], help="list only this kind")
+    scenarios.add_argument("--resolved", action="store_true",
+                           help="with NAME (a platform scenario): print it merged with its base: chain and every default, a file that stands alone")
     scenarios.set_defaults(handler=command_scenarios)
     laws = sub.add_parser("laws", help="list the registered control laws, one line each")
     _add_plugin_argument(laws)

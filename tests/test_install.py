@@ -228,3 +228,14 @@ def test_the_wheel_carries_every_model_and_scenario(installed_wheel):
             if path.is_file() and "__pycache__" not in path.parts:
                 assert f"mjbench/_data/{path.relative_to(REPO).as_posix()}" in names
     assert "mjbench/fast/kernel.c" in names
+
+
+def test_a_resolved_copy_stands_alone_and_is_the_same_scenario(tmp_path, capsys):
+    from mjbench.scenario import load_scenario
+
+    assert main(["scenarios", "adverse/link_cut", "--resolved"]) == 0
+    copy = tmp_path / "elsewhere" / "mine.yaml"
+    copy.parent.mkdir()
+    copy.write_text(capsys.readouterr().out)
+    assert "\nbase:" not in copy.read_text()
+    assert load_scenario(copy) == load_scenario("adverse/link_cut")
