@@ -327,11 +327,25 @@ def _add_video_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--size", default="640x480", metavar="WxH", help="frame size, even numbers (default 640x480)")
 
 
+def _versions() -> str:
+    """``mjbench X (MuJoCo Y, Python Z)``, read from the installed metadata (no import of mujoco)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from mjbench import __version__
+
+    try:
+        mujoco_version = version("mujoco")
+    except PackageNotFoundError:
+        mujoco_version = "not installed"
+    return f"mjbench {__version__} (MuJoCo {mujoco_version}, Python {sys.version.split()[0]})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mjbench",
         description="MuJoCo testbed for distributed adaptive control of multiagent systems (three-cart IP02 platform).",
     )
+    parser.add_argument("--version", action="version", version=_versions())
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     model = sub.add_parser("model", help="write the compiled MJCF of a scenario's plant and print its summary")

@@ -239,3 +239,14 @@ def test_a_resolved_copy_stands_alone_and_is_the_same_scenario(tmp_path, capsys)
     copy.write_text(capsys.readouterr().out)
     assert "\nbase:" not in copy.read_text()
     assert load_scenario(copy) == load_scenario("adverse/link_cut")
+
+
+def test_version_names_mjbench_and_the_installed_mujoco(capsys):
+    import mujoco
+
+    import mjbench
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0
+    assert capsys.readouterr().out.startswith(f"mjbench {mjbench.__version__} (MuJoCo {mujoco.__version__},")
