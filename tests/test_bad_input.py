@@ -85,12 +85,54 @@ def test_fuzz_loader_accepts_or_refuses_cleanly(document):
 @settings(max_examples=200, deadline=None)
 @given(st.text(max_size=60))
 def test_fuzz_arbitrary_text(text):
+    """Any text is a scenario (an empty document or a mapping the schema takes) or one line
+    naming the source, of the kind the YAML parser's own verdict on the text calls for."""
+    import yaml
+
     try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError:
+        document = yaml.YAMLError  # malformed: the loader must say so
+    try:
+        scenario = load_scenario_text(text, source="t.yaml")
+    except MjbenchInputError as error:
+        message = str(error)
+        assert message.startswith("t.yaml: ") and "\n" not in message, message
+        if document is yaml.YAMLError:
+            assert message.startswith("t.yaml: malformed YAML"), message
+        elif document is not None and not isinstance(document, dict):
+            prefix = "t.yaml: a scenario must be a mapping of keys (name, duration, platform, ...), got a "
+            # the scalar's type may differ (PyYAML reads YAML 1.1, the loader 1.2's booleans and floats)
+            assert message.startswith(prefix) and message[len(prefix):] in (
+                "str", "int", "float", "bool", "list", "date", "datetime", "bytes", "set"), message
+        return
+    assert document is None or isinstance(document, dict), (text, document)
+    assert scenario.duration > 0 and scenario.name
+
+
+def test_yaml_never_constructs_objects(tmp_path, capsys):
+    import yaml
+
+    marker = tmp_path / "constructed"
+    text = f"duration: !!python/object/apply:os.system ['touch {marker}']\n"
+    tag = "tag:yaml.org,2002:python/object/apply:os.system"
+    with pytest.raises(yaml.constructor.ConstructorError, match=f"^could not determine a constructor for the tag '{tag}'"):
+        parse_yaml(text)
+    with pytest.raises(MjbenchInputError) as refused:
         load_scenario_text(text, source="t.yaml")
-    except MjbenchInputError:
-        pass
+    assert str(refused.value) == f"t.yaml: malformed YAML at line 1, column 11: could not determine a constructor for the tag '{tag}'"
+    path = tmp_path / "object.yaml"
+    path.write_text(text)
+    assert main(["design", str(path)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == f"mjbench design: error: {path}: malformed YAML at line 1, column 11: could not determine a constructor for the tag '{tag}'\n"
+    assert not marker.exists()  # os.system never ran
 
 
-def test_yaml_never_constructs_objects():
-    with pytest.raises(Exception):
-        parse_yaml("!!python/object/apply:os.system ['true']")
+def test_a_scalar_pyyaml_cannot_convert_is_refused_in_one_line(tmp_path, capsys):
+    path = tmp_path / "float.yaml"
+    path.write_text("duration: ._\n")
+    assert main(["design", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"mjbench design: error: {path}: ") and err.count("\n") == 1

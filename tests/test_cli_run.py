@@ -1,6 +1,7 @@
 """``mjbench run``, ``compare`` and ``design`` on short horizons: files, schema, bad input."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -41,7 +42,18 @@ def test_run_writes_the_metrics_object_and_time_series(tmp_path, repo_root):
     assert metrics["law"]["name"] == "thesis" and metrics["law"]["fields"]["agent1"]["W_max"]["final"] == 2.0
     design = json.loads((out / "design.json").read_text())
     assert design["violations"] == [] and design["rho_FA"] == 0.0
-    assert "mjbench" not in result.stderr or "Traceback" not in result.stderr
+    # a clean run says nothing on stderr, except the one line naming the fallback where no C
+    # compiler builds the fast controller; stdout ends with the one-line summary of what it wrote
+    assert "Traceback" not in result.stderr
+    assert result.stderr == "" or re.fullmatch(
+        r"mjbench: the compiled controller is not available, using the reference one \(.+\)\n", result.stderr
+    ), result.stderr
+    summary = result.stdout.splitlines()[-1]
+    assert re.fullmatch(
+        rf"12000 steps in [0-9]+\.[0-9] s; wrote {re.escape(str(out))}/metrics\.json, timeseries\.npz, design\.json, "
+        rf"run\.mcap and 7 figures in {re.escape(str(out))}/figures", summary
+    ), summary
+    assert len(list((out / "figures").glob("*.png"))) == 7
 
 
 def test_compare_writes_both_arms(tmp_path, repo_root):

@@ -135,9 +135,28 @@ def test_assumption4_detects_agents_the_leader_cannot_reach():
 # --- reference model design with Table 2.4 (eq. 2.6-2.15) ------------------------------
 
 
+def _loop_transfer(d):
+    """g_i(s) = y_ri / mu_i of eq. 2.10-2.12, built here from (A, B, C, K1, K2) by hand (not with
+    mjbench's reference_model_matrices) and turned into a polynomial pair by scipy.signal.ss2tf."""
+    import scipy.signal
+
+    A, B, C = np.asarray(d.A), np.asarray(d.B), np.asarray(d.C)
+    n = A.shape[0]
+    K1, K2 = np.asarray(d.K1, dtype=float).reshape(1, n), np.asarray(d.K2, dtype=float).reshape(1, 1)
+    A_f = np.block([[A - B @ K1, -B @ K2], [C, np.zeros((1, 1))]])  # eq. 2.6, 2.10
+    B_f = np.vstack([np.zeros((n, 1)), [[-1.0]]])
+    C_f = np.hstack([C, np.zeros((1, 1))])
+    num, den = scipy.signal.ss2tf(A_f, B_f, C_f, np.zeros((1, 1)))
+    return np.trim_zeros(num[0], "f"), den
+
+
+def _slowest_root(poly) -> complex:
+    roots = np.roots(poly)
+    return roots[np.argmax(roots.real)]
+
+
 def test_table_2_4_gives_hurwitz_A_f_and_gamma_one(thesis_designs):
     """Sec. 2.6: the Table 2.4 gains make every A_fi Hurwitz; gamma_i = 1 (REFERENCE Sec. 2)."""
-    expected_slowest = {"agent1": -0.4272, "agent2": -0.4532, "agent3": -0.4501}
     for name, d in thesis_designs.items():
         r = check_agent(name, d.A, d.B, d.C, d.K1, d.K2)
         assert r.A_f_hurwitz, r.violations()
@@ -145,11 +164,19 @@ def test_table_2_4_gives_hurwitz_A_f_and_gamma_one(thesis_designs):
         assert r.assumption5 and r.assumption6 and r.assumption7
         assert r.violations() == []
         assert r.P_min_eigenvalue > 0.0
-        assert r.slowest_eigenvalue.real == pytest.approx(expected_slowest[name], abs=5e-4)
+        # every digit against an independent computation: the roots of det(sI - A_f), the
+        # denominator scipy.signal.ss2tf gives (-0.4272, -0.4532, -0.4501 1/s for agents 1-3)
+        num, den = _loop_transfer(d)
+        independent = _slowest_root(den)
+        assert independent.imag == 0.0
+        assert r.slowest_eigenvalue.real == pytest.approx(independent.real, rel=1e-7)
         assert r.slowest_eigenvalue.imag == 0.0
-    # REFERENCE: "the slowest mode ... is -0.43 1/s, that of A_f1".
+        assert num[-1] / den[-1] == pytest.approx(1.0, rel=1e-9)  # integral action: g_i(0) = 1 (so gamma_i >= 1)
+    # REFERENCE prints two digits: "the slowest mode ... is -0.43 1/s, that of A_f1".
     r1 = check_agent("agent1", *(getattr(thesis_designs["agent1"], k) for k in ("A", "B", "C", "K1", "K2")))
-    assert round(r1.slowest_eigenvalue.real, 2) == -0.43
+    assert r1.slowest_eigenvalue.real == pytest.approx(-0.43, abs=0.005)
+    slowest = {name: _slowest_root(_loop_transfer(d)[1]).real for name, d in thesis_designs.items()}
+    assert max(slowest, key=slowest.get) == "agent1"  # "that of A_f1"
 
 
 def test_gamma_agrees_with_a_dense_frequency_grid(thesis_designs):
@@ -188,9 +215,20 @@ def test_condition_2_15_holds_for_chain_and_ring(thesis_designs):
         assert all(v < 1.0 for v in report.condition_2_15().values())
         assert report.coupled_hurwitz
     assert ring_report.condition_2_15()["agent1"] == pytest.approx(0.5 ** (1 / 3), rel=1e-6)
-    # REFERENCE Sec. 2: slowest coupled mode -0.43 (chain: that of A_f1), -0.077 (ring).
-    assert chain_report.coupled_slowest_eigenvalue.real == pytest.approx(-0.4272, abs=5e-4)
-    assert ring_report.coupled_slowest_eigenvalue.real == pytest.approx(-0.0774, abs=5e-4)
+    # REFERENCE Sec. 2 prints two significant digits: slowest coupled mode -0.43 (chain: that
+    # of A_f1), -0.077 (ring); so compare to those digits only, half a unit of the last one
+    assert chain_report.coupled_slowest_eigenvalue.real == pytest.approx(-0.43, abs=0.005)
+    assert ring_report.coupled_slowest_eigenvalue.real == pytest.approx(-0.077, abs=0.0005)
+    # every digit against an independent computation from the loop transfer functions g_i = n_i / d_i
+    # (scipy.signal.ss2tf): the chain's poles are those of the three d_i (-0.4272 1/s, A_f1's);
+    # the ring's solve d_1 d_2 d_3 - F_11 a_13 n_1 n_2 n_3 = 0 with F_11 a_13 = 1/2 (-0.0774 1/s)
+    (n1, d1), (n2, d2), (n3, d3) = (_loop_transfer(thesis_designs[name]) for name in NAMES)
+    chain_poly = np.polymul(np.polymul(d1, d2), d3)
+    ring_poly = np.polysub(chain_poly, 0.5 * np.polymul(np.polymul(n1, n2), n3))
+    assert chain_report.coupled_slowest_eigenvalue.real == pytest.approx(_slowest_root(chain_poly).real, rel=1e-6)
+    ring_slowest = _slowest_root(ring_poly)
+    assert ring_slowest.imag == 0.0
+    assert ring_report.coupled_slowest_eigenvalue.real == pytest.approx(ring_slowest.real, rel=1e-6)
     json.dumps(ring_report.to_dict(), allow_nan=False)
 
 

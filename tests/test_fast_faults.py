@@ -5,12 +5,13 @@ single run, across a state save/restore, and in a monitored mujoco.batch."""
 import mujoco
 import numpy as np
 import pytest
+from fast_path import fast_path_or_skip
 
-pytest.importorskip("mjbench.fast.dispatcher", reason="the compiled controller needs a C compiler")
+fast_path_or_skip("the compiled controller needs a C compiler")
 
 from mjbench.batch import MonteCarlo  # noqa: E402
 from mjbench.scenario import load_scenario  # noqa: E402
-from mjbench.sim.runner import run_scenario  # noqa: E402
+from mjbench.runner import run_scenario  # noqa: E402
 
 SHORT = ["duration=4", "analysis.window_start_s=0.5", "leader.command.start_s=0.2",
          "leader.command.half_period_s=1.0", "adaptation.mode=switch", "adaptation.switch_time_s=0.3"]
@@ -86,11 +87,54 @@ def test_auto_takes_the_compiled_controller_for_faults():
     assert got.implementation == "fast"
 
 
-def test_pre_drawn_numbers_equal_the_reference_generators_scalar_draws():
-    streams = np.random.SeedSequence(11).spawn(2)
-    a, b = np.random.default_rng(streams[1]), np.random.default_rng(streams[1])
-    assert np.array_equal([a.normal(0.0, 0.004) for _ in range(3000)], b.normal(0.0, 0.004, size=3000))
-    assert np.array_equal([a.random() for _ in range(3000)], b.random(size=3000))
+def _pre_drawn(fault_struct) -> np.ndarray:
+    """The numbers a FaultStruct points at (mjbench/fast/faults.py fault_tables)."""
+    import ctypes
+
+    if not fault_struct.ndraws:
+        return np.empty(0)
+    return np.ctypeslib.as_array((ctypes.c_double * fault_struct.ndraws).from_address(fault_struct.draws)).copy()
+
+
+def test_pre_drawn_numbers_are_the_reference_injectors_draws_tick_by_tick():
+    """fault_tables draws each random fault's numbers before the run: one per tick the fault is
+    active (window [0.8, 2.6) s: exactly 1.8 s / T of them), and they are the numbers the
+    reference FaultInjector draws as it goes, in order: the noise it adds, the ticks a dropout
+    holds the reading (draw < p) and the ticks a lossy link holds the last message."""
+    from mjbench.adverse.faults import FaultInjector
+    from mjbench.fast.faults import fault_tables
+
+    kinds = ("actuator_bias", "sensor_noise", "sensor_dropout", "link_loss")  # a fault that draws nothing first
+    scenario = _scenario("[" + ", ".join(FAULTS[k] for k in kinds) + "]", ["seed=11"])
+    names = ("agent1", "agent2", "agent3")
+    channels = {"agent1": {"position": 0, "angle": 1}, "agent2": {"position": 2}, "agent3": {"position": 3, "angle": 4}}
+    period = scenario.control.period_s
+    tables = fault_tables(scenario, names, [[], [0], [1]], channels, period, 0)
+    active = int(round(1.8 / period))
+    assert [tables.faults[k].ndraws for k in range(4)] == [0, active, active, active]
+    noise, dropout, loss = (_pre_drawn(tables.faults[k]) for k in (1, 2, 3))
+
+    injector = FaultInjector(scenario.faults, names, channels, period, scenario.seed)
+    added, held, kept = [], [], []
+    previous_reading = previous_message = None
+    for tick in range(int(round(scenario.duration / period))):
+        t = tick * period
+        injector.begin_tick(t)
+        readings = np.array([0.0, 0.0, 1.0 + tick, 0.0, 0.0])  # agent2's position changes every tick
+        out = injector.corrupt_readings(t, readings)
+        message = injector.deliver(t, "leader", "agent1", 1.0 + tick)
+        if 0.8 - 1e-12 <= t < 2.6 - 1e-12:
+            added.append(out[1])  # agent1's angle reads 0: what it shows is the noise itself
+            held.append(out[2] == previous_reading)
+            kept.append(message == previous_message)
+        else:
+            assert out[1] == 0.0 and out[2] == 1.0 + tick and message == 1.0 + tick
+        previous_reading, previous_message = out[2], message
+    assert len(added) == active
+    assert np.array_equal(noise, added)  # bit for bit
+    assert noise.std() == pytest.approx(0.002, rel=0.1) and abs(noise.mean()) < 4 * 0.002 / np.sqrt(active)
+    assert np.array_equal(dropout < 0.5, held) and np.array_equal(loss < 0.7, kept)
+    assert 0.4 < np.mean(held) < 0.6 and 0.6 < np.mean(kept) < 0.8
 
 
 def test_state_restore_rewinds_the_faults_too():

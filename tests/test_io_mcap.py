@@ -124,30 +124,59 @@ def test_run_writes_a_complete_log_with_every_signal(short_run):
     np.testing.assert_array_equal(logged.actuator_gear, built.actuator_gear)
 
 
-def _required_keys_present(message, schema: dict, where: str) -> None:
-    for key in schema.get("required", ()):
-        assert key in message, f"{where}: no {key!r}"
-        sub = schema["properties"][key]
-        if sub.get("type") == "object" and isinstance(message[key], dict):
-            _required_keys_present(message[key], sub, f"{where}.{key}")
-        if sub.get("type") == "array" and sub.get("items", {}).get("type") == "object":
-            for k, item in enumerate(message[key]):
-                _required_keys_present(item, sub["items"], f"{where}.{key}[{k}]")
-
-
 def test_every_channel_decodes_with_readers_other_than_mjbench_and_agrees_with_replay(short_run):
-    """Every message of every channel decodes with mcap_ros2's CDR decoder or json, the JSON ones
-    carry every key their schema requires, and the decoded values are the ones mjbench's own
-    reader (numpy over the fixed layout) gives."""
+    """Every message of every channel decodes with mcap_ros2's CDR decoder or json, the decoded
+    values are the run's own in-memory record (timeseries.npz and metrics.json, written from the
+    run, not from the log), the metrics recomputed from the decoded messages alone are
+    metrics.json's, and mjbench's own reader (numpy over the fixed layout) gives the same."""
     decoded = _decoded(short_run / "run.mcap")
-    with open(short_run / "run.mcap", "rb") as stream:
-        summary = make_reader(stream).get_summary()
-    schemas = {ch.topic: json.loads(summary.schemas[ch.schema_id].data) for ch in summary.channels.values()
-               if ch.message_encoding == "json"}
-    for topic, schema in schemas.items():
-        for k, (_, _, message) in enumerate(decoded.get(topic, [])):
-            _required_keys_present(message, schema, f"{topic}[{k}]")
     assert {agent_topic("agent2"), TOPIC_SCENE, "/log", TOPIC_EVENTS, TOPIC_STATE, TOPIC_LEADER} <= set(decoded)
+    stored = json.loads((short_run / "metrics.json").read_text())
+    with np.load(short_run / "timeseries.npz") as archive:
+        series = {name: archive[name] for name in archive.files}
+    t = series["time_s"]
+    assert t.size == 500 and t[0] == 0.0
+    leader = [m for _, _, m in decoded[TOPIC_LEADER]]
+    np.testing.assert_array_equal([m.time_s for m in leader], t)
+    np.testing.assert_array_equal([m.y0_m for m in leader], series["leader_output_m"])
+    np.testing.assert_array_equal([m.c_m for m in leader], series["command_m"])
+    window = (t >= stored["window_s"][0] - 1e-9) & (t <= stored["window_s"][1] + 1e-9)
+    assert stored["window_s"] == [1.0, 5.0] and np.count_nonzero(window) == 400  # 1.00 .. 4.99 s at 10 ms
+    y0 = np.array([m.y0_m for m in leader])
+    for column, name in enumerate(NAMES):
+        messages = [m for _, _, m in decoded[agent_topic(name)]]
+        np.testing.assert_array_equal([m.time_s for m in messages], t, err_msg=name)
+        for key, array in (("y_m", "output_m"), ("y_ref_m", "reference_output_m"), ("theta_rad", "angle_rad"),
+                           ("u_v", "voltage_v"), ("w_hat_norm", "weight_norm")):
+            np.testing.assert_array_equal([getattr(m, key) for m in messages], series[array][:, column],
+                                          err_msg=f"{name}.{key}")
+        np.testing.assert_array_equal([m.adaptation_on for m in messages], series["adaptation_on"], err_msg=name)
+        np.testing.assert_array_equal(np.array([m.w_hat for m in messages]), series[f"field:{name}/W_hat"])
+        # the metrics, from the decoded messages alone (numpy, not mjbench.sim.metrics)
+        y = np.array([m.y_m for m in messages])[window]
+        y_ref = np.array([m.y_ref_m for m in messages])[window]
+        u = np.array([m.u_v for m in messages])[window]
+        theta = np.array([m.theta_rad for m in messages])[window]
+        got = stored["agents"][name]
+        assert got["rms_tracking_error_m"] == pytest.approx(np.sqrt(np.mean((y - y0[window]) ** 2)), rel=1e-12)
+        assert got["rms_reference_error_m"] == pytest.approx(np.sqrt(np.mean((y - y_ref) ** 2)), rel=1e-12)
+        assert got["max_abs_voltage_v"] == np.max(np.abs(u))
+        assert got["max_weight_norm"] == max(m.w_hat_norm for m, inside in zip(messages, window) if inside)
+        if name == "agent2":
+            assert np.isnan(theta).all() and got["rms_pendulum_angle_rad"] is None
+        else:
+            assert got["rms_pendulum_angle_rad"] == pytest.approx(np.sqrt(np.mean(theta**2)), rel=1e-12)
+    # the plant state: agent1's slide is qpos[0], y_1 its displacement from the start (0)
+    states = [m for _, _, m in decoded[TOPIC_STATE]]
+    np.testing.assert_array_equal([m.qpos[0] for m in states], series["output_m"][:, 0])
+    # events: the run's own events (metrics.json), each once on /events and once as a foxglove.Log line
+    events = [m for _, _, m in decoded[TOPIC_EVENTS]]
+    assert [{k: e[k] for k in ("time_s", "kind", "agent", "detail")} for e in events[:-1]] == stored["events"]
+    assert events[-1]["kind"] == "run_end" and events[-1]["time_s"] == 5.0
+    for log_time, _, event in decoded[TOPIC_EVENTS]:
+        assert event["timestamp"] == {"sec": int(event["time_s"]), "nsec": round(event["time_s"] % 1 * 1e9)}
+        assert log_time == round(event["time_s"] * 1e9)
+    assert [m["message"] for _, _, m in decoded["/log"]] == [f"{e['kind']}: {e['detail']}" for e in events]
     log = read_log(short_run / "run.mcap")
     for name in NAMES:
         messages = [m for _, _, m in decoded[agent_topic(name)]]

@@ -1,6 +1,5 @@
 """The kind: network scenario schema, signals, generators, and bad input (one line, exit 2, nothing written)."""
 
-import argparse
 from pathlib import Path
 
 import numpy as np
@@ -8,7 +7,6 @@ import pytest
 
 from mjbench.errors import MjbenchInputError
 from mjbench.network import graphs as G
-from mjbench.network.cli import register_network_command
 from mjbench.network.loader import load_network_scenario, load_network_text
 from mjbench.network.model import build_graph, initial_state, system_from_scenario
 from mjbench.network.run import run_network
@@ -149,38 +147,51 @@ def test_signals_values_jumps_integrals_and_segment_forms():
 
 
 def _cli(argv):
-    """What mjbench/cli.py's main does with the handler: MjbenchInputError -> one line, exit 2."""
-    parser = argparse.ArgumentParser(prog="mjbench")
-    sub = parser.add_subparsers(dest="command", required=True)
-    register_network_command(sub)
-    args = parser.parse_args(argv)
-    try:
-        return args.handler(args), ""
-    except MjbenchInputError as error:
-        return 2, str(error)
+    """``mjbench.cli.main`` itself (the real parser and error handling): (exit code, stderr)."""
+    import contextlib
+    import io
+
+    from mjbench.cli import main
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, err.getvalue()
+
+
+def _one_line(stderr: str) -> str:
+    """The single line the CLI printed, with no traceback."""
+    assert "Traceback" not in stderr and stderr.endswith("\n") and stderr.count("\n") == 1, stderr
+    return stderr[:-1]
 
 
 def test_cli_bad_input_writes_nothing(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(BASE + "driver: 42\n")
     out = tmp_path / "out"
-    code, message = _cli(["network", str(bad), "--out", str(out)])
-    assert code == 2 and "driver: node 42 is not in the graph" in message and len(message.splitlines()) == 1
+    code, err = _cli(["network", str(bad), "--out", str(out)])
+    assert code == 2 and _one_line(err) == "mjbench network: error: driver: node 42 is not in the graph; its nodes are 1..3"
     assert not out.exists()
-    code, message = _cli(["network", str(tmp_path / "missing.yaml"), "--out", str(out)])
-    assert code == 2 and "scenario file not found" in message and not out.exists()
-    code, message = _cli(["network", str(SCENARIOS / "thesis_fig37_driver5.yaml"), "--out", str(out), "--set", "gamma2=-1"])
-    assert code == 2 and "gamma2: Input should be greater than 0" in message and not out.exists()
+    missing = tmp_path / "missing.yaml"
+    code, err = _cli(["network", str(missing), "--out", str(out)])
+    assert code == 2 and _one_line(err).startswith(f"mjbench network: error: {missing}: network scenario file not found, ")
+    assert not out.exists()
+    fig37 = SCENARIOS / "thesis_fig37_driver5.yaml"
+    code, err = _cli(["network", str(fig37), "--out", str(out), "--set", "gamma2=-1"])
+    assert code == 2 and _one_line(err) == f"mjbench network: error: {fig37}: gamma2: Input should be greater than 0 (got -1)"
+    assert not out.exists()
     (tmp_path / "afile").write_text("x")
-    code, message = _cli(["network", str(SCENARIOS / "thesis_fig37_driver5.yaml"), "--out", str(tmp_path / "afile")])
-    assert code == 2 and "is not a folder" in message
+    code, err = _cli(["network", str(fig37), "--out", str(tmp_path / "afile")])
+    assert code == 2
+    assert _one_line(err) == f"mjbench network: error: --out {tmp_path / 'afile'}: exists and is not a folder; give a folder for the results"
+    assert (tmp_path / "afile").read_text() == "x"
 
 
 def test_cli_place_option_and_no_figures(tmp_path, capsys):
     out = tmp_path / "o"
-    code, _ = _cli(["network", str(SCENARIOS / "thesis_fig39_driver9.yaml"), "--out", str(out), "--no-figures",
-                    "--place", "2", "--set", "output.samples=3"])
-    assert code == 0
+    code, err = _cli(["network", str(SCENARIOS / "thesis_fig39_driver9.yaml"), "--out", str(out), "--no-figures",
+                      "--place", "2", "--set", "output.samples=3"])
+    assert code == 0 and "Traceback" not in err
     assert (out / "placement.json").exists() and not (out / "graph.png").exists()
     printed = capsys.readouterr().out
     assert "placement (2 driver(s), any_one, exact)" in printed

@@ -313,11 +313,14 @@ def test_summary_ratios_claims_and_tables_on_known_records(tmp_path):
     written = write_tables(tmp_path, plan, records)
     assert len(table_rows(plan, records)) == 30
     assert (tmp_path / "runs.csv").read_text().splitlines()[1].split(",")[:6] == [plan.runs[0].run_id, "0", "0", "0", "0", "adaptive_off"]
-    if any(p.suffix == ".parquet" for p in written):
-        import pyarrow.parquet as pq
-
-        table = pq.read_table(tmp_path / "runs.parquet")
-        assert table.num_rows == 30 and str(table.schema.field("agent2.rms_pendulum_angle_rad").type) == "double"
+    # pyarrow is in the [test] extra: runs.parquet must be written, and hold the same rows as runs.csv
+    pq = pytest.importorskip("pyarrow.parquet", reason="pyarrow is in the [test] extra")
+    assert sorted(p.name for p in written) == ["runs.csv", "runs.parquet"]
+    table = pq.read_table(tmp_path / "runs.parquet")
+    assert table.num_rows == 30 and str(table.schema.field("agent2.rms_pendulum_angle_rad").type) == "double"
+    assert table.column("agent2.rms_pendulum_angle_rad").null_count == 30  # a bare cart: null in every row
+    assert table.column("run_id").to_pylist() == [run.run_id for run in plan.runs]
+    assert table.column("agent3.rms_reference_error_m").to_pylist()[:2] == [0.02, pytest.approx(0.02 * 0.4)]
 
 
 @pytest.mark.parametrize("path", sorted((REPO / "scenarios" / "sweeps").glob("*.yaml")), ids=lambda p: p.stem)

@@ -90,6 +90,8 @@ def parse_yaml_mapping(
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
         raise MjbenchInputError(f"{source}: malformed YAML{at}: {problem}") from None
+    except ValueError as error:  # a scalar PyYAML's float pattern takes but float() refuses ('._', '.__e1')
+        raise MjbenchInputError(f"{source}: a value cannot be read ({error}); quote it if it is text") from None
     if document is None and empty_ok:
         return {}
     if document is None:
