@@ -1,0 +1,458 @@
+#!/usr/bin/env python
+"""Mutation testing for mjbench: a short list of named source mutations, applied one at a time.
+
+Each mutant is one or more exact text replacements in the source (``Edit``) and the small set
+of tests that must catch it. For every mutant the script
+
+1. copies the repository's files (``git ls-files``: tracked and untracked-but-not-ignored, as
+   they are in the work tree now) to a temporary folder,
+2. applies the replacements there (each old text must be found exactly once, else the mutant
+   is reported as ``stale`` and the script fails: a refactor moved the code, update the mutant),
+3. runs its tests there: ``python -m pytest`` with cwd and ``PYTHONPATH`` = the copy and a
+   kernel cache (``MJBENCH_CACHE_DIR``) of this script's own, and a plugin that checks, before
+   collecting, that ``mjbench`` is imported from the copy (the package is usually installed
+   editable, pointing at the real tree) and that the compiled kernel is built from the copy's
+   ``kernel.c``.
+
+Before the mutants, the union of the selected tests runs once on an unmutated copy: every
+selection must pass there, else its mutants are reported as ``baseline-failed``, not killed.
+
+Outcomes: ``killed`` (a selected test failed), ``survived`` (all passed), ``error`` (errors at
+collection or in fixtures only, no test failure: the mutant broke something unrelated to what the
+tests check, or the run itself broke), ``timeout`` (counted as killed), ``stale``,
+``baseline-failed``. Exit status 0 when every named mutant is killed, 1 otherwise.
+
+    python tools/mutation.py                 # all mutants, table on stdout
+    python tools/mutation.py --out runs/mutation.json
+    python tools/mutation.py --only projection_off_both --only gain_halved
+    python tools/mutation.py --list          # the mutants, and whether each old text is found once
+
+docs/testing.md has the table, the measured score and the rule (a new law, fault or metric adds
+a mutant here).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Edit:
+    """Replace ``old`` (found exactly once) by ``new`` in ``file`` (relative to the repository)."""
+
+    file: str
+    old: str
+    new: str
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    description: str
+    edits: tuple[Edit, ...]
+    tests: tuple[str, ...]  # pytest node ids (files, files::test, files::test[param])
+    select: str | None = None  # an optional -k expression on top of ``tests``
+
+
+PROJ_TESTS = ("tests/test_projection_and_gain.py",)
+
+MUTANTS: tuple[Mutant, ...] = (
+    Mutant(
+        "law_sign_reference",
+        "reference law: the weight update's sign flipped (Y = -Gamma sigma xi~^T P Bbar)",
+        (Edit("mjbench/control/agent_law.py",
+              "return matvec(self.Gamma, self.sigma(x)).reshape(-1, 1) * e_PB",
+              "return matvec(self.Gamma, self.sigma(x)).reshape(-1, 1) * -e_PB"),),
+        PROJ_TESTS,
+    ),
+    Mutant(
+        "law_sign_kernel",
+        "kernel: the weight update's sign flipped",
+        (Edit("mjbench/fast/kernel.c", "Y[i] = Gs[i] * e_PB;", "Y[i] = Gs[i] * -e_PB;"),),
+        PROJ_TESTS,
+    ),
+    Mutant(
+        "law_sign_both",
+        "reference law and kernel: the weight update's sign flipped in both (they still agree)",
+        (Edit("mjbench/control/agent_law.py",
+              "return matvec(self.Gamma, self.sigma(x)).reshape(-1, 1) * e_PB",
+              "return matvec(self.Gamma, self.sigma(x)).reshape(-1, 1) * -e_PB"),
+         Edit("mjbench/fast/kernel.c", "Y[i] = Gs[i] * e_PB;", "Y[i] = Gs[i] * -e_PB;")),
+        PROJ_TESTS,
+    ),
+    Mutant(
+        "projection_off_reference",
+        "reference law: Proj_m bypassed, W <- W + h Y (the W_max guard still rescales)",
+        (Edit("mjbench/control/agent_law.py",
+              "W = W + h * proj_m(W, Y, self.Gamma, self.W_max, self.eps)",
+              "W = W + h * Y"),),
+        PROJ_TESTS,
+    ),
+    Mutant(
+        "projection_off_kernel",
+        "kernel: the projected rate replaced by Y (the W_max guard still rescales)",
+        (Edit("mjbench/fast/kernel.c", "W[i] = W[i] + h * rate[i];", "W[i] = W[i] + h * Y[i];"),),
+        PROJ_TESTS,
+    ),
+    Mutant(
+        "projection_off_both",
+        "reference law and kernel: projection bypassed in both (they still agree bit for bit)",
+        (Edit("mjbench/control/agent_law.py",
+              "W = W + h * proj_m(W, Y, self.Gamma, self.W_max, self.eps)",
+              "W = W + h * Y"),
+         Edit("mjbench/fast/kernel.c", "W[i] = W[i] + h * rate[i];", "W[i] = W[i] + h * Y[i];")),
+        PROJ_TESTS + (
+            # these two pass under this mutant (they are run to show it, see docs/testing.md): the
+            # reference and the kernel agree, and the guard keeps ||What|| <= W_max for the claims
+            "tests/test_fast_dispatcher.py::test_fast_matches_reference_at_the_projection_bound_with_substeps",
+            "tests/test_paper_claims.py::test_adaptation_reproduces_section_2_6_at_three_friction_levels",
+        ),
+    ),
+    Mutant(
+        "gain_halved",
+        "the adaptation gain Gamma_W halved where the law takes it (reference law and kernel)",
+        (Edit("mjbench/control/agent_law.py",
+              "self.Gamma = np.array(Gamma, dtype=float)",
+              "self.Gamma = 0.5 * np.array(Gamma, dtype=float)"),),
+        # the claims pass under this mutant (run to show it, see docs/testing.md)
+        PROJ_TESTS + ("tests/test_paper_claims.py::test_adaptation_reproduces_section_2_6_at_three_friction_levels",),
+    ),
+    Mutant(
+        "friction_removed",
+        "plant: the carts' LuGre friction (Coulomb, static, Stribeck) never set",
+        (Edit("mjbench/platform/builder.py",
+              "lugre = lugre_motor_side(friction, gear) if friction is not None else [0.0] * 5",
+              "lugre = [0.0] * 5"),),
+        ("tests/test_physics.py::test_static_friction_holds_between_coulomb_and_static",
+         "tests/test_physics.py::test_stribeck_curve_at_steady_sliding"),
+    ),
+    Mutant(
+        "fault_noop_kernel",
+        "kernel: the actuator_gain fault does nothing",
+        (Edit("mjbench/fast/kernel.c", "v = v * f->a; break;", "break;"),),
+        ("tests/test_closed_form_checks.py::test_actuator_gain_fault_scales_the_commanded_voltage_exactly_while_active",),
+    ),
+    Mutant(
+        "filter_order_ignored",
+        "sensors: velocity_filter_order ignored, always the 2nd-order filter (reference and kernel)",
+        (Edit("mjbench/platform/sensors.py",
+              "if config.velocity_filter_order == 2:\n        return SecondOrderDerivativeFilter(",
+              "if True:\n        return SecondOrderDerivativeFilter("),),
+        ("tests/test_sensors.py::test_each_sensor_channel_is_filtered_at_its_own_cutoff",),
+    ),
+    Mutant(
+        "metrics_window_shifted",
+        "metrics: the analysis window shifted one sample later",
+        (Edit("mjbench/sim/metrics.py",
+              "return (time_s >= t0 - 1e-9) & (time_s <= t1 + 1e-9)",
+              "return np.roll((time_s >= t0 - 1e-9) & (time_s <= t1 + 1e-9), 1)"),),
+        ("tests/test_closed_form_checks.py::test_metrics_use_exactly_the_samples_of_the_window",),
+    ),
+    Mutant(
+        "leader_tau_in_update",
+        "leader: the exact update uses 1.25 tau instead of tau (reference and kernel)",
+        (Edit("mjbench/sim/leader.py",
+              "self.decay = math.exp(-period_s / config.time_constant_s)",
+              "self.decay = math.exp(-period_s / (1.25 * config.time_constant_s))"),),
+        ("tests/test_leader.py::test_leader_step_response_is_exact_first_order",),
+    ),
+    Mutant(
+        "leader_tau_paper",
+        "scenarios/paper.yaml: the leader's time constant 1.5 s instead of the thesis' 1 s",
+        (Edit("scenarios/paper.yaml", "time_constant_s: 1.0           # y0' = -y0 + c(t), eq. 2.25",
+              "time_constant_s: 1.5           # y0' = -y0 + c(t), eq. 2.25"),),
+        ("tests/test_closed_form_checks.py::test_the_paper_run_s_leader_is_eq_2_25_with_a_one_second_time_constant",),
+    ),
+)
+
+# The pytest plugin the runs load (-p): refuses to run unless mjbench comes from the copy.
+_PLUGIN = '''
+import os, sys
+from pathlib import Path
+
+def pytest_configure(config):
+    root = Path(os.environ["MJBENCH_MUTATION_COPY"]).resolve()
+    import mjbench
+    where = Path(mjbench.__file__).resolve()
+    report = {"mjbench_file": str(where), "python": sys.executable}
+    try:
+        from mjbench.fast import build
+        kernel = Path(build.__file__).resolve().parent / "kernel.c"
+        report["kernel_c"] = str(kernel)
+    except Exception as error:  # the compiled path may be missing: the tests say so
+        report["kernel_c_error"] = repr(error)
+    Path(os.environ["MJBENCH_MUTATION_REPORT"]).write_text(__import__("json").dumps(report))
+    if root not in where.parents:
+        raise SystemExit(f"mutation: mjbench imported from {where}, not from the copy {root}")
+    if "kernel_c" in report and root not in Path(report["kernel_c"]).parents:
+        raise SystemExit(f"mutation: kernel.c at {report['kernel_c']}, not in the copy {root}")
+'''
+
+
+class StaleMutant(RuntimeError):
+    pass
+
+
+def repository_files(repo: Path = REPO) -> list[str]:
+    """Tracked and untracked-but-not-ignored files of the work tree (those that exist)."""
+    out = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+                         cwd=repo, check=True, capture_output=True).stdout
+    names = sorted({name for name in out.decode().split("\0") if name})
+    return [name for name in names if (repo / name).is_file()]
+
+
+def copy_repository(dest: Path, files: list[str], repo: Path = REPO) -> None:
+    for name in files:
+        target = dest / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(repo / name, target)
+
+
+def occurrences(edit: Edit, root: Path = REPO) -> int:
+    path = root / edit.file
+    return path.read_text().count(edit.old) if path.is_file() else 0
+
+
+def check_mutant(mutant: Mutant, root: Path = REPO) -> list[str]:
+    """Problems with a mutant's old texts in the source under ``root`` (empty: each found once)."""
+    problems = []
+    for edit in mutant.edits:
+        count = occurrences(edit, root)
+        if count != 1:
+            where = "not found" if count == 0 else f"found {count} times"
+            problems.append(f"{edit.file}: old text {where}: {edit.old!r}")
+    return problems
+
+
+def apply_mutant(mutant: Mutant, root: Path) -> None:
+    problems = check_mutant(mutant, root)
+    if problems:
+        raise StaleMutant("; ".join(problems))
+    for edit in mutant.edits:
+        path = root / edit.file
+        text = path.read_text()
+        path.write_text(text.replace(edit.old, edit.new, 1))
+        if path.read_text().count(edit.new) < 1:
+            raise StaleMutant(f"{edit.file}: the replacement did not land")
+
+
+def _junit_cases(path: Path) -> list[dict]:
+    """Each test case of a junit XML file: {"id", "outcome" in passed/failed/error/skipped}."""
+    if not path.is_file():
+        return []
+    cases = []
+    for case in ET.parse(path).getroot().iter("testcase"):
+        file = case.get("file") or case.get("classname", "").replace(".", "/") + ".py"
+        name = f"{case.get('classname', '')}::{case.get('name', '')}"
+        outcome = "passed"
+        for child in case:
+            if child.tag in ("failure", "error", "skipped"):
+                outcome = {"failure": "failed"}.get(child.tag, child.tag)
+                break
+        cases.append({"id": name, "file": file, "outcome": outcome})
+    return cases
+
+
+def run_tests(root: Path, tests: tuple[str, ...], select: str | None, cache: Path, timeout_s: float,
+              tag: str) -> dict:
+    """pytest on ``tests`` in the copy ``root``; returns the outcome counts, cases, rc and time."""
+    work = root.parent / f"_{tag}"
+    work.mkdir(parents=True, exist_ok=True)
+    (work / "mjbench_mutation_plugin.py").write_text(_PLUGIN)
+    junit, report = work / "junit.xml", work / "import.json"
+    env = dict(os.environ)
+    env.pop("MJBENCH_MODELS", None)
+    env["PYTHONPATH"] = os.pathsep.join([str(root), str(work)])
+    env["MJBENCH_CACHE_DIR"] = str(cache)
+    env["MJBENCH_MUTATION_COPY"] = str(root)
+    env["MJBENCH_MUTATION_REPORT"] = str(report)
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "mjbench_mutation_plugin",
+               f"--junitxml={junit}", "-o", "junit_family=xunit1", *tests]
+    if select:
+        command += ["-k", select]
+    start = time.perf_counter()
+    try:
+        done = subprocess.run(command, cwd=root, env=env, capture_output=True, text=True, timeout=timeout_s)
+        rc, output = done.returncode, done.stdout + done.stderr
+    except subprocess.TimeoutExpired as expired:
+        partial = expired.stdout or ""
+        rc, output = None, partial.decode(errors="replace") if isinstance(partial, bytes) else partial
+    elapsed = time.perf_counter() - start
+    cases = _junit_cases(junit)
+    imported = json.loads(report.read_text()) if report.is_file() else {}
+    return {"rc": rc, "seconds": elapsed, "cases": cases, "imported": imported, "output_tail": output[-3000:]}
+
+
+def classify(run: dict, root: Path) -> tuple[str, list[str]]:
+    """(outcome, the failing tests) of a mutant's run."""
+    if run["rc"] is None:
+        return "timeout", []
+    mjbench_file = run["imported"].get("mjbench_file", "")
+    if not mjbench_file or Path(root).resolve() not in Path(mjbench_file).parents:
+        return "error", [f"mjbench imported from {mjbench_file or '?'}, not the copy"]
+    failed = [c["id"] for c in run["cases"] if c["outcome"] == "failed"]
+    errored = [c["id"] for c in run["cases"] if c["outcome"] == "error"]
+    if failed:
+        return "killed", failed
+    if errored or run["rc"] not in (0, 1):
+        return "error", errored or [f"pytest exit status {run['rc']}"]
+    if run["rc"] == 0 and run["cases"] and all(c["outcome"] in ("passed", "skipped") for c in run["cases"]):
+        return "survived", []
+    return "error", [f"pytest exit status {run['rc']} without a failed test"]
+
+
+def _selection_of(mutant: Mutant) -> tuple:
+    return (mutant.tests, mutant.select)
+
+
+def _belongs(case_file: str, case_id: str, nodeid: str) -> bool:
+    """Whether a junit case is one of the node id's tests (file, file::name or file::name[param])."""
+    path, _, rest = nodeid.partition("::")
+    module = path[:-3].replace("/", ".") if path.endswith(".py") else path.replace("/", ".")
+    classname, _, name = case_id.partition("::")
+    if classname != module and not classname.startswith(module + "."):
+        return False
+    return not rest or name == rest or name.startswith(rest + "[")
+
+
+def _grouped(ids: list[str]) -> str:
+    """Test ids with their parameters folded: ``mod::test[a], mod::test[b]`` -> ``mod::test[2 cases]``."""
+    counts: dict[str, int] = {}
+    for case in ids:
+        base = case.split("[", 1)[0]
+        counts[base] = counts.get(base, 0) + 1
+    return "<br>".join(base if n == 1 else f"{base} ({n} cases)" for base, n in counts.items())
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this mutant (repeatable)")
+    parser.add_argument("--list", action="store_true", help="list the mutants and check their old texts; run nothing")
+    parser.add_argument("--out", type=Path, help="write the results as JSON here")
+    parser.add_argument("--timeout", type=float, default=600.0, help="seconds per pytest run (default 600)")
+    parser.add_argument("--keep", action="store_true", help="keep the temporary copies (their path is printed)")
+    args = parser.parse_args(argv)
+
+    names = [m.name for m in MUTANTS]
+    unknown = [n for n in args.only if n not in names]
+    if unknown:
+        parser.error(f"unknown mutant(s) {', '.join(unknown)}; known: {', '.join(names)}")
+    chosen = [m for m in MUTANTS if not args.only or m.name in args.only]
+
+    if args.list:
+        bad = 0
+        for mutant in chosen:
+            problems = check_mutant(mutant)
+            bad += bool(problems)
+            status = "ok" if not problems else "STALE"
+            files = ", ".join(sorted({e.file for e in mutant.edits}))
+            print(f"{mutant.name:26s} {status:6s} {files}: {mutant.description}")
+            for problem in problems:
+                print(f"    {problem}")
+            print(f"    tests: {' '.join(mutant.tests)}" + (f" -k {mutant.select!r}" if mutant.select else ""))
+        return 1 if bad else 0
+
+    started = time.perf_counter()
+    tmp = Path(tempfile.mkdtemp(prefix="mjbench-mutation-")).resolve()
+    cache = tmp / "kernel-cache"
+    cache.mkdir()
+    results = []
+    try:
+        files = repository_files()
+        base = tmp / "base" / "repo"
+        copy_repository(base, files)
+        print(f"mutation: {len(files)} files copied to {tmp}; {len(chosen)} mutants", flush=True)
+
+        # the unmutated baseline: the union of the selections, once
+        union = tuple(dict.fromkeys(t for m in chosen for t in m.tests))
+        baseline = run_tests(base, union, None, cache, args.timeout, "baseline")
+        where = baseline["imported"].get("mjbench_file")
+        if not where or base.resolve() not in Path(where).parents:
+            print(f"mutation: the baseline did not import mjbench from the copy: {baseline['imported']}\n"
+                  f"{baseline['output_tail']}", file=sys.stderr)
+            return 2
+        print(f"mutation: baseline {len(baseline['cases'])} tests in {baseline['seconds']:.1f} s, "
+              f"mjbench from {baseline['imported']['mjbench_file']}", flush=True)
+        baseline_ok = {}
+        for selection in dict.fromkeys(_selection_of(m) for m in chosen):
+            tests, _select = selection
+            cases = [c for c in baseline["cases"] if any(_belongs(c["file"], c["id"], t) for t in tests)]
+            bad = [c["id"] for c in cases if c["outcome"] in ("failed", "error")]
+            baseline_ok[selection] = (bool(cases) and not bad, bad or ([] if cases else ["no test collected"]))
+
+        for mutant in chosen:
+            ok, bad = baseline_ok[_selection_of(mutant)]
+            record = {"name": mutant.name, "description": mutant.description, "tests": list(mutant.tests),
+                      "select": mutant.select, "edits": [e.__dict__ for e in mutant.edits]}
+            if not ok:
+                record.update(outcome="baseline-failed", failing=bad, seconds=0.0)
+                results.append(record)
+                print(f"  {mutant.name:26s} baseline-failed: {', '.join(bad)}", flush=True)
+                continue
+            root = tmp / mutant.name / "repo"
+            shutil.copytree(base, root)
+            try:
+                apply_mutant(mutant, root)
+            except StaleMutant as error:
+                record.update(outcome="stale", failing=[str(error)], seconds=0.0)
+                results.append(record)
+                print(f"  {mutant.name:26s} STALE: {error}", flush=True)
+                continue
+            run = run_tests(root, mutant.tests, mutant.select, cache, args.timeout, mutant.name)
+            outcome, failing = classify(run, root)
+            record.update(outcome=outcome, failing=failing, seconds=round(run["seconds"], 2),
+                          passed=[c["id"] for c in run["cases"] if c["outcome"] == "passed"],
+                          mjbench_file=run["imported"].get("mjbench_file"), kernel_c=run["imported"].get("kernel_c"),
+                          tests_run=len(run["cases"]))
+            if outcome in ("error", "survived"):
+                record["output_tail"] = run["output_tail"]
+            results.append(record)
+            print(f"  {mutant.name:26s} {outcome:8s} {run['seconds']:6.1f} s  {', '.join(failing[:3])}"
+                  + (" ..." if len(failing) > 3 else ""), flush=True)
+            if not args.keep:
+                shutil.rmtree(tmp / mutant.name, ignore_errors=True)
+    finally:
+        if not args.keep:
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            print(f"mutation: copies kept in {tmp}")
+
+    total = time.perf_counter() - started
+    killed = [r for r in results if r["outcome"] in ("killed", "timeout")]
+    score = len(killed) / len(results) if results else 0.0
+    print()
+    print("| mutant | outcome | killed by (failed tests) | passed anyway | time (s) |")
+    print("|---|---|---|---|---:|")
+    for r in results:
+        by = "<br>".join(r["failing"]) if r["outcome"] == "killed" else "; ".join(r["failing"])
+        passed = _grouped(r.get("passed", []))
+        print(f"| {r['name']} | {r['outcome']} | {by} | {passed} | {r['seconds']:.1f} |")
+    print()
+    print(f"mutation score: {len(killed)}/{len(results)} = {score:.0%}; total {total:.1f} s "
+          f"(baseline {baseline['seconds']:.1f} s)")
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({
+            "score": score, "killed": len(killed), "mutants": len(results), "seconds": round(total, 1),
+            "baseline": {"seconds": round(baseline["seconds"], 2), "tests": len(baseline["cases"]),
+                         "mjbench_file": baseline["imported"].get("mjbench_file")},
+            "python": sys.executable, "results": results,
+        }, indent=2))
+    return 0 if results and len(killed) == len(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
