@@ -120,7 +120,7 @@ def bench_single(scenario, steps: int, repeat: int, reference_steps: int, *, dm_
 
     plant, graph, schedule = _prepare(scenario)
     model = plant.model
-    record_every = max(1, int(round(scenario.outputs.record_period_s / scenario.control.period_s)))
+    record_every = scenario.record_every
     chunk = max(1, int(round(0.1 / scenario.physics.timestep_s)))
     results: dict = {}
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS

@@ -98,7 +98,7 @@ def command_scenarios(args: argparse.Namespace) -> int:
         path = resolve_input_path(args.name)
         if args.resolved:
             from mjbench.scenario import load_scenario
-            from mjbench.sim.report import scenario_yaml
+            from mjbench.io.report import scenario_yaml
 
             print(f"# {args.name}: {path} with its base: chain merged, every default written out")
             print(scenario_yaml(load_scenario(path)), end="")
@@ -162,7 +162,7 @@ def _prepare_out_dir(out: Path) -> Path:
 def command_design(args: argparse.Namespace) -> int:
     """Print the design checks of a scenario (A_fi Hurwitz, gamma_i, rho(FA), (2.15), Assumptions 4-7)."""
     from mjbench.control.from_scenario import design_report
-    from mjbench.sim.report import format_design_report
+    from mjbench.io.report import format_design_report
 
     scenario = _load(args)
     report = design_report(scenario)
@@ -181,7 +181,7 @@ def command_run(args: argparse.Namespace) -> int:
     the log run.mcap (as the run goes) and figures/; with --video also clip.mp4."""
     _import_mujoco_without_gl()
     from mjbench.io.logged import LOG_NAME, run_logged
-    from mjbench.sim.runner import RunInterrupted
+    from mjbench.runner import RunInterrupted
 
     scenario = _load(args)
     out = _prepare_out_dir(Path(args.out or f"runs/{scenario.name}"))
@@ -195,7 +195,7 @@ def command_run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         raise
-    from mjbench.sim.report import format_metrics_table, write_run  # after the run: nothing in it before the first step
+    from mjbench.io.report import format_metrics_table, write_run  # after the run: nothing in it before the first step
 
     figures = write_run(out, result)
     print(format_metrics_table({"run": result.metrics}))
@@ -239,12 +239,12 @@ def command_compare(args: argparse.Namespace) -> int:
     scenario = _load(args)
     out = _prepare_out_dir(Path(args.out or f"runs/{scenario.name}"))
     _import_mujoco_without_gl()
-    from mjbench.sim.runner import comparison_arms
+    from mjbench.runner import comparison_arms
 
     arms = comparison_arms(scenario, args.arms)  # bad arms are refused before anything is written
     what = "adaptation off and on" if args.arms is None else ", ".join(arms)
     print(f"running {scenario.name!r}: {scenario.duration:g} s, {what} ({args.jobs} processes) ...", flush=True)
-    from mjbench.sim.report import format_metrics_table, write_comparison
+    from mjbench.io.report import format_metrics_table, write_comparison
 
     results = compare_logged(scenario, out, jobs=args.jobs, progress=None, arms=args.arms, write_arms=True,
                              while_writing=lambda done: write_comparison(out, done, arms_written=True))
@@ -259,7 +259,7 @@ def command_replay(args: argparse.Namespace) -> int:
 
     from mjbench.io.atomic import write_text_atomic
     from mjbench.io.replay import read_log
-    from mjbench.sim.report import format_metrics_table
+    from mjbench.io.report import format_metrics_table
 
     log = read_log(args.log)
     out = Path(args.out) if args.out else log.path.parent / "replay"
@@ -272,7 +272,7 @@ def command_replay(args: argparse.Namespace) -> int:
     metrics = log.metrics()
     metrics["events"] = [e for e in log.events if e.get("kind") != "run_end"]
     metrics["ended"] = log.end if log.end is not None else {"state": "killed", "time_s": log.last_time_s, "reason": "log not finalized"}
-    from mjbench.sim.report import metrics_with_fields
+    from mjbench.io.report import metrics_with_fields
 
     metrics = metrics_with_fields({**metrics, "law": {"name": log.series.law}}, log.series)
     out.mkdir(parents=True, exist_ok=True)
@@ -446,7 +446,7 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except Exception as error:  # a run that stopped early says where; anything else is a bug and shows its traceback
-        from mjbench.sim.runner import RunInterrupted
+        from mjbench.runner import RunInterrupted
 
         from mjbench.io.video import RenderUnavailable
 

@@ -16,7 +16,7 @@ other tenants of a shared machine than wall time); the command's are wall time.
 * ``command_us``: the same marginal cost of the whole command (``mjbench run`` in a
   subprocess: start-up, run, log, metrics, time series and figures);
 * ``help_s``: ``mjbench --help``; ``first_step_s``: from the command's start to its first
-  physics step (the ``MJBENCH_TRACE_START`` hook of :mod:`mjbench.sim.runner`);
+  physics step (the ``MJBENCH_TRACE_START`` hook of :mod:`mjbench.runner`);
 * ``figures_s`` and ``log_bytes_per_s``: the figures of a D2 run, and the log's size per
   simulated second.
 """
@@ -35,7 +35,7 @@ def _applied_voltages(scenario, steps: int):
     """(steps, nu) the voltages the scenario's controller applied at each step of a run."""
     import numpy as np
 
-    from mjbench.sim.runner import run_scenario
+    from mjbench.runner import run_scenario
 
     period = scenario.control.period_s
     run = scenario.model_copy(update={"duration": steps * scenario.physics.timestep_s,
@@ -74,7 +74,7 @@ def _raw_rollout_us(scenario, steps: int, repeat: int) -> float:
 
 def _loop_wall(scenario, duration: float, logged: bool, folder: Path) -> tuple[float, int]:
     from mjbench.io.mcap_log import McapSink
-    from mjbench.sim.runner import run_scenario
+    from mjbench.runner import run_scenario
 
     run = scenario.model_copy(update={"duration": duration})
     sinks = (McapSink(folder / f"run_{duration:g}.mcap"),) if logged else ()

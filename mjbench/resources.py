@@ -11,7 +11,7 @@ built-in one: ``paper``, ``adverse/link_cut``, ``sweeps/friction``, with or with
 ``.yaml`` and with or without a leading ``scenarios/``; a file that exists always wins.
 ``mjbench scenarios`` lists the built-ins with their descriptions.
 
-This module imports nothing else from mjbench but :mod:`mjbench.errors`.
+This module imports nothing from mjbench but :mod:`mjbench.errors` (it sits below every other layer).
 """
 
 from __future__ import annotations
@@ -91,14 +91,14 @@ def _describe(path: Path, document: dict) -> str:
 
 def builtin_scenarios() -> list[BuiltinScenario]:
     """Every built-in scenario, network scenario, sweep and suite, sorted by name."""
-    from mjbench.scenario.yaml_io import parse_yaml  # YAML 1.2 numbers; a safe loader
+    import yaml  # only the description: and kind: strings are read, so plain safe_load will do
 
     root = scenarios_dir()
     found = []
     for path in sorted(root.rglob("*.yaml")):
         relative = path.relative_to(root)
         try:
-            document = parse_yaml(path.read_text(encoding="utf-8"))
+            document = yaml.safe_load(path.read_text(encoding="utf-8"))
         except Exception:  # a broken built-in is still listed; loading it gives the real error
             document = None
         document = document if isinstance(document, dict) else {}

@@ -147,6 +147,16 @@ def _warn_once(message: str) -> None:
         print(message, file=sys.stderr)
 
 
+def _kernel_or_none():
+    """The compiled kernel (the run monitor's quick look), or None without a C compiler (numpy then)."""
+    try:
+        from mjbench.fast.build import load_kernel
+
+        return load_kernel()
+    except ImportError:  # FastPathUnavailable: no C compiler
+        return None
+
+
 def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tuple = (),
                  progress_label: str | None = None, progress_line: int = 0, law=None) -> RunResult:
     """Simulate the scenario for ``duration`` seconds with the controllers at the MuJoCo step.
@@ -177,7 +187,7 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     dispatcher.start(data)
     n_steps = int(round(scenario.duration / scenario.physics.timestep_s))
     n_ticks = n_steps // scenario.control_substeps
-    record_every = max(1, int(round(scenario.outputs.record_period_s / scenario.control.period_s)))
+    record_every = scenario.record_every
     context = RunContext(scenario, plant, dispatcher.names, design, record_every, tuple(dispatcher.agents), law_name,
                          law_settings)
     for sink in sinks:
@@ -207,7 +217,7 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
         dispatcher.on_tick = on_tick
     bar = _progress_bar(n_steps, progress_label or scenario.name, progress, progress_line)
     safety = scenario.safety
-    monitor = RunMonitor(plant, dispatcher.names, safety, scenario.platform.motor.voltage_limit_v)
+    monitor = RunMonitor(plant, dispatcher.names, safety, scenario.platform.motor.voltage_limit_v, kernel=_kernel_or_none())
     check_every = max(1, int(round(safety.check_period_s / scenario.physics.timestep_s)))
     events: list[Event] = []
     model = plant.model

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mjbench.scenario import load_scenario
-from mjbench.sim.runner import run_many, run_scenario
+from mjbench.runner import run_many, run_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 COMMON = ["duration=100", "analysis.window_start_s=40", "adaptation.mode=off", "safety.on_failure=continue"]
@@ -126,8 +126,12 @@ def test_cli_reports_a_stopped_run_with_exit_code_3(tmp_path):
         cwd=REPO, capture_output=True, text=True,
     )
     assert result.returncode == 3, result.stderr
-    assert "run stopped at t = 12.7" in result.stdout and "pendulum_limit" in result.stdout
     import json
+    import re
 
+    # agent 3's motor dies at 12 s: its pendulum passes the 20 deg limit a fraction of a second later
+    stopped = re.search(r"run stopped at t = ([0-9.]+)", result.stdout)
+    assert stopped and "pendulum_limit" in result.stdout, result.stdout
+    assert 12.0 < float(stopped.group(1)) < 13.0
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["ended"]["state"] == "stopped"

@@ -10,7 +10,7 @@ from mjbench.scenario import load_scenario
 fast_path_or_skip("the batched controller needs a C compiler")
 
 from mjbench.batch import MonteCarlo, grid, random_variations, run_batch, with_overrides, with_seed  # noqa: E402
-from mjbench.sim.runner import run_scenario  # noqa: E402
+from mjbench.runner import run_scenario  # noqa: E402
 
 SERIES = ("time_s", "output_m", "reference_output_m", "leader_output_m", "command_m", "angle_rad", "voltage_v",
           "weight_norm", "adaptation_on")

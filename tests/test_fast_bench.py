@@ -16,7 +16,7 @@ def test_bench_parser_registers_with_defaults():
     sub = parser.add_subparsers(dest="command")
     register_bench_command(sub)
     args = parser.parse_args(["bench", "--carts", "3,6", "--sims", "none"])
-    assert args.scenario == "scenarios/paper.yaml" and args.carts == (3, 6) and args.sims == ()
+    assert args.scenario == "paper" and args.carts == (3, 6) and args.sims == ()
     assert args.nsim == 64 and args.handler.__name__ == "command_bench"
     with pytest.raises(SystemExit):
         parser.parse_args(["bench", "--carts", "0"])

@@ -129,7 +129,7 @@ def test_ramp_and_step_commands_and_weighted_graph():
 
 
 def test_runner_fast_implementation_gives_the_reference_result():
-    from mjbench.sim.runner import run_scenario
+    from mjbench.runner import run_scenario
 
     overrides = MOVING + ["duration=1.5", "analysis.window_start_s=0.2"]
     ref = run_scenario(load_scenario("scenarios/paper.yaml", overrides), progress=False)

@@ -31,7 +31,7 @@ from mjbench.scenario import load_scenario  # noqa: E402
 from mjbench.sim.callbacks import control_callback  # noqa: E402
 from mjbench.sim.dispatcher import AdaptationSchedule, NetworkDispatcher  # noqa: E402
 from mjbench.sim.recorder import Recorder  # noqa: E402
-from mjbench.sim.runner import make_dispatcher, run_scenario  # noqa: E402
+from mjbench.runner import make_dispatcher, run_scenario  # noqa: E402
 
 FastNetworkDispatcher = fast.FastNetworkDispatcher
 PAPER = "scenarios/paper.yaml"

@@ -16,7 +16,7 @@ from mjbench.io.mcap_log import PENDULUM_LIMIT_DEG, McapSink
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario_text
 from mjbench.sim.dispatcher import TickRecord
-from mjbench.sim.runner import RunContext, RunStatus
+from mjbench.runner import RunContext, RunStatus
 
 NO_CABLE = "cable: {stiffness_n_per_m: 0.0, damping_n_s_per_m: 0.0, dry_friction_n: 0.0}"
 NO_FRICTION = "friction: {coulomb_n: 0.0, static_n: 0.0}"

@@ -15,7 +15,7 @@ import pytest
 from mjbench.laws import Command, Law, LawError, LogField
 from mjbench.laws.build import make_laws
 from mjbench.scenario import load_scenario
-from mjbench.sim.runner import run_scenario
+from mjbench.runner import run_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
@@ -238,7 +238,7 @@ def test_an_instance_is_copied_per_agent_and_run_so_nothing_leaks():
     total = a.series.fields["agent1/total"]  # agent1 hears the leader: it integrates -y0
     assert a.series.field_units["agent2/total"] == "m s"
     assert total.shape == a.series.time_s.shape and np.isfinite(total).all() and total[-1] != 0.0
-    from mjbench.sim.report import metrics_with_fields
+    from mjbench.io.report import metrics_with_fields
 
     assert a.metrics["law"] == {"name": "counter"}
     summary = metrics_with_fields(a.metrics, a.series)["law"]

@@ -23,7 +23,7 @@ import pytest
 from scipy.signal import welch
 
 from mjbench.scenario import load_scenario
-from mjbench.sim.runner import comparison_arms, run_many
+from mjbench.runner import comparison_arms, run_many
 
 REPO = Path(__file__).resolve().parents[1]
 GOLDEN = json.loads((REPO / "tests" / "golden" / "paper_rms.json").read_text())
@@ -246,7 +246,7 @@ def test_fig_2_9_agent_3_voltage_frequency_rises_with_adaptation(full_experiment
 def test_on_the_nominal_plant_the_agents_follow_their_reference_models():
     """With no unmodeled effect (no friction, cable, quantization) the design model is the plant:
     y_i tracks y_ri to the ZOH discretization error and the adaptive weights barely move."""
-    from mjbench.sim.runner import run_scenario
+    from mjbench.runner import run_scenario
 
     scenario = load_scenario(REPO / "scenarios" / "paper.yaml", ["duration=40"]).nominal()
     metrics = run_scenario(scenario, progress=False).metrics["agents"]

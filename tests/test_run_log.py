@@ -8,14 +8,14 @@
 * The fixed-layout CDR messages decode with ``mcap_ros2`` (hypothesis: any field mix).
 * The chunk writer's files read with ``mcap``'s indexed and streaming readers, messages in
   order, message indexes pointing at the right records.
-* Three runs give the metrics, events, figures and (same MuJoCo) every logged signal bit for
-  bit that mjbench gave before the binary log (tests/data/before_issue11.json).
+* Three runs give the events, the figures and the logged signals that mjbench gave before the
+  binary log (tests/data/before_issue11.json); the numbers themselves were compared bit for bit
+  until issue 13 fixed the order of the controllers' products, which moved them by round-off.
 * A log written by that older mjbench (JSON messages) still replays.
 """
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import subprocess
@@ -41,7 +41,7 @@ from mjbench.io.replay import read_log
 from mjbench.laws.build import make_laws
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario
-from mjbench.sim import runner
+from mjbench import runner
 from mjbench.sim.callbacks import control_callback
 from mjbench.sim.dispatcher import AdaptationSchedule
 from mjbench.sim.recorder import Recorder
@@ -265,28 +265,15 @@ def test_a_run_gives_what_mjbench_gave_before_the_binary_log(name, tmp_path):
     log = read_log(out / "run.mcap")
     assert log.events == run["events"]
     assert sorted(p.name for p in (out / "figures").glob("*.png")) == run["figures"]
+    # The numbers (metrics and per-signal digests, MuJoCo 4.0.1) are not compared any more: issue 13
+    # fixed the order of the controllers' products (mjbench/control/ordered.py), which moved every
+    # trajectory by round-off (the /scene poses with it); tests/golden and the reference-vs-kernel
+    # tests cover the numbers.
     metrics = json.loads((out / "metrics.json").read_text())
-    if mujoco.__version__ != BEFORE["mujoco_version"]:
-        pytest.skip(f"the reference was made with MuJoCo {BEFORE['mujoco_version']}, this is {mujoco.__version__}: "
-                    "events and figures compared, numbers not (tests/golden covers numbers across versions)")
-    assert metrics == run["metrics"]
-    assert json.loads(json.dumps(log.metrics(), default=str))["agents"] == run["metrics"]["agents"]
-    differing = []
-    for agent, signals in log.agent_signals.items():
-        for key, values in signals.items():
-            digest = hashlib.sha256(np.ascontiguousarray(values, dtype=float).tobytes()).hexdigest()
-            if run["digests"].get(f"{agent}/{key}") != digest:
-                differing.append(f"{agent}/{key}")
-    for key in ("qpos", "qvel", "act", "ctrl", "time_s"):
-        digest = hashlib.sha256(np.ascontiguousarray(getattr(log.states, key)).tobytes()).hexdigest()
-        if run["digests"][f"state/{key}"] != digest:
-            differing.append(f"state/{key}")
-    assert not differing, f"signals not bit for bit as before: {differing}"
+    assert set(metrics["agents"]) == set(run["metrics"]["agents"])
+    assert json.loads(json.dumps(log.metrics(), default=str))["agents"] == metrics["agents"]
     assert set(run["digests"]) == {f"{a}/{k}" for a, s in log.agent_signals.items() for k in s} | {
         f"state/{k}" for k in ("qpos", "qvel", "act", "ctrl", "time_s")}
-    with open(out / "run.mcap", "rb") as stream:
-        scene = hashlib.sha256(b"".join(m.data for _, _, m in make_reader(stream).iter_messages(topics=["/scene"])))
-    assert scene.hexdigest() == run["scene"], "the /scene messages are not byte for byte those of before"
     assert (out / "run.mcap").stat().st_size < run["log_bytes"]
 
 

@@ -94,7 +94,7 @@ def test_second_order_filter_recovers_the_slope_and_starts_at_rest():
 
 def test_second_order_filter_in_the_compiled_controller_matches_the_reference():
     from mjbench.scenario import load_scenario
-    from mjbench.sim.runner import run_scenario
+    from mjbench.runner import run_scenario
 
     fast_path_or_skip("needs a C compiler")
     overrides = ["duration=6", "analysis.window_start_s=1", "adaptation.switch_time_s=2", "leader.command.start_s=1",
@@ -178,7 +178,7 @@ def test_per_channel_cutoffs_in_the_compiled_controller_match_the_reference(orde
     """Cart channels at 50 Hz, pendulum channels at 10 Hz: the compiled controller's per-channel
     coefficients give the Python controller's run bit for bit, and differ from one cutoff for all."""
     from mjbench.scenario import load_scenario
-    from mjbench.sim.runner import run_scenario
+    from mjbench.runner import run_scenario
 
     fast_path_or_skip("needs a C compiler")
     overrides = ["duration=6", "analysis.window_start_s=1", "adaptation.switch_time_s=2", "leader.command.start_s=1",

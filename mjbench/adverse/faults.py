@@ -12,6 +12,10 @@ Where each kind acts, once per control tick at time t:
 
 Random faults use one ``numpy.random.Generator`` per fault, spawned from the scenario seed
 (SeedSequence), so adding a fault never changes another fault's draws.
+
+The kinds, their targets and parameters are the table :mod:`mjbench.adverse.kinds`; each has
+one handler below (``SENSOR``, ``ACTUATOR``, ``MESSAGE``, ``LINK``), checked against the table
+at import.
 """
 
 from __future__ import annotations
@@ -21,7 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mjbench.adverse.kinds import FAULT_KINDS, fault_target
+
 LEADER = "leader"
+
+
+def delay_steps(fault, period_s: float) -> int:
+    """A ``link_delay``'s delay in whole control periods (at least 1)."""
+    return max(1, int(round(fault.delay_s / period_s)))
 
 
 @dataclass(frozen=True)
@@ -35,10 +46,11 @@ class FaultEvent:
 
 
 def _target(fault) -> str:
-    if hasattr(fault, "sender"):
+    """The fault's target as its events name it: ``agent1/angle``, ``agent2``, ``leader->agent1``."""
+    target = fault_target(fault)
+    if target == "link":
         return f"{fault.sender}->{fault.receiver}"
-    channel = getattr(fault, "channel", None)
-    return f"{fault.agent}/{channel}" if channel else fault.agent
+    return f"{fault.agent}/{fault.channel}" if target == "sensor" else fault.agent
 
 
 class FaultInjector:
@@ -60,13 +72,14 @@ class FaultInjector:
         self.period_s = period_s
         streams = np.random.SeedSequence(seed).spawn(len(self.faults))
         self.rngs = [np.random.default_rng(s) for s in streams]
+        self.targets = [fault_target(fault) for fault in self.faults]
         self.state: list[dict] = [{} for _ in self.faults]
         self.was_active = [False] * len(self.faults)
         self.events: list[FaultEvent] = []
         self.history: dict[tuple[str, str], deque] = {}
         for fault in self.faults:
             if fault.kind == "link_delay":
-                steps = max(1, int(round(fault.delay_s / period_s)))
+                steps = delay_steps(fault, period_s)
                 key = (fault.sender, fault.receiver)
                 longest = max(steps, self.history[key].maxlen - 1) if key in self.history else steps
                 self.history[key] = deque([0.0] * (longest + 1), maxlen=longest + 1)
@@ -85,7 +98,7 @@ class FaultInjector:
     def corrupt_readings(self, t: float, readings: np.ndarray) -> np.ndarray:
         """Encoder readings after the sensor faults (vector in the sensors' channel order)."""
         for k, fault in enumerate(self.faults):
-            if not fault.kind.startswith("sensor_"):
+            if self.targets[k] != "sensor":
                 continue
             i = self.channel_index[fault.agent][fault.channel]
             state = self.state[k]
@@ -93,17 +106,7 @@ class FaultInjector:
                 state.pop("held", None)
                 state["last"] = readings[i]
                 continue
-            if fault.kind == "sensor_bias":
-                readings[i] += fault.value
-            elif fault.kind == "sensor_drift":
-                readings[i] += fault.rate_per_s * (t - fault.start_s)
-            elif fault.kind == "sensor_noise":
-                readings[i] += self.rngs[k].normal(0.0, fault.std)
-            elif fault.kind == "sensor_stuck":
-                readings[i] = state.setdefault("held", state.get("last", readings[i]))
-            elif fault.kind == "sensor_dropout":
-                if self.rngs[k].random() < fault.probability and "last" in state:
-                    readings[i] = state["last"]
+            readings[i] = SENSOR[fault.kind](fault, t, readings[i], self.rngs[k], state)
             state["last"] = readings[i]
         return readings
 
@@ -111,19 +114,11 @@ class FaultInjector:
 
     def actuate(self, t: float, voltages: np.ndarray) -> np.ndarray:
         """Applied voltages after the actuator faults (before the DAC clip)."""
-        for fault in self.faults:
-            if not fault.kind.startswith("actuator_") or not fault.active(t):
+        for k, fault in enumerate(self.faults):
+            if self.targets[k] != "actuator" or not fault.active(t):
                 continue
             i = self.index[fault.agent]
-            if fault.kind == "actuator_bias":
-                voltages[i] += fault.volts
-            elif fault.kind == "actuator_gain":
-                voltages[i] *= fault.gain
-            elif fault.kind == "actuator_saturation":
-                voltages[i] = min(max(voltages[i], -fault.limit_v), fault.limit_v)
-            elif fault.kind == "actuator_deadzone":
-                u = voltages[i]
-                voltages[i] = 0.0 if abs(u) <= fault.width_v else u - np.sign(u) * fault.width_v
+            voltages[i] = ACTUATOR[fault.kind](fault, voltages[i])
         return voltages
 
     # --- communication ------------------------------------------------------------------
@@ -134,10 +129,10 @@ class FaultInjector:
         Also appends this tick's messages (and y0 for leader links) to the delayed links' history.
         """
         sent = list(messages)
-        for fault in self.faults:
-            if fault.kind == "false_reference" and fault.active(t):
+        for k, fault in enumerate(self.faults):
+            if self.targets[k] == "message" and fault.active(t):
                 i = self.index[fault.agent]
-                sent[i] = fault.value_m if fault.value_m is not None else sent[i] + fault.offset_m
+                sent[i] = MESSAGE[fault.kind](fault, sent[i])
         for (sender, receiver), history in self.history.items():
             history.append(y0 if sender == LEADER else sent[self.index[sender]])
         return sent
@@ -146,15 +141,75 @@ class FaultInjector:
         """The message the receiver gets on the link sender -> receiver at t."""
         key = (sender, receiver)
         for k, fault in enumerate(self.faults):
-            if not fault.kind.startswith("link_") or (fault.sender, fault.receiver) != key or not fault.active(t):
+            if self.targets[k] != "link" or (fault.sender, fault.receiver) != key or not fault.active(t):
                 continue
-            if fault.kind == "link_delay":
-                steps = max(1, int(round(fault.delay_s / self.period_s)))
-                value = self.history[key][-1 - steps]
-            elif fault.kind == "link_cut":
-                value = self.last_delivered.get(key, 0.0)
-            elif fault.kind == "link_loss":
-                if self.rngs[k].random() < fault.probability:
-                    value = self.last_delivered.get(key, 0.0)
+            value = LINK[fault.kind](self, fault, key, value, self.rngs[k])
         self.last_delivered[key] = value
         return value
+
+
+# One handler per fault kind of the table (mjbench.adverse.kinds), by target; the arithmetic
+# and the order of the random draws are what kernel.c ports.
+
+def _sensor_stuck(fault, t, x, rng, state):
+    return state.setdefault("held", state.get("last", x))
+
+
+def _sensor_dropout(fault, t, x, rng, state):
+    if rng.random() < fault.probability and "last" in state:
+        return state["last"]
+    return x
+
+
+SENSOR = {  # (fault, t, reading, rng, state) -> the reading
+    "sensor_bias": lambda fault, t, x, rng, state: x + fault.value,
+    "sensor_drift": lambda fault, t, x, rng, state: x + fault.rate_per_s * (t - fault.start_s),
+    "sensor_noise": lambda fault, t, x, rng, state: x + rng.normal(0.0, fault.std),
+    "sensor_stuck": _sensor_stuck,
+    "sensor_dropout": _sensor_dropout,
+}
+
+
+def _deadzone(fault, u):
+    return 0.0 if abs(u) <= fault.width_v else u - np.sign(u) * fault.width_v
+
+
+ACTUATOR = {  # (fault, commanded voltage) -> the applied voltage
+    "actuator_bias": lambda fault, u: u + fault.volts,
+    "actuator_gain": lambda fault, u: u * fault.gain,
+    "actuator_saturation": lambda fault, u: min(max(u, -fault.limit_v), fault.limit_v),
+    "actuator_deadzone": _deadzone,
+}
+
+MESSAGE = {  # (fault, the message) -> what the agent sends
+    "false_reference": lambda fault, m: fault.value_m if fault.value_m is not None else m + fault.offset_m,
+}
+
+
+def _link_delay(injector, fault, key, value, rng):
+    return injector.history[key][-1 - delay_steps(fault, injector.period_s)]
+
+
+def _link_loss(injector, fault, key, value, rng):
+    if rng.random() < fault.probability:
+        return injector.last_delivered.get(key, 0.0)
+    return value
+
+
+LINK = {  # (injector, fault, (sender, receiver), the message, rng) -> what the receiver gets
+    "link_delay": _link_delay,
+    "link_cut": lambda injector, fault, key, value, rng: injector.last_delivered.get(key, 0.0),
+    "link_loss": _link_loss,
+}
+
+HANDLERS = {"sensor": SENSOR, "actuator": ACTUATOR, "message": MESSAGE, "link": LINK}
+
+
+def _check_handlers() -> None:
+    for target, handlers in HANDLERS.items():
+        listed = {kind.name for kind in FAULT_KINDS if kind.target == target}
+        if set(handlers) != listed:
+            raise ImportError(f"FaultInjector's {target} handlers {sorted(handlers)} are not the table's {sorted(listed)}")
+
+
+_check_handlers()

@@ -37,7 +37,7 @@ from mujoco import batch as mjbatch
 from mjbench.control.from_scenario import communication_graph, make_agents
 from mjbench.errors import MjbenchInputError
 from mjbench.fast.build import function_address, load_kernel
-from mjbench.fast.dispatcher import plant_with_userdata, record_interval, series_from_log
+from mjbench.fast.dispatcher import plant_with_userdata, series_from_log
 from mjbench.fast.layout import InstanceStruct, NetworkParams, log_columns
 from mjbench.platform.builder import build_plant
 from mjbench.scenario.schema import Scenario
@@ -128,7 +128,7 @@ class MonteCarlo:
                 if a != b:
                     raise MjbenchInputError(f"run {k} ({s.name}): {what} = {a}, but run 0 has {b}; a batch steps them together")
         if check_design:
-            from mjbench.sim.runner import check_design as _check
+            from mjbench.runner import check_design as _check
 
             seen = set()
             for s in scenarios:
@@ -177,7 +177,7 @@ class MonteCarlo:
         self.nthread = int(nthread) if nthread else (os.cpu_count() or 1)
         self.n_steps = int(round(first.duration / first.physics.timestep_s))
         n_ticks = self.n_steps // first.control_substeps
-        self.record_every = record_interval(first)
+        self.record_every = first.record_every
         self.log_rows = n_ticks // self.record_every + 1
         self.names = [p.names for p in self.params]
         columns = max(log_columns(len(n)) for n in self.names)
@@ -271,7 +271,7 @@ class MonteCarlo:
         return tick, series_from_log(self.logs[k, :count, : log_columns(len(names))], names)
 
     def run_monitored(self) -> tuple[BatchRunResult, ...]:
-        """Step every run as :func:`~mjbench.sim.runner.run_scenario` would, monitor included.
+        """Step every run as :func:`~mjbench.runner.run_scenario` would, monitor included.
 
         Each run has its own :class:`~mjbench.adverse.monitors.RunMonitor`, checked after
         every ``safety.check_period_s`` of simulation (not after a last partial chunk, as in
@@ -281,11 +281,11 @@ class MonteCarlo:
         past its limit, a saturated voltage, a rising warning counter, a contact, or a
         monitor still tracking one); only those are checked one by one, which gives exactly
         the runner's events. Each result's ``metrics`` is the runner's metrics object
-        (``events`` and ``ended`` included; :func:`~mjbench.sim.runner.summarize_run`).
+        (``events`` and ``ended`` included; :func:`~mjbench.runner.summarize_run`).
         A run in which MuJoCo raised ends ``failed`` with MuJoCo's message.
         """
         from mjbench.adverse.monitors import Event, RunMonitor
-        from mjbench.sim.runner import RunStatus, stop_reason_of, summarize_run
+        from mjbench.runner import RunStatus, stop_reason_of, summarize_run
 
         first = self.scenarios[0]
         for k, s in enumerate(self.scenarios):

@@ -70,7 +70,7 @@ def calibration_document(result: Calibration) -> dict:
 
 def fitted_documents(result: Calibration) -> tuple[str, str, str]:
     """(base file name, base YAML, fitted YAML)."""
-    from mjbench.sim.report import scenario_yaml
+    from mjbench.io.report import scenario_yaml
 
     base_name = f"{result.scenario.name}.yaml"
     if base_name == "fitted.yaml":

@@ -65,6 +65,7 @@ import scipy.linalg
 
 from mjbench.control.design import lyapunov_P, reference_model_matrices
 from mjbench.control.gains import AgentGains
+from mjbench.control.ordered import dot, matvec, vecmat
 from mjbench.control.projection import proj_m
 
 ReferenceDiscretization = Literal["zoh", "sampled_loop"]
@@ -192,7 +193,7 @@ class DistributedAdaptiveAgent:
     @property
     def y_ref(self) -> float:
         """y_ri = C x_ri (m), the message this agent sends to its out-neighbours (eq. 2.8)."""
-        return float(self.C[0] @ self.xr)
+        return dot(self.C[0], self.xr)
 
     def sigma(self, x) -> np.ndarray:
         """The basis sigma(x), shape (s,)."""
@@ -225,7 +226,7 @@ class DistributedAdaptiveAgent:
         total = float(a.sum()) + k_i
         if total <= 0.0:
             raise ValueError("d_i + k_i = 0: the agent receives from nobody")
-        acc = float(a @ np.asarray(y_neighbours_ref, dtype=float)) if a.size else 0.0
+        acc = dot(a, y_neighbours_ref) if a.size else 0.0
         if k_i:
             acc += float(y0)  # type: ignore[arg-type]
         return acc / total
@@ -249,16 +250,16 @@ class DistributedAdaptiveAgent:
         """
         self.mu(y_neighbours_ref, y0, a_weights, k_i)
         x = np.asarray(x_measured, dtype=float).reshape(-1)
-        u = -float(self.K1[0] @ x) - float(self.K2[0, 0]) * self.z
+        u = -dot(self.K1[0], x) - float(self.K2[0, 0]) * self.z
         if adaptation_on:
-            u -= float(self.W_hat[:, 0] @ self.sigma(x))
+            u -= dot(self.W_hat[:, 0], self.sigma(x))
         return u
 
     def weight_update_input(self, x_measured) -> np.ndarray:
         """Y = Gamma sigma(x) xi~^T P Bbar, the unprojected rate of eq. 2.20, shape (s, 1)."""
         x = np.asarray(x_measured, dtype=float).reshape(-1)
-        e_PB = float(self.xi_tilde(x) @ self.P @ self.Bbar[:, 0])  # xi~^T P Bbar (scalar, m = 1)
-        return (self.Gamma @ self.sigma(x)).reshape(-1, 1) * e_PB
+        e_PB = dot(vecmat(self.xi_tilde(x), self.P), self.Bbar[:, 0])  # xi~^T P Bbar (scalar, m = 1)
+        return matvec(self.Gamma, self.sigma(x)).reshape(-1, 1) * e_PB
 
     def weight_rate(self, x_measured) -> np.ndarray:
         """W_hat' = Proj_m(W_hat, Y) of eq. 2.20 at the current states, shape (s, 1)."""
@@ -323,9 +324,9 @@ class DistributedAdaptiveAgent:
         mu = self.mu(y_neighbours_ref, y0, a_weights, k_i)
         x = np.asarray(x_measured, dtype=float).reshape(-1)
         Y = self.weight_update_input(x) if adaptation_on else None
-        y = float(self.C[0] @ x)
+        y = dot(self.C[0], x)
         Phi, Gam = self._reference_step(float(dt))
-        xi_r = Phi @ np.concatenate((self.xr, [self.zr])) + Gam[:, 0] * mu
+        xi_r = matvec(Phi, np.concatenate((self.xr, [self.zr]))) + Gam[:, 0] * mu
         self.xr = xi_r[: self.n_states].copy()
         self.zr = float(xi_r[-1])
         self.z += dt * (y - mu)

@@ -9,16 +9,19 @@ design (``controller.gains: lqr``) for carts without thesis gains.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mjbench.control.agent_law import DistributedAdaptiveAgent
 from mjbench.control.design import AgentDesign, NetworkDesignReport, check_network, lqr_gains
 from mjbench.control.gains import AgentGains, TABLE_2_4
-from mjbench.control.graph import CommunicationGraph, chain, ring
+from mjbench.control.graph import CommunicationGraph, graph_of
 from mjbench.errors import MjbenchInputError
 from mjbench.platform.design_model import DesignModel, design_model
-from mjbench.scenario.schema import Scenario
+
+if TYPE_CHECKING:  # the scenario layer sits above this one (docs/architecture.md)
+    from mjbench.scenario.schema import Scenario
 
 
 @dataclass(frozen=True)
@@ -33,15 +36,8 @@ class AgentSetup:
 def communication_graph(scenario: Scenario) -> CommunicationGraph:
     """The scenario's graph (``graph.preset`` or explicit edges), over the carts in order."""
     names = [c.name for c in scenario.platform.carts]
-    config = scenario.graph
     try:
-        if config.preset == "chain":
-            return chain(names)
-        if config.preset == "ring":
-            return ring(names)
-        weights = config.weights or (1.0,) * len(config.edges)
-        edges = [(j, i, w) for (j, i), w in zip(config.edges, weights)]
-        return CommunicationGraph.from_edges(names, edges, config.leader_edges)
+        return graph_of(names, scenario.graph)
     except ValueError as error:
         raise MjbenchInputError(f"graph: {error}") from None
 

@@ -208,6 +208,19 @@ class CommunicationGraph:
         }
 
 
+def graph_of(names: Sequence[str], config) -> CommunicationGraph:
+    """The graph a scenario's ``graph`` section (``preset``, ``edges``, ``weights``,
+    ``leader_edges``) describes over ``names`` (cart order): the one place it is built, for
+    the scenario's own checks and for the controllers (``mjbench.control.from_scenario``)."""
+    if config.preset == "chain":
+        return chain(names)
+    if config.preset == "ring":
+        return ring(names)
+    weights = config.weights or (1.0,) * len(config.edges)
+    edges = [(j, i, w) for (j, i), w in zip(config.edges, weights)]
+    return CommunicationGraph.from_edges(names, edges, config.leader_edges)
+
+
 def chain(names: Sequence[str]) -> CommunicationGraph:
     """leader -> names[0] -> names[1] -> ... (project default; F A nilpotent, rho(F A) = 0)."""
     names = tuple(names)

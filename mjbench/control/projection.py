@@ -42,11 +42,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from mjbench.control.ordered import dot, matvec
+
 
 def convex_bound_function(theta: np.ndarray, theta_max: float, eps: float) -> float:
     """f(theta) of eq. 2.1 (dimensionless); f <= 0 inside radius theta_max/sqrt(1+eps), f = 1 at theta_max."""
     theta = np.asarray(theta, dtype=float).reshape(-1)
-    return float(((1.0 + eps) * (theta @ theta) - theta_max**2) / (eps * theta_max**2))
+    return float(((1.0 + eps) * dot(theta, theta) - theta_max**2) / (eps * theta_max**2))
 
 
 def convex_bound_gradient(theta: np.ndarray, theta_max: float, eps: float) -> np.ndarray:
@@ -82,11 +84,11 @@ def proj(theta: np.ndarray, y: np.ndarray, Gamma: np.ndarray, theta_max: float, 
     if f <= 0.0:
         return y.copy()
     g = convex_bound_gradient(theta, theta_max, eps)
-    gy = float(g @ y)
+    gy = dot(g, y)
     if gy <= 0.0:
         return y.copy()
-    Gg = np.asarray(Gamma, dtype=float) @ g
-    return y - (f * gy / float(g @ Gg)) * Gg
+    Gg = matvec(Gamma, g)
+    return y - (f * gy / dot(g, Gg)) * Gg
 
 
 def proj_m(Theta: np.ndarray, Y: np.ndarray, Gamma: np.ndarray, theta_max: float, eps: float) -> np.ndarray:

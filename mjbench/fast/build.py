@@ -22,6 +22,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -32,7 +33,16 @@ from pathlib import Path
 import mujoco
 
 SOURCE = Path(__file__).with_name("kernel.c")
-ABI = 10  # must equal MJB_ABI in kernel.c
+
+
+def source_abi(text: str) -> int:
+    """``MJB_ABI`` as kernel.c defines it (the number's one home)."""
+    match = re.search(r"^#define MJB_ABI (\d+)\b", text, re.MULTILINE)
+    if match is None:
+        raise FastPathUnavailable(f"{SOURCE} defines no MJB_ABI; reinstall mjbench")
+    return int(match.group(1))
+
+
 BASE_FLAGS = ("-O2", "-fPIC", "-shared", "-std=c11", "-ffp-contract=off", "-fno-fast-math", "-fvisibility=default")
 
 _lock = threading.Lock()
@@ -41,6 +51,12 @@ _library: ctypes.CDLL | None = None
 
 class FastPathUnavailable(ImportError):
     """The compiled kernel cannot be built or loaded here (no compiler, no libmujoco, ...)."""
+
+
+try:
+    ABI = source_abi(SOURCE.read_text())  # the parameter structs' version, checked against the built library
+except OSError:
+    ABI = -1  # no source: build_kernel says so
 
 
 def mujoco_paths() -> tuple[Path, Path]:
@@ -160,6 +176,9 @@ def _declare(lib: ctypes.CDLL) -> None:
         "mjb_magic": ([], ctypes.c_double),
         "mjb_maxq": ([], i),
         "mjb_nslots": ([], i),
+        "mjb_struct_size": ([i], ll),
+        "mjb_fault_kind_known": ([i], i),
+        "mjb_check_faults": ([vp, i], i),
         "mjb_slot_set": ([i, vp, vp], None),
         "mjb_slot_set_hook": ([i, vp, ll, vp], None),
         "mjb_slot_set_error": ([i, ctypes.c_char_p], None),

@@ -25,7 +25,7 @@ the C function directly; the bindings then never enter Python for it. Calling
 * ``on_tick``: a Python hook called from the C callback after a tick (through a ctypes
   callback, ~1-2 us). To keep the loop fast it runs only on ticks ``k`` with
   ``k % on_tick_every == 0``; ``on_tick_every`` defaults to the scenario's record interval
-  (``outputs.record_period_s / control.period_s``), the only ticks at which the runner's
+  (``Scenario.record_every``), the only ticks at which the runner's
   recorder and sinks act. Set it to 1 for every tick. An exception in the hook stops
   ``mj_step`` with ``mujoco.FatalError`` naming it (the exception is kept in ``hook_error``);
   Ctrl-C (KeyboardInterrupt) inside the hook is re-raised once ``mj_step`` returns.
@@ -91,11 +91,6 @@ def _release_slot(lib, k: int) -> None:
 
 def _interrupt_address() -> int:
     return ctypes.cast(ctypes.pythonapi.PyErr_SetInterrupt, ctypes.c_void_p).value
-
-
-def record_interval(scenario) -> int:
-    """Ticks between records, as the runner computes it."""
-    return max(1, int(round(scenario.outputs.record_period_s / scenario.control.period_s)))
 
 
 class AgentStateView:
@@ -334,7 +329,7 @@ class FastNetworkDispatcher(_CallbackProto):
         self._data = None  # the MjData whose userdata holds the state, if any
         self._log: np.ndarray | None = None
         self._log_every = 1
-        self.on_tick_every = record_interval(scenario) if on_tick_every is None else max(1, int(on_tick_every))
+        self.on_tick_every = scenario.record_every if on_tick_every is None else max(1, int(on_tick_every))
         self._on_tick = None
         self._hook = None
         self.hook_error: BaseException | None = None

@@ -24,15 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mjbench.adverse.faults import LEADER, FaultEvent, _target
+from mjbench.adverse.faults import LEADER, FaultEvent, _target, delay_steps
+from mjbench.adverse.kinds import FAULT_KIND, FAULT_KINDS
 
 _i, _d, _p, _ll = ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_longlong
 
-KINDS = {
-    "sensor_bias": 0, "sensor_drift": 1, "sensor_noise": 2, "sensor_stuck": 3, "sensor_dropout": 4,
-    "actuator_bias": 10, "actuator_gain": 11, "actuator_saturation": 12, "actuator_deadzone": 13,
-    "false_reference": 20, "link_delay": 30, "link_cut": 31, "link_loss": 32,
-}
+KINDS = {kind.name: kind.id for kind in FAULT_KINDS}  # kernel.c's F_* enum (tests/test_fault_kinds.py)
 FAULT_STATE = 5  # draws used, held, has held, last, has last
 
 
@@ -48,15 +45,11 @@ class LinkStruct(ctypes.Structure):
 
 
 def _parameter(fault) -> float:
-    kind = fault.kind
-    if kind == "false_reference":
-        return fault.value_m if fault.value_m is not None else fault.offset_m
-    return {
-        "sensor_bias": lambda f: f.value, "sensor_drift": lambda f: f.rate_per_s, "sensor_noise": lambda f: f.std,
-        "sensor_dropout": lambda f: f.probability, "link_loss": lambda f: f.probability,
-        "actuator_bias": lambda f: f.volts, "actuator_gain": lambda f: f.gain,
-        "actuator_saturation": lambda f: f.limit_v, "actuator_deadzone": lambda f: f.width_v,
-    }.get(kind, lambda f: 0.0)(fault)
+    """``mjbFault.a``: the table's ``kernel_value`` of the kind (a given ``value_m`` for a false reference)."""
+    if fault.kind == "false_reference" and fault.value_m is not None:
+        return fault.value_m
+    field = FAULT_KIND[fault.kind].kernel_value
+    return getattr(fault, field) if field is not None else 0.0
 
 
 def active_ticks(fault, n_ticks: int, period_s: float) -> np.ndarray:
@@ -105,18 +98,19 @@ def fault_tables(scenario, names, in_neighbours, channel_index, period_s: float,
         offset += FAULT_STATE
         on = active_ticks(fault, n_ticks, period_s)
         rng = np.random.default_rng(streams[k])
+        spec = FAULT_KIND[fault.kind]
         draws = None
-        if fault.kind == "sensor_noise":
-            draws = rng.normal(0.0, fault.std, size=int(on.sum()))
-        elif fault.kind in ("sensor_dropout", "link_loss"):
+        if spec.draws == "normal":
+            draws = rng.normal(0.0, getattr(fault, spec.kernel_value), size=int(on.sum()))
+        elif spec.draws == "uniform":
             draws = rng.random(size=int(on.sum()))
         if draws is not None:
             draws = np.ascontiguousarray(draws)
             keep.append(draws)
             f.draws, f.ndraws = (draws.ctypes.data if draws.size else None), draws.size
-        if fault.kind.startswith("sensor_"):
+        if spec.target == "sensor":
             f.target = channel_index[fault.agent][fault.channel]
-        elif fault.kind.startswith("actuator_") or fault.kind == "false_reference":
+        elif spec.target in ("actuator", "message"):
             f.target = index[fault.agent]
         else:
             key = (fault.sender, fault.receiver)
@@ -126,7 +120,7 @@ def fault_tables(scenario, names, in_neighbours, channel_index, period_s: float,
             link_faults[key].append(k)
             f.target = link_keys.index(key)
             if fault.kind == "link_delay":
-                steps = max(1, int(round(fault.delay_s / period_s)))
+                steps = delay_steps(fault, period_s)
                 f.delay_steps = steps
                 longest[key] = max(steps, longest.get(key, 0))
         # begin_tick: an event at every change of active, the first tick compared with "inactive"
@@ -151,6 +145,26 @@ def fault_tables(scenario, names, in_neighbours, channel_index, period_s: float,
     leader_link = [slot_of.get((LEADER, name), -1) for name in names]
     return FaultTables(fault_array if faults else None, link_array if link_keys else None, in_link, leader_link,
                        offset - state_offset, events, keep)
+
+
+class UnknownFaultKind(ValueError):
+    """A fault kind the compiled kernel does not implement (it would do nothing in a fast run)."""
+
+
+def check_fault_kinds(lib, tables: FaultTables, faults) -> None:
+    """Ask the kernel (``mjb_check_faults``) whether it implements every fault's kind; raise
+    :class:`UnknownFaultKind` naming the first it does not."""
+    n = len(faults)
+    if not n or tables.faults is None:
+        return
+    k = lib.mjb_check_faults(ctypes.addressof(tables.faults), n)
+    if k >= 0:
+        kind = tables.faults[k].kind
+        raise UnknownFaultKind(
+            f"fault {k} ({faults[k].kind!r}, kernel id {kind}): the compiled controller (kernel.c) does not "
+            "implement this kind; add it to kernel.c's F_ enum and its switches, or use "
+            "controller.implementation: reference"
+        )
 
 
 class FaultEventsSoFar:

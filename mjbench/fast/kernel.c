@@ -15,10 +15,10 @@
  *   L_CONSENSUS        mjbench/laws/consensus.py ConsensusLaw
  *   L_LQR_CENTRALIZED  mjbench/laws/centralized.py CentralizedLQRLaw (global information)
  * The faults act on the readings, the messages and the voltages, whatever the law.
- * Every floating-point operation is done in the order numpy does it, so that the
- * trajectory matches the reference to round-off (bit for bit where the BLAS order below
- * is the one numpy's OpenBLAS uses on the machine). Compiled with -ffp-contract=off: no
- * multiply-add is fused unless written as fma() here.
+ * Every floating-point operation is done in the order the reference does it (its products
+ * in mjbench/control/ordered.py's one order, its sums as numpy's pairwise sum), so that the
+ * trajectory matches the reference bit for bit on every CPU. Compiled with
+ * -ffp-contract=off: no multiply-add is fused.
  *
  * Where the controller's state lives. One network's state is a flat array of doubles
  * (layout: mjbNet.off_*, mjbench/fast/layout.py), either
@@ -44,7 +44,8 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 10             /* bump when a struct below changes (checked from Python) */
+#define MJB_ABI 10             /* bump when a struct below changes; the one home of the number
+                                  (mjbench/fast/build.py reads it from here) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
 
@@ -101,12 +102,15 @@ typedef struct {
   int off_aux;        /* the law's extra states (above) */
 } mjbAgent;
 
-/* A fault (mjbench/adverse/faults.py FaultInjector, one entry of the scenario's faults). */
+/* A fault (mjbench/adverse/faults.py FaultInjector, one entry of the scenario's faults).
+ * The kinds: F_<name> = id of the table mjbench/adverse/kinds.py (tests/test_fault_kinds.py
+ * compares them); a new one also needs its case in fault_kind_known() below, or
+ * mjb_check_faults() refuses it. Sensor kinds are 0-9, actuator kinds 10-19. */
 enum {
-  F_SENSOR_BIAS = 0, F_SENSOR_DRIFT, F_SENSOR_NOISE, F_SENSOR_STUCK, F_SENSOR_DROPOUT,
-  F_ACT_BIAS = 10, F_ACT_GAIN, F_ACT_SATURATION, F_ACT_DEADZONE,
+  F_SENSOR_BIAS = 0, F_SENSOR_DRIFT = 1, F_SENSOR_NOISE = 2, F_SENSOR_STUCK = 3, F_SENSOR_DROPOUT = 4,
+  F_ACTUATOR_BIAS = 10, F_ACTUATOR_GAIN = 11, F_ACTUATOR_SATURATION = 12, F_ACTUATOR_DEADZONE = 13,
   F_FALSE_REFERENCE = 20,
-  F_LINK_DELAY = 30, F_LINK_CUT, F_LINK_LOSS
+  F_LINK_DELAY = 30, F_LINK_CUT = 31, F_LINK_LOSS = 32
 };
 
 typedef struct {
@@ -214,6 +218,18 @@ double mjb_magic(void) { return MJB_MAGIC; }
 int mjb_maxq(void) { return MJB_MAXQ; }
 int mjb_nslots(void) { return MJB_NSLOTS; }
 
+/* sizeof the parameter structs, compared with their ctypes mirrors (mjbench/fast/build.py) */
+long long mjb_struct_size(int which) {
+  switch (which) {
+    case 0: return (long long)sizeof(mjbAgent);
+    case 1: return (long long)sizeof(mjbFault);
+    case 2: return (long long)sizeof(mjbLink);
+    case 3: return (long long)sizeof(mjbNet);
+    case 4: return (long long)sizeof(mjbInstance);
+  }
+  return -1;
+}
+
 void mjb_slot_set(int k, const mjbInstance* inst, double* state) {
   if (k < 0 || k >= MJB_NSLOTS) return;
   g_slot[k].inst = inst;
@@ -243,80 +259,29 @@ void mjb_set_batch(const mjbInstance* inst, int n) {
   g_nbatch = n;
 }
 
-/* ---------------------------------------------------------------- numpy's orders */
-/* numpy hands these small products to OpenBLAS. ddot of short vectors is a sequential
- * fused multiply-add chain. For dgemv the order depends on the size; the ones below are
- * those of OpenBLAS 0.3.x's x86-64 kernels for the sizes the agents use (3 and 5), found
- * by comparing with numpy on random inputs (tests/test_fast_kernel.py checks them). Any
- * other size falls back to the ddot chain, which differs from numpy by round-off only. */
+/* ------------------------------------------------------- the products' one order */
+/* Every per-tick product of the reference laws is computed in mjbench/control/ordered.py in
+ * plain IEEE double arithmetic, left to right, with no fused multiply-add:
+ * s = 0; s = s + a_i * b_i. The same here (compiled with -ffp-contract=off, so nothing is
+ * fused behind our back), so the two controllers agree bit for bit on every CPU. (numpy's
+ * own `@` goes to OpenBLAS, whose order depends on the micro-kernel it picks per CPU.) */
 
 static double dot(const double* a, const double* b, int n) {
   double s = 0.0;
-  for (int i = 0; i < n; i++) s = fma(a[i], b[i], s);
+  for (int i = 0; i < n; i++) s = s + a[i] * b[i];
   return s;
 }
 
-/* numpy's x @ y of two contiguous 1-D arrays of any length n: OpenBLAS's ddot. Below 16 entries
- * it is the fma chain of dot(). From 16 on, the first n & -16 entries go through OpenBLAS's
- * SkylakeX micro-kernel (ddot_microk_skylakex-2.c, the one DYNAMIC_ARCH picks on an AVX-512
- * CPU; this order was checked against numpy on such a machine for n = 1..69, 100, 129, 1000):
- * 4 x 8 fma lanes over blocks of 32, folded to 4 x 4 lanes, 4 x 4 fma lanes over a last block
- * of 16, the lanes summed, then the tail chained on. On a CPU where OpenBLAS picks another
- * micro-kernel (Haswell, Zen: other lanes) the sum differs from numpy's by round-off only. */
-static double dot_blas(const double* x, const double* y, int n) {
-  int n1 = n & -16;
-  double d = 0.0;
-  if (n1) {
-    double wide[4][8] = {{0.0}}, lane[4][4], sum[4];
-    int i = 0, n32 = n1 & ~31;
-    for (; i < n32; i += 32)
-      for (int b = 0; b < 4; b++)
-        for (int l = 0; l < 8; l++) wide[b][l] = fma(x[i + 8 * b + l], y[i + 8 * b + l], wide[b][l]);
-    for (int b = 0; b < 4; b++)
-      for (int l = 0; l < 4; l++) lane[b][l] = wide[b][l] + wide[b][l + 4];
-    for (; i < n1; i += 16)
-      for (int b = 0; b < 4; b++)
-        for (int l = 0; l < 4; l++) lane[b][l] = fma(x[i + 4 * b + l], y[i + 4 * b + l], lane[b][l]);
-    for (int l = 0; l < 4; l++) sum[l] = ((lane[0][l] + lane[1][l]) + lane[2][l]) + lane[3][l];
-    d = (sum[0] + sum[2]) + (sum[1] + sum[3]);
-  }
-  for (int i = n1; i < n; i++) d = fma(y[i], x[i], d);
-  return d;
-}
-
-/* y = A x, A (n x n) row-major with leading dimension lda (numpy: A @ x). */
+/* y = A x, A (n x n) row-major with leading dimension lda: y_i = dot(A_i., x). */
 static void matvec(const double* A, int lda, const double* x, int n, double* y) {
-  for (int i = 0; i < n; i++) {
-    const double* a = A + (size_t)i * lda;
-    double r;
-    if (n == 2) {
-      r = fma(a[0], x[0], a[1] * x[1]);
-    } else if (n == 3) {
-      r = fma(a[2], x[2], fma(a[0], x[0], a[1] * x[1]));
-    } else if (n == 4) {
-      r = (a[0] * x[0] + a[2] * x[2]) + (a[1] * x[1] + a[3] * x[3]);
-    } else if (n == 5) {
-      r = fma(a[4], x[4], (a[0] * x[0] + a[2] * x[2]) + (a[1] * x[1] + a[3] * x[3]));
-    } else {
-      r = dot(a, x, n);
-    }
-    y[i] = r;
-  }
+  for (int i = 0; i < n; i++) y[i] = dot(A + (size_t)i * lda, x, n);
 }
 
-/* y = x A, A (n x n) row-major (numpy: x @ A), y_j = sum_i x_i A_ij. */
+/* y = x A, A (n x n) row-major: y_j = sum_i x_i A_ij, i left to right. */
 static void vecmat(const double* x, const double* A, int n, double* y) {
   for (int j = 0; j < n; j++) {
-    double r;
-#define AT(i) A[(size_t)(i) * n + j]
-    if (n == 4 || (n == 5 && j < 4)) {
-      r = fma(AT(3), x[3], fma(AT(2), x[2], fma(AT(0), x[0], AT(1) * x[1])));
-      if (n == 5) r = r + AT(4) * x[4];
-    } else {
-      r = 0.0;
-      for (int i = 0; i < n; i++) r = fma(AT(i), x[i], r);
-    }
-#undef AT
+    double r = 0.0;
+    for (int i = 0; i < n; i++) r = r + x[i] * A[(size_t)i * n + j];
     y[j] = r;
   }
 }
@@ -432,6 +397,29 @@ static int adaptation_on(const mjbAgent* a, double t) {
 
 /* ---------------------------------------------------------------- faults */
 
+/* 1 if this kernel implements the fault kind (each case below has its code in the switches). */
+static int fault_kind_known(int kind) {
+  switch (kind) {
+    case F_SENSOR_BIAS: case F_SENSOR_DRIFT: case F_SENSOR_NOISE: case F_SENSOR_STUCK: case F_SENSOR_DROPOUT:
+    case F_ACTUATOR_BIAS: case F_ACTUATOR_GAIN: case F_ACTUATOR_SATURATION: case F_ACTUATOR_DEADZONE:
+    case F_FALSE_REFERENCE:
+    case F_LINK_DELAY: case F_LINK_CUT: case F_LINK_LOSS:
+      return 1;
+  }
+  return 0;
+}
+
+int mjb_fault_kind_known(int kind) { return fault_kind_known(kind); }
+
+/* The index of the first of n faults whose kind this kernel does not implement, or -1: the
+ * Python side (mjbench/fast/faults.py check_fault_kinds) refuses such a network, rather than
+ * run a fault that would do nothing. */
+int mjb_check_faults(const mjbFault* faults, int n) {
+  for (int k = 0; k < n; k++)
+    if (!fault_kind_known(faults[k].kind)) return k;
+  return -1;
+}
+
 static int fault_active(const mjbFault* f, double t) {
   return t >= f->start - 1e-12 && t < f->end - 1e-12;
 }
@@ -481,16 +469,16 @@ static void corrupt_readings(const mjbNet* net, double* st, double t, double* r)
 static void actuate(const mjbNet* net, double t, double* u) {
   for (int k = 0; k < net->nfault; k++) {
     const mjbFault* f = net->faults + k;
-    if (f->kind < F_ACT_BIAS || f->kind > F_ACT_DEADZONE || !fault_active(f, t)) continue;
+    if (f->kind < F_ACTUATOR_BIAS || f->kind > F_ACTUATOR_DEADZONE || !fault_active(f, t)) continue;
     double v = u[f->target];
     switch (f->kind) {
-      case F_ACT_BIAS: v = v + f->a; break;
-      case F_ACT_GAIN: v = v * f->a; break;
-      case F_ACT_SATURATION:
+      case F_ACTUATOR_BIAS: v = v + f->a; break;
+      case F_ACTUATOR_GAIN: v = v * f->a; break;
+      case F_ACTUATOR_SATURATION:
         v = (-f->a > v) ? -f->a : v; /* Python max(v, -limit) */
         v = (f->a < v) ? f->a : v;   /* Python min(., limit) */
         break;
-      case F_ACT_DEADZONE: {
+      case F_ACTUATOR_DEADZONE: {
         double sign = (v > 0.0) ? 1.0 : ((v < 0.0) ? -1.0 : (v == 0.0 ? 0.0 : v)); /* np.sign */
         v = fabs(v) <= f->a ? 0.0 : v - sign * f->a;
         break;
@@ -586,7 +574,7 @@ static double thesis_step(const mjbAgent* a, double* st, const double* x, const 
   /* mu = (sum_j a_ij y_rj + k_i y0) / (d_i + k_i) (DistributedAdaptiveAgent.mu) */
   double total = numpy_sum(a->in_w, a->nin) + (double)a->k_leader;
   double acc = 0.0;
-  for (int j = 0; j < a->nin; j++) acc = fma(a->in_w[j], recv[j], acc); /* a @ y_r (ddot) */
+  for (int j = 0; j < a->nin; j++) acc = acc + a->in_w[j] * recv[j]; /* dot(a, y_r) */
   if (a->k_leader) acc = acc + y0k;
   double mu = acc / total;
 
@@ -643,9 +631,7 @@ static double consensus_step(const mjbAgent* a, double* st, const double* x, con
  *   X = [x_1 - C_1^T y0, ..., x_N - C_N^T y0, z_1, ..., z_N],  u = -row . X,
  *   z_j+ = z_j + T (C_j x_j - y0) for every j (this agent's copies),
  * broadcasting its own y = C x; the reference is y0. Returns u (V).
- * row . X is numpy's row @ X, OpenBLAS's ddot (dot_blas): bit for bit with 3 carts (13 entries,
- * a plain fma chain) and, on a CPU with OpenBLAS's SkylakeX kernel, with any number; elsewhere
- * u differs by round-off from 16 entries (4 carts) on (tests/test_fast_laws.py allows 1e-12). */
+ * row . X is dot() (ordered.dot in the reference): bit for bit with any number of carts. */
 static double lqr_step(const mjbNet* net, const mjbAgent* a, double* st, int index, double y0k, double dt,
                        double* ref) {
   int N = net->nagent;
@@ -659,7 +645,7 @@ static double lqr_step(const mjbNet* net, const mjbAgent* a, double* st, int ind
     c += b->n;
   }
   for (int j = 0; j < N; j++) X[p++] = z_all[j];
-  double u = -dot_blas(a->row, X, a->nrow);
+  double u = -dot(a->row, X, a->nrow);
   double own = 0.0;
   c = 0;
   for (int j = 0; j < N; j++) {

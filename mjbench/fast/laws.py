@@ -52,7 +52,7 @@ def _label(law) -> str:
 
 def _why_not(law) -> str:
     """"" if the kernel can run this (set-up) law object exactly, else why not."""
-    from mjbench.sim.dispatcher import AdaptationSchedule
+    from mjbench.laws.api import AdaptationSchedule
 
     kind = kernel_law_classes().get(type(law))
     if kind is None:

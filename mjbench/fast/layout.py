@@ -33,10 +33,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mjbench.fast.build import ABI
+from mjbench.fast.build import ABI, FastPathUnavailable, load_kernel
 from mjbench.fast.laws import LAW_KINDS, LEAKY, THESIS_FAMILY, law_kind
 from mjbench.control.agent_law import DistributedAdaptiveAgent, bias_and_state
-from mjbench.platform.sensors import CartSensors, SecondOrderDerivativeFilter, velocity_filter
+from mjbench.platform.sensors import CartSensors, SecondOrderDerivativeFilter, quantize, velocity_filter
 from mjbench.sim.leader import Leader
 
 _i, _d, _p, _ll = ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_longlong
@@ -80,6 +80,20 @@ class NetStruct(ctypes.Structure):
 class InstanceStruct(ctypes.Structure):
     _fields_ = [("net", _p), ("log", _p), ("log_rows", _ll), ("log_every", _ll), ("log_cols", _ll),
                 ("span_start", _ll), ("span_len", _ll)]
+
+
+def check_mirrors(lib) -> None:
+    """The ctypes mirrors have the sizes of kernel.c's structs (``mjb_struct_size``), so a struct
+    changed on one side only fails here instead of misreading memory."""
+    from mjbench.fast.faults import FaultStruct, LinkStruct
+
+    for which, mirror in enumerate((AgentStruct, FaultStruct, LinkStruct, NetStruct, InstanceStruct)):
+        size = lib.mjb_struct_size(which)
+        if size != ctypes.sizeof(mirror):
+            raise FastPathUnavailable(
+                f"kernel.c's {mirror.__name__[:-6]} struct has {size} bytes, its mirror in mjbench/fast "
+                f"{ctypes.sizeof(mirror)}: update both (and MJB_ABI)"
+            )
 
 
 @dataclass(frozen=True)
@@ -247,11 +261,14 @@ class NetworkParams:
         index = {name: k for k, name in enumerate(names)}
         from dataclasses import replace
 
-        from mjbench.fast.faults import fault_tables
+        from mjbench.fast.faults import check_fault_kinds, fault_tables
 
         channel_index = CartSensors(carts, cfg, period).channel_index(names)  # where each encoder sits
         in_neighbours = [[index[j] for j in graph.in_neighbours(name)] for name in names]
         self.fault_tables = fault_tables(scenario, names, in_neighbours, channel_index, period, self.layout.size)
+        lib = load_kernel()
+        check_mirrors(lib)
+        check_fault_kinds(lib, self.fault_tables, scenario.faults)  # UnknownFaultKind for a kind kernel.c lacks
         self.layout = replace(self.layout, size=self.layout.size + self.fault_tables.state_size)
         self._keep.extend(self.fault_tables.keep)
 
@@ -387,7 +404,7 @@ class NetworkParams:
         state[L.y0] = 0.0
         exact = data.qpos[self.qpos_adr]
         # CartSensors.reset: the filters start at rest on the (quantized) positions
-        positions = exact.copy() if self.ideal else np.floor(exact / self.resolution + 0.5) * self.resolution
+        positions = exact.copy() if self.ideal else quantize(exact, self.resolution)
         state[L.prev : L.prev + L.nchan] = positions
         state[L.vel : L.vel + L.nchan] = 0.0
         state[L.prev2 : L.prev2 + L.nchan] = positions  # SecondOrderDerivativeFilter.reset

@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mjbench.adverse.kinds import FAILURE_KINDS
 from mjbench.io.decimate import envelope_indices
 from mjbench.sim.metrics import TimeSeries
 
@@ -146,7 +147,6 @@ def _shade(ax, series: TimeSeries) -> None:
 
 
 FAULT_COLOR = "#d62728"
-MONITOR_KINDS = ("pendulum_limit", "stop_contact", "cart_contact", "voltage_saturation", "nonfinite", "mujoco_warning")
 
 
 def _fault_agent(target: str) -> str:
@@ -172,7 +172,7 @@ def _monitor_events(events) -> list[tuple[float, set[str]]]:
     """(time, agents) of the run monitor's events; a cart contact names both carts."""
     out = []
     for e in events or ():
-        if e.get("kind") in MONITOR_KINDS:
+        if e.get("kind") in FAILURE_KINDS:
             agents = set(str(e.get("agent", "")).split("+")) - {""}
             out.append((float(e["time_s"]), agents))
     return out

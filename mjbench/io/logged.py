@@ -4,7 +4,7 @@ The comparison arms run in worker processes; each worker builds its own :class:`
 (sinks hold open files and cannot be pickled), so only the scenario and the log path cross
 the process boundary. Stopping: Ctrl-C reaches every process of the terminal's group; a
 SIGTERM to the parent is passed on to the workers. Either way every arm's ``finish`` closes
-its log and the parent raises :class:`~mjbench.sim.runner.RunInterrupted` naming where each
+its log and the parent raises :class:`~mjbench.runner.RunInterrupted` naming where each
 arm stopped.
 """
 
@@ -24,7 +24,7 @@ def run_logged(scenario, log_path, *, progress: bool | None = None, progress_lab
                progress_line: int = 0):
     """``run_scenario`` with an :class:`McapSink` writing ``log_path``."""
     from mjbench.io.mcap_log import McapSink
-    from mjbench.sim.runner import run_scenario
+    from mjbench.runner import run_scenario
 
     return run_scenario(scenario, progress=progress, sinks=(McapSink(log_path),),
                         progress_label=progress_label, progress_line=progress_line)
@@ -44,7 +44,7 @@ def _worker_init() -> None:
 def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None = None, line: int = 0):
     """("completed", RunResult) or ("interrupted", RunStatus): RunInterrupted itself does not
     survive pickling (its constructor takes a RunStatus, pickle passes the message)."""
-    from mjbench.sim.runner import RunInterrupted
+    from mjbench.runner import RunInterrupted
 
     global _running
     _running = True
@@ -59,21 +59,21 @@ def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None 
 
 def _write_arm(folder: str, result) -> None:
     """An arm's run folder (metrics, time series, figures), written in a worker process."""
-    from mjbench.sim.report import write_run
+    from mjbench.io.report import write_run
 
     write_run(Path(folder), result)
 
 
 def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = None, arms=None,
                    write_arms: bool = False, while_writing=None) -> dict:
-    """The arms of :func:`mjbench.sim.runner.compare` (default: adaptation off and on), each
+    """The arms of :func:`mjbench.runner.compare` (default: adaptation off and on), each
     logging to OUT/ARM/run.mcap. ``write_arms``: also write each arm's run folder OUT/ARM
-    (:func:`mjbench.sim.report.write_run`), in the worker processes, while this process calls
+    (:func:`mjbench.io.report.write_run`), in the worker processes, while this process calls
     ``while_writing(results)`` (e.g. the side-by-side figures): the figures of the arms and of
     the comparison are drawn at the same time."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from mjbench.sim.runner import RunInterrupted, RunStatus, check_design, comparison_arms
+    from mjbench.runner import RunInterrupted, RunStatus, check_design, comparison_arms
 
     arms = comparison_arms(scenario, arms)
     for arm in arms.values():

@@ -1,6 +1,6 @@
 """The run log: an MCAP file written as the run goes (a runner sink), readable however it ends.
 
-:class:`McapSink` implements the sink protocol of :func:`mjbench.sim.runner.run_scenario`
+:class:`McapSink` implements the sink protocol of :func:`mjbench.runner.run_scenario`
 (``start(RunContext)``, ``advance(store)`` with the run's record store between chunks of
 steps, ``finish(RunStatus)`` however the run ends; ``record(dispatcher, data)`` records one
 instant itself, for a plant stepped by hand). Layout of ``run.mcap`` (docs/evidence.md):
@@ -56,12 +56,12 @@ from pathlib import Path
 import numpy as np
 
 from mjbench import __version__
+from mjbench.adverse.kinds import ONSET_KINDS, PENDULUM_LIMIT_DEG, PENDULUM_LIMIT_RAD
+from mjbench.adverse.monitors import ContactRule, Onsets
 from mjbench.io.cdr import Field, MessageLayout, msg_field_name
 from mjbench.io.mcap_writer import BlockWriter, FixedRows
 
 SCHEMA_VERSION = "2"  # 1: JSON messages on every channel (mjbench before issue 11)
-PENDULUM_LIMIT_DEG = 20.0  # Quanser's own safety limit for the IP02 pendulums (REFERENCE.md Sec. 1)
-PENDULUM_LIMIT_RAD = math.radians(PENDULUM_LIMIT_DEG)
 FLUSH_PERIOD_S = 1.0  # close a chunk and flush the file at least this often (simulation time)
 SCENE_PERIOD_S = 0.05  # 20 Hz 3-D scene for Foxglove
 
@@ -594,7 +594,7 @@ class McapSink:
 
         from mjbench.io.forces import AppliedForces
         from mjbench.sim.recorder import field_widths
-        from mjbench.sim.report import scenario_yaml
+        from mjbench.io.report import scenario_yaml
 
         scenario, plant, names = context.scenario, context.plant, tuple(context.names)
         self.names = names
@@ -604,12 +604,11 @@ class McapSink:
             self.pendulum_limit_rad = float(getattr(safety, "pendulum_limit_rad", PENDULUM_LIMIT_RAD))
         carts = [plant.cart(name) for name in names]
         self._hinges = np.array([-1 if c.hinge_qpos is None else c.hinge_qpos for c in carts])
-        self._cart_of_geom = {c.cart_geom: name for name, c in zip(names, carts)}
-        self._stop_geoms = set(int(g) for g in plant.stop_geoms)
-        self._stop_side = {int(plant.stop_geoms[0]): "left", int(plant.stop_geoms[-1]): "right"}
+        self._contact_rule = ContactRule(plant, names)  # the run monitor's rule
+        self._stop_geoms = self._contact_rule.stop_geoms
         self._forces = AppliedForces(plant, scenario, names)
         self._scene = _SceneBuilder(plant, names) if self.scene_period_s else None
-        self._active: dict[tuple[str, str], float] = {}
+        self._onsets = Onsets()  # contacts and pendulums past the limit, as logged
         self._adaptation_on: bool | None = None
         period = scenario.control.period_s * context.record_every
         self.record_period_s = period
@@ -718,16 +717,10 @@ class McapSink:
         kind, agent = str(event.kind), str(getattr(event, "agent", ""))
         with _signals_held():
             base = kind[: -len("_cleared")] if kind.endswith("_cleared") else kind
-            if base in ("stop_contact", "cart_contact", "pendulum_limit"):
+            if base in ONSET_KINDS:  # the log detects these itself from its rows: once only
                 key = (base, agent)
-                if kind.endswith("_cleared"):
-                    if key not in self._active:
-                        return
-                    del self._active[key]
-                else:
-                    if key in self._active:
-                        return
-                    self._active[key] = float(event.time_s)
+                if not (self._onsets.end(key) if kind.endswith("_cleared") else self._onsets.start(key, float(event.time_s))):
+                    return
             self._pending += self._event(float(event.time_s), kind, agent, str(getattr(event, "detail", "")), "runner")
 
     def finish(self, status) -> None:
@@ -800,7 +793,7 @@ class McapSink:
         if self._adaptation_on is None:
             busy[0] = True
         for r in range(T):
-            if busy[r] or contacts[r] or self._active:
+            if busy[r] or contacts[r] or self._onsets:
                 t = float(time_s[r])
                 for channel, log_time, data in self._detect_events(t, bool(on[r]), angles[r], over[r], contacts[r]):
                     extras.append((r, channel, log_time, data))
@@ -819,20 +812,8 @@ class McapSink:
         want = np.zeros(T, dtype=bool)
         want[scene_rows] = True
         replayed = self._forces.replay_rows(block.physics_state, want)
-        cart_of_geom, stops, side = self._cart_of_geom, self._stop_geoms, self._stop_side
-        contacts = []
-        for r in range(T):
-            found = {}
-            if replayed.ncon[r]:
-                for g1, g2 in replayed.pairs[r].tolist():
-                    a, b = cart_of_geom.get(g1), cart_of_geom.get(g2)
-                    if a and b:
-                        found.setdefault(("cart_contact", "+".join(sorted((a, b)))), f"carts {a} and {b} touch")
-                    elif a and g2 in stops:
-                        found.setdefault(("stop_contact", a), f"{a} touches the {side[g2]} stop")
-                    elif b and g1 in stops:
-                        found.setdefault(("stop_contact", b), f"{b} touches the {side[g1]} stop")
-            contacts.append(found)
+        classify = self._contact_rule.classify
+        contacts = [classify(replayed.pairs[r].tolist()) if replayed.ncon[r] else {} for r in range(T)]
         scenes = [None] * T
         if scene_rows:
             stamps, floats = self._scene.values_matrix(ns[scene_rows], replayed.xpos[scene_rows],
@@ -857,12 +838,10 @@ class McapSink:
                         f"|theta| = {math.degrees(abs(float(angles[k]))):.1f} deg > {math.degrees(self.pendulum_limit_rad):g} deg"
                     )
         now.update(contacts)  # other kinds than the pendulum's: no key in common
-        for key, detail in now.items():
-            if key not in self._active:
-                self._active[key] = t
-                out += self._event(t, key[0], key[1], detail, "mcap_sink")
-        for key in [key for key in self._active if key not in now]:
-            since = self._active.pop(key)
+        started, ended = self._onsets.update(t, now)
+        for key in started:
+            out += self._event(t, key[0], key[1], now[key], "mcap_sink")
+        for key, since in ended:
             out += self._event(t, f"{key[0]}_cleared", key[1], f"since t = {since:.3f} s", "mcap_sink")
         return out
 

@@ -16,6 +16,12 @@ footer) is written with ``mcap.records``' own serializers, in the order and form
 indexed and streaming readers). Schemas and channels are written in the data section
 before the first chunk that uses them, so a file cut after any chunk (SIGKILL) still
 reads with a streaming reader.
+
+Only ``mcap``'s public API is used (``mcap.records``, ``mcap.data_stream.RecordBuilder``,
+``mcap.opcode``; tests/test_layering.py checks that no private ``mcap`` name is). Before
+issue 11 the sink closed a chunk with ``mcap.writer.Writer``'s name-mangled
+``_Writer__finalize_chunk``; ``Writer.flush()`` (mcap 1.6: finish the chunk in progress and
+flush the stream) is the public way, should a sink ever use ``Writer`` again.
 """
 
 from __future__ import annotations

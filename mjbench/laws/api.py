@@ -79,6 +79,21 @@ class LogField:
 
 
 @dataclass(frozen=True)
+class AdaptationSchedule:
+    """When the adaptive augmentation is on: never, always, or from ``switch_time_s`` on."""
+
+    mode: str
+    switch_time_s: float = 0.0
+
+    def is_on(self, t: float) -> bool:
+        if self.mode == "off":
+            return False
+        if self.mode == "on":
+            return True
+        return t >= self.switch_time_s - 1e-12
+
+
+@dataclass(frozen=True)
 class AgentContext:
     """What one agent may know before the run (all SI units).
 

@@ -36,7 +36,7 @@ def law_prototype(scenario, law=None) -> Law:
 def agent_contexts(scenario, *, information: str = "local") -> dict:
     """One AgentContext per agent, in cart order."""
     from mjbench.control.from_scenario import agent_setups, communication_graph
-    from mjbench.sim.dispatcher import AdaptationSchedule
+    from mjbench.laws.api import AdaptationSchedule
 
     graph = communication_graph(scenario)
     setups = agent_setups(scenario)

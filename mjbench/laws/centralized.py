@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from mjbench.control.ordered import dot
 from mjbench.laws.api import AgentContext, Command, Inputs, Law, LawError, LogField
 
 
@@ -135,8 +136,8 @@ class CentralizedLQRLaw(Law):
         y0 = float(inputs.leader_message)
         deviations = [x - C * y0 for x, C in zip(inputs.all_measurements, self.C)]
         X = np.concatenate(deviations + [self.z])
-        u = -float(self.row @ X)
-        outputs = np.array([float(C @ x) for x, C in zip(inputs.all_measurements, self.C)])
+        u = -dot(self.row, X)
+        outputs = np.array([dot(C, x) for x, C in zip(inputs.all_measurements, self.C)])
         self.z = self.z + self.context.period_s * (outputs - y0)
         own = outputs[self.context.index]
         return Command(u, own, y0)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mjbench.control.ordered import dot
 from mjbench.laws.api import AgentContext, Command, Inputs, Law, LogField
 
 
@@ -57,8 +58,8 @@ class ConsensusLaw(Law):
         x = inputs.measurement
         c = self.context
         r = neighbour_average(inputs.neighbour_messages, c.in_weights, inputs.leader_message, c.leader_gain)
-        y = float(self.C @ x)
-        u = -float(self.K1 @ x) + self.feedforward * r - self.K2 * self.z
+        y = dot(self.C, x)
+        u = -dot(self.K1, x) + self.feedforward * r - self.K2 * self.z
         self.z = self.z + c.period_s * (y - r)
         self.r = r
         return Command(u, y, r)

@@ -1,6 +1,6 @@
 """Run scenarios from scripts and notebooks, with a law given by name, class or instance.
 
-``run`` gives the same :class:`~mjbench.sim.runner.RunResult` and, with ``out``, the same run
+``run`` gives the same :class:`~mjbench.runner.RunResult` and, with ``out``, the same run
 folder as ``mjbench run`` (run.mcap, metrics.json, timeseries.npz, design.json, scenario.yaml,
 run.json, figures/). ``compare`` gives the arms of ``mjbench compare``.
 """
@@ -34,14 +34,14 @@ def run(scenario, *, law=None, out=None, overrides=(), figures: bool = True, pro
     Returns:
         the RunResult (``metrics``, ``series`` with the law's fields, ``events``, ...).
     """
-    from mjbench.sim.runner import run_scenario
+    from mjbench.runner import run_scenario
 
     scenario = _scenario(scenario, overrides)
     if out is None:
         return run_scenario(scenario, law=law, progress=progress)
     from mjbench.io.logged import LOG_NAME
     from mjbench.io.mcap_log import McapSink
-    from mjbench.sim.report import write_run
+    from mjbench.io.report import write_run
 
     out = Path(out)
     result = run_scenario(scenario, law=law, progress=progress, sinks=(McapSink(out / LOG_NAME),))
@@ -55,11 +55,11 @@ def compare(scenario, *, arms=None, out=None, overrides=(), jobs: int = 2, figur
     with ``out`` also comparison.json and the folders and figures of the CLI."""
     scenario = _scenario(scenario, overrides)
     if out is None:
-        from mjbench.sim.runner import compare as compare_runs
+        from mjbench.runner import compare as compare_runs
 
         return compare_runs(scenario, jobs=jobs, progress=False, arms=arms)
     from mjbench.io.logged import compare_logged
-    from mjbench.sim.report import write_comparison
+    from mjbench.io.report import write_comparison
 
     results = compare_logged(scenario, Path(out), jobs=jobs, progress=False, arms=arms)
     write_comparison(Path(out), results, figures=figures)

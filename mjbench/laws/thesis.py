@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 from mjbench.control.agent_law import DistributedAdaptiveAgent
+from mjbench.control.ordered import dot, norm, vecmat
 from mjbench.laws.api import AgentContext, Command, Inputs, Law, LawError, LogField
 
 THESIS_FIELDS = (
@@ -102,7 +103,7 @@ class ThesisLaw(Law):
         agent = self.agent
         return {
             "W_hat": agent.W_hat[:, 0].copy(),
-            "W_hat_norm": float(np.linalg.norm(agent.W_hat)),
+            "W_hat_norm": norm(agent.W_hat),
             "W_max": agent.W_max,
             "z": agent.z,
             "x_r": agent.xr.copy(),
@@ -128,7 +129,7 @@ class _LeakyAgent(DistributedAdaptiveAgent):
     def weight_update_input(self, x_measured) -> np.ndarray:
         Y = super().weight_update_input(x_measured)
         x = np.asarray(x_measured, dtype=float).reshape(-1)
-        self._e_PB = float(self.xi_tilde(x) @ self.P @ self.Bbar[:, 0])
+        self._e_PB = dot(vecmat(self.xi_tilde(x), self.P), self.Bbar[:, 0])
         return Y
 
     def leak_rates(self) -> list[float]:

@@ -24,12 +24,15 @@ Unmodeled uncertainty (off in the nominal plant):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 
 from mjbench.platform.parameters import MotorParameters
 from mjbench.resources import models_dir
-from mjbench.scenario.schema import CableConfig, CartConfig, FrictionConfig, Scenario
+
+if TYPE_CHECKING:  # the scenario layer sits above this one (docs/architecture.md)
+    from mjbench.scenario.schema import CableConfig, CartConfig, FrictionConfig, Scenario
 
 STOP_HALF_THICKNESS_M = 0.01
 CART_BODY_HALF_HEIGHT_M = 0.035

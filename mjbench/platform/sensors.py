@@ -35,8 +35,19 @@ import numpy as np
 
 
 def quantize(value: np.ndarray | float, resolution: float) -> np.ndarray:
-    """The encoder reading: nearest whole count of ``resolution`` (same unit as ``value``)."""
+    """The encoder reading: nearest whole count of ``resolution`` (same unit as ``value``).
+
+    The one home of the rule in Python (the compiled controller's port: kernel.c's sensors)."""
     return np.floor(np.asarray(value, dtype=float) / resolution + 0.5) * resolution
+
+
+def quantize_floats(values, resolutions) -> list[float]:
+    """:func:`quantize` of one Python float per channel with that channel's resolution, without
+    numpy (the per-tick path): the same numbers."""
+    try:
+        return [math.floor(x / r + 0.5) * r for x, r in zip(values, resolutions)]
+    except (ValueError, OverflowError):  # a NaN or infinite position (math.floor refuses it, numpy's passes it on)
+        return quantize(np.array(values), np.array(resolutions)).tolist()
 
 
 class DerivativeFilter:
@@ -250,7 +261,7 @@ class CartSensors:
 
     def _positions(self, data) -> np.ndarray:
         exact = data.qpos[self.position_qpos]
-        return exact.copy() if self.ideal else np.floor(exact / self.resolutions + 0.5) * self.resolutions
+        return exact.copy() if self.ideal else quantize(exact, self.resolutions)
 
     def channel_index(self, names) -> dict:
         """``{agent: {"position": i, "angle": j}}``: where each encoder sits in the readings vector."""
@@ -289,10 +300,7 @@ class CartSensors:
 
     def _quantized(self, exact) -> list[float]:
         """:func:`quantize` of every channel: the nearest whole count, times the resolution."""
-        try:
-            return [math.floor(x / r + 0.5) * r for x, r in zip(exact, self._resolution_floats)]
-        except (ValueError, OverflowError):  # a NaN or infinite position (math.floor refuses it, numpy's passes it on)
-            return (np.floor(np.array(exact) / self.resolutions + 0.5) * self.resolutions).tolist()
+        return quantize_floats(exact, self._resolution_floats)
 
     def measure(self, data, corrupt=None) -> list[np.ndarray]:
         """One reading per cart (see class docstring); advances the velocity filters once.

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from mjbench.platform.builder import Plant
 from mjbench.platform.design_model import design_model
-from mjbench.scenario.schema import Scenario
+
+if TYPE_CHECKING:  # the scenario layer sits above this one (docs/architecture.md)
+    from mjbench.scenario.schema import Scenario
 
 
 def plant_summary(scenario: Scenario, plant: Plant) -> str:

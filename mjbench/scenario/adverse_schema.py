@@ -8,10 +8,13 @@ the order listed. Random faults draw from one generator seeded by the scenario's
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal, Union, get_args
 
 from pydantic import Field, model_validator
 
+from mjbench.adverse.kinds import (
+    FAILURE_KINDS, FAULT_KIND, FAULT_KIND_NAMES, PENDULUM_LIMIT_RAD, TARGET_FIELDS,
+)
 from mjbench.scenario.schema_base import FiniteFloat, NonNegativeFloat, PositiveFloat, Strict
 
 AgentName = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]{0,31}$")]
@@ -137,26 +140,30 @@ class FalseReference(_Timed):
     value_m: FiniteFloat | None = None
 
 
-Fault = Annotated[
-    Union[
-        SensorBias,
-        SensorDrift,
-        SensorNoise,
-        SensorStuck,
-        SensorDropout,
-        ActuatorBias,
-        ActuatorGain,
-        ActuatorSaturation,
-        ActuatorDeadzone,
-        LinkDelay,
-        LinkLoss,
-        LinkCut,
-        FalseReference,
-    ],
-    Field(discriminator="kind"),
-]
+# one model per kind of the table mjbench.adverse.kinds, in the table's order; checked against it
+_MODELS = (
+    SensorBias, SensorDrift, SensorNoise, SensorStuck, SensorDropout,
+    ActuatorBias, ActuatorGain, ActuatorSaturation, ActuatorDeadzone,
+    LinkDelay, LinkLoss, LinkCut, FalseReference,
+)
 
-FAILURE_KINDS = ("pendulum_limit", "stop_contact", "cart_contact", "voltage_saturation", "nonfinite", "mujoco_warning")
+
+def _check_models(models) -> dict:
+    """The models by kind, after checking they are the table's kinds with the table's fields."""
+    by_kind = {get_args(model.model_fields["kind"].annotation)[0]: model for model in models}
+    if tuple(by_kind) != FAULT_KIND_NAMES:
+        raise ImportError(f"the fault models {tuple(by_kind)} are not the table's kinds {FAULT_KIND_NAMES}")
+    for name, model in by_kind.items():
+        spec = FAULT_KIND[name]
+        fields = set(model.model_fields) - {"kind", "start_s", "end_s"}
+        expected = set(TARGET_FIELDS[spec.target]) | set(spec.parameters)
+        if fields != expected:
+            raise ImportError(f"fault kind {name!r}: the schema has fields {sorted(fields)}, the table {sorted(expected)}")
+    return by_kind
+
+
+FAULT_MODELS = _check_models(_MODELS)
+Fault = Annotated[Union[tuple(FAULT_MODELS.values())], Field(discriminator="kind")]
 
 
 class SafetyConfig(Strict):
@@ -166,6 +173,6 @@ class SafetyConfig(Strict):
 
     on_failure: Literal["stop", "continue"] = "continue"
     failures: tuple[Literal[FAILURE_KINDS], ...] = Field(default=("pendulum_limit", "nonfinite", "mujoco_warning"), strict=False)
-    pendulum_limit_rad: Annotated[float, Field(gt=0.0, le=math.pi)] = math.radians(20.0)
+    pendulum_limit_rad: Annotated[float, Field(gt=0.0, le=math.pi)] = PENDULUM_LIMIT_RAD
     saturation_duration_s: PositiveFloat = 1.0
     check_period_s: PositiveFloat = 0.01

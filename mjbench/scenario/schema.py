@@ -314,8 +314,7 @@ class Scenario(Strict):
         unknown = sorted(graph_names - names)
         if unknown:
             raise ValueError(f"graph names unknown agents {unknown}; the carts are {sorted(names)}")
-        self._check_graph()
-        self._check_faults()
+        self._check_faults(self._check_graph())
         unknown = sorted(set(self.controller.agents) - names)
         if unknown:
             raise ValueError(f"controller.agents names unknown carts {unknown}; the carts are {sorted(names)}")
@@ -332,35 +331,23 @@ class Scenario(Strict):
             )
         return self
 
-    def _check_graph(self) -> None:
-        from mjbench.control.graph import CommunicationGraph, chain, ring
+    def _check_graph(self):
+        """The scenario's graph (:func:`mjbench.control.graph.graph_of`), or a ValueError saying what is wrong."""
+        from mjbench.control.graph import graph_of
 
         names = [c.name for c in self.platform.carts]
-        if self.graph.preset == "chain":
-            chain(names)
-        elif self.graph.preset == "ring":
-            if len(names) < 2:
-                raise ValueError("graph.preset ring needs at least 2 carts")
-            ring(names)
-        else:
-            weights = self.graph.weights or (1.0,) * len(self.graph.edges)
-            edges = [(j, i, w) for (j, i), w in zip(self.graph.edges, weights)]
-            try:
-                CommunicationGraph.from_edges(names, edges, self.graph.leader_edges)
-            except ValueError as error:
-                raise ValueError(f"graph: {error}") from None
+        if self.graph.preset == "ring" and len(names) < 2:
+            raise ValueError("graph.preset ring needs at least 2 carts")
+        try:
+            return graph_of(names, self.graph)
+        except ValueError as error:
+            if self.graph.preset != "none":
+                raise
+            raise ValueError(f"graph: {error}") from None
 
-    def _check_faults(self) -> None:
-        from mjbench.control.graph import chain, ring, CommunicationGraph
-
+    def _check_faults(self, graph) -> None:
         carts = {c.name: c for c in self.platform.carts}
         names = list(carts)
-        if self.graph.preset == "chain":
-            graph = chain(names)
-        elif self.graph.preset == "ring":
-            graph = ring(names)
-        else:
-            graph = CommunicationGraph.from_edges(names, list(self.graph.edges), self.graph.leader_edges)
         for k, fault in enumerate(self.faults):
             where = f"faults.{k} ({fault.kind})"
             if hasattr(fault, "agent") and fault.agent not in carts:
@@ -392,6 +379,11 @@ class Scenario(Strict):
     def control_substeps(self) -> int:
         """Physics steps per control period (a whole number, checked at load)."""
         return int(round(self.control.period_s / self.physics.timestep_s))
+
+    @property
+    def record_every(self) -> int:
+        """Control ticks between recorded instants (``outputs.record_period_s`` in control periods, at least 1)."""
+        return max(1, int(round(self.outputs.record_period_s / self.control.period_s)))
 
     def nominal(self) -> "Scenario":
         """The same scenario with every unmodeled effect off: the plant of eq. 2.22-2.24."""

@@ -31,26 +31,12 @@ import numpy as np
 
 from mjbench.control.agent_law import DistributedAdaptiveAgent
 from mjbench.control.graph import CommunicationGraph
-from mjbench.laws.api import Command, Inputs, LawError, check_command, law_label
+from mjbench.control.ordered import norm
+from mjbench.laws.api import AdaptationSchedule, Command, Inputs, LawError, check_command, law_label  # noqa: F401 (AdaptationSchedule: also imported from here)
 from mjbench.platform.builder import Plant
 from mjbench.platform.sensors import CartSensors, picker
 from mjbench.scenario.schema import Scenario
 from mjbench.sim.leader import Leader
-
-
-@dataclass(frozen=True)
-class AdaptationSchedule:
-    """When the adaptive augmentation is on: never, always, or from ``switch_time_s`` on."""
-
-    mode: str
-    switch_time_s: float = 0.0
-
-    def is_on(self, t: float) -> bool:
-        if self.mode == "off":
-            return False
-        if self.mode == "on":
-            return True
-        return t >= self.switch_time_s - 1e-12
 
 
 @dataclass
@@ -138,7 +124,7 @@ class NetworkDispatcher:
         for k, law in enumerate(self.laws):
             W = getattr(law, "W_hat", None)
             if W is not None:
-                out[k] = np.linalg.norm(W)
+                out[k] = norm(W)
         return out
 
     @property

@@ -147,7 +147,7 @@ def law_summary(series: TimeSeries, window_s: tuple[float, float]) -> dict:
     fields over the analysis window (vector fields by their Euclidean norm; None where a field
     has no finite sample). The in-memory metrics of a run carry only ``name`` (they must not
     depend on whether the run was logged by Python or by the compiled kernel); metrics.json of a
-    logged run carries the fields too (:func:`mjbench.sim.report.metrics_with_fields`)."""
+    logged run carries the fields too (:func:`mjbench.io.report.metrics_with_fields`)."""
     mask = window_mask(series.time_s, window_s)
     fields: dict = {}
     for key, values in series.fields.items():

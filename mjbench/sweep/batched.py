@@ -27,6 +27,7 @@ from datetime import datetime, timezone
 from typing import Callable
 
 from mjbench.errors import MjbenchInputError
+from mjbench.sweep.outcome import finished_outcome
 
 ROWS_PER_THREAD = 4  # a batch holds 4 runs per thread: enough to keep the threads busy (the cost per
 # sim-step is flat from 8 runs up, docs/performance.md), few enough that an interrupt loses little
@@ -41,7 +42,7 @@ def batch_groups(tasks: list, *, rows: int = 8) -> tuple[list[list], list]:
         load_kernel()
     except Exception:  # noqa: BLE001 - no compiler, no kernel: every run goes to the processes
         return [], list(tasks)
-    from mjbench.sim.runner import check_design
+    from mjbench.runner import check_design
 
     keyed: dict[str, list] = {}
     rest = []
@@ -102,13 +103,11 @@ def run_batched(group: list, on_result: Callable[[dict], None], *, nthread: int)
 
 
 def _hand_over(group: list, runs, on_result: Callable[[dict], None], started_at: str, wall: float) -> None:
-    from mjbench.sweep.executors import _finished
-
     for task, run in zip(group, runs):
         outcome = {"run_id": task.run_id, "started_at": started_at, "host": socket.gethostname(), "pid": os.getpid()}
         if run.status == "failed":
             outcome.update(status="failed", error=run.reason)
         else:
-            outcome.update(_finished(run.metrics, run.metrics["ended"], run.steps))
+            outcome.update(finished_outcome(run.metrics, run.metrics["ended"], run.steps))
         outcome.update(wall_time_s=round(wall / len(group), 3), batched=len(group))
         on_result(outcome)

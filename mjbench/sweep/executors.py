@@ -10,19 +10,18 @@ stops the workers, cancels the runs not finished, and re-raises ``KeyboardInterr
 
 from __future__ import annotations
 
-import math
 import os
 import signal
 import socket
 import time
 import traceback
-from collections import Counter
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from typing import Callable, Iterable
 
 from mjbench.errors import MjbenchInputError
 from mjbench.scenario.schema import Scenario
+from mjbench.sweep.outcome import finished_outcome as _finished
 
 EXECUTORS = ("local", "ray")
 
@@ -42,7 +41,7 @@ def execute_run(task: RunTask) -> dict:
     metric), ``stopped`` (a run monitor ended it: ``safety.on_failure: stop``) or ``failed``
     (an exception, a design check refused); ``error`` says why for all but ``ok``.
     """
-    from mjbench.sim.runner import RunInterrupted, run_scenario
+    from mjbench.runner import RunInterrupted, run_scenario
 
     started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
     start = time.perf_counter()
@@ -59,22 +58,6 @@ def execute_run(task: RunTask) -> dict:
         outcome.update(_finished(result.metrics, result.ended, result.steps))
     outcome["wall_time_s"] = round(time.perf_counter() - start, 3)
     return outcome
-
-
-def _finished(metrics_object: dict, ended: dict, steps: int) -> dict:
-    """The outcome fields of a run that ran (to its end or to a stop), from its metrics object."""
-    metrics = {"window_s": list(metrics_object["window_s"]), "agents": metrics_object["agents"]}
-    metrics, bad = _finite_or_none(metrics)
-    if ended["state"] == "stopped":
-        status = "diverged" if "non-finite" in ended["reason"] else "stopped"
-        error = ended["reason"]
-    elif bad:
-        status, error = "diverged", "non-finite metrics: " + ", ".join(bad[:4]) + (" ..." if len(bad) > 4 else "")
-    else:
-        status, error = "ok", ""
-    return dict(status=status, error=error, metrics=metrics, ended=ended,
-                events=dict(Counter(e["kind"] for e in metrics_object.get("events", []))),
-                sim_time_s=ended["time_s"], steps=steps)
 
 
 def lost_outcome(task: RunTask, error: BaseException) -> dict:
@@ -126,7 +109,7 @@ def run_local(tasks: list[RunTask], on_result: Callable[[dict], None], *, jobs: 
         if not tasks:
             return
     if jobs <= 1:
-        from mjbench.sim.runner import RunInterrupted
+        from mjbench.runner import RunInterrupted
 
         for task in tasks:
             try:
@@ -213,21 +196,6 @@ def run_ray(tasks: list[RunTask], on_result: Callable[[dict], None], *, jobs: in
     finally:
         if started_here:
             ray.shutdown()
-
-
-def _finite_or_none(metrics: dict) -> tuple[dict, list[str]]:
-    """Replace non-finite floats by None (JSON has no NaN); return the names of those replaced."""
-    bad: list[str] = []
-    agents = {}
-    for agent, values in metrics["agents"].items():
-        clean = {}
-        for name, value in values.items():
-            if isinstance(value, float) and not math.isfinite(value):
-                bad.append(f"{agent}.{name}")
-                value = None
-            clean[name] = value
-        agents[agent] = clean
-    return {"window_s": metrics["window_s"], "agents": agents}, bad
 
 
 def _describe_exception(error: BaseException) -> str:

@@ -37,7 +37,7 @@ from mjbench.scenario.loader import (
 from mjbench.scenario.problems import located, problem_message, strip_union_tags
 from mjbench.scenario.schema import Scenario
 from mjbench.scenario.yaml_io import parse_yaml_mapping, read_yaml_file
-from mjbench.sim.runner import with_adaptation
+from mjbench.runner import with_adaptation
 from mjbench.sweep.schema import Axis, Sweep
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import mujoco
 
 from mjbench.scenario import load_scenario
-from mjbench.sim.runner import comparison_arms, run_many
+from mjbench.runner import comparison_arms, run_many
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]

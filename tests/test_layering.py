@@ -1,0 +1,170 @@
+"""The import graph of mjbench is layered one way (docs/architecture.md): a module imports
+its own package and the packages of lower layers only, and no set of modules imports each
+other in a circle. Imports are read with ast from every file under mjbench/ (inside functions
+too: a deferred import is still a dependency); imports under ``if TYPE_CHECKING:`` are for
+annotations only and do not count."""
+
+import ast
+import re
+from collections import defaultdict
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1] / "mjbench"
+
+# Low to high. A package (or top-level module) may import those of earlier layers; two of
+# the same layer do not import each other. "mjbench" is the package's own __init__ (the version).
+LAYERS = (
+    ("mjbench", "errors"),
+    ("resources",),
+    ("adverse",),      # fault kinds, the reference fault injector, run monitors
+    ("platform",),     # physical parameters, design model, MjSpec plant, sensors
+    ("control",),      # graph, design checks, projection, the Table 2.1 agent
+    ("scenario",),     # the schema (its defaults from platform, its graph checks from control)
+    ("laws",),         # the law API, registry and built-in laws
+    ("sim",),          # leader, reference dispatcher, recorder, metrics
+    ("fast",),         # the compiled controller (a dispatcher of sim's protocol)
+    ("runner",),       # one run: plant, the chosen implementation (reference or fast), monitor, sink
+    ("io",),           # the run log, replay, figures, video, run folders, logged runs
+    ("envs", "batch"),
+    ("sweep",),
+    ("suite", "calibrate", "network"),
+    ("pipeline_bench",),
+    ("bench_cli",),
+    ("bench",),
+    ("cli",),
+)
+
+# The upward imports left, each a deliberate deferred import, by (importer, imported) and the
+# modules doing it. Remove an entry when its import goes; a new upward import fails the test.
+ALLOWED_UPWARD = {
+    # mjbench.laws.run / compare (the Python API, resolved lazily by mjbench.laws.__getattr__)
+    # run the simulator and write the log
+    ("laws", "runner"): {"mjbench.laws.python_api"},
+    ("laws", "io"): {"mjbench.laws.python_api"},
+    # the `mjbench bench` handler of the light parser imports the benchmark when it runs
+    # (so that `mjbench --help` does not import MuJoCo); the benchmark reuses that parser
+    ("bench_cli", "bench"): {"mjbench.bench_cli"},
+}
+# the one circle of modules, the bench parser and the benchmark (see above)
+ALLOWED_MODULE_CYCLES = [{"mjbench.bench", "mjbench.bench_cli"}]
+
+
+def _modules() -> dict[str, Path]:
+    modules = {}
+    for path in ROOT.rglob("*.py"):
+        parts = list(path.relative_to(ROOT.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        modules[".".join(parts)] = path
+    return modules
+
+
+def _imports(path: Path):
+    """(line, imported module or module.name) of every import outside ``if TYPE_CHECKING:``."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    skip = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and getattr(node.test, "id", getattr(node.test, "attr", None)) == "TYPE_CHECKING":
+            skip.update(id(n) for n in ast.walk(node))
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                yield node.lineno, alias.name
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, f"{path}:{node.lineno}: relative import"
+            if node.module:
+                yield node.lineno, node.module
+                for alias in node.names:
+                    yield node.lineno, f"{node.module}.{alias.name}"
+
+
+def _unit(module: str) -> str:
+    """The layer unit of a module: its top-level package or top-level module."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "mjbench"
+
+
+def _edges():
+    modules = _modules()
+    edges = []
+    for module, path in modules.items():
+        for line, target in _imports(path):
+            if target in modules and target != module:
+                edges.append((module, target, f"{path.relative_to(ROOT.parent)}:{line}"))
+    return modules, edges
+
+
+def test_every_package_is_in_one_layer():
+    modules, _ = _modules(), None
+    units = {_unit(m) for m in modules}
+    listed = [unit for layer in LAYERS for unit in layer]
+    assert len(listed) == len(set(listed))
+    assert units == set(listed), f"not in LAYERS: {sorted(units - set(listed))}; gone: {sorted(set(listed) - units)}"
+
+
+def test_imports_go_down_the_layers():
+    _, edges = _edges()
+    level = {unit: k for k, layer in enumerate(LAYERS) for unit in layer}
+    upward = defaultdict(set)
+    bad = []
+    for module, target, where in edges:
+        a, b = _unit(module), _unit(target)
+        if a == b or level[b] < level[a]:
+            continue
+        if module in ALLOWED_UPWARD.get((a, b), ()):
+            upward[(a, b)].add(module)
+            continue
+        bad.append(f"{where}: {module} ({a}, layer {level[a]}) imports {target} ({b}, layer {level[b]})")
+    assert not bad, "imports against the layer order (docs/architecture.md):\n" + "\n".join(sorted(set(bad)))
+    stale = {pair: modules - upward.get(pair, set()) for pair, modules in ALLOWED_UPWARD.items()}
+    stale = {pair: modules for pair, modules in stale.items() if modules}
+    assert not stale, f"ALLOWED_UPWARD lists imports that are gone (remove them): {stale}"
+
+
+def test_no_module_imports_itself_in_a_circle():
+    modules, edges = _edges()
+    graph = defaultdict(set)
+    for module, target, _ in edges:
+        graph[module].add(target)
+    index, low, stack, on, cycles = {}, {}, [], set(), []
+
+    def visit(v):  # Tarjan's strongly connected components
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                component.add(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                cycles.append(component)
+
+    for module in sorted(modules):
+        if module not in index:
+            visit(module)
+    assert [c for c in cycles if c not in ALLOWED_MODULE_CYCLES] == []
+
+
+def test_only_public_mcap_names_are_used():
+    """The run log uses mcap's public API only: no name-mangled attribute (``x._Writer__y``,
+    mcap.writer.Writer's privates before issue 11), no ``mcap._...`` module."""
+    mangled = re.compile(r"^_[A-Za-z]\w*__\w+")
+    for module, path in _modules().items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Attribute):
+                assert not mangled.match(node.attr), f"{module}:{node.lineno} uses the mangled name {node.attr}"
+        for line, target in _imports(path):
+            if target.startswith("mcap."):
+                assert not any(part.startswith("_") for part in target.split(".")[1:]), f"{module}:{line} {target}"
