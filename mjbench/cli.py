@@ -399,6 +399,9 @@ def build_parser() -> argparse.ArgumentParser:
     laws = sub.add_parser("laws", help="list the registered control laws, one line each")
     _add_plugin_argument(laws)
     laws.set_defaults(handler=command_laws)
+    from mjbench.io.foxglove_layout import register_layout_command
+
+    register_layout_command(sub)
     from mjbench.suite.cli import register_suite_command
 
     register_suite_command(sub, _add_plugin_argument)

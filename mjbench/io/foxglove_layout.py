@@ -1,0 +1,173 @@
+"""A Foxglove layout for a run log (``run.mcap``): the panels a person opens first.
+
+``mjbench layout RUN_DIR_OR_LOG --out layout.json`` writes it; in Foxglove, open the log,
+then *Layouts* -> *Import from file...* and pick the JSON. The layout is built from the log's
+own channels and message schemas, so it fits any scenario (any number of agents, any law):
+
+* one **Plot** per agent: ``/agents/NAME.y_m`` (the output y_i, m), ``.y_ref_m`` (the
+  reference y_ri the law tracks) and ``/leader.y0_m`` (the leader's output), with simulation
+  time on the x axis (``log_time`` is simulation time);
+* a **Plot** of ``w_hat_norm`` (||What_i||, V) of every agent whose law logs it, with the
+  projection bound ``w_max`` dashed;
+* a **Plot** of the applied voltages ``u_v`` (V) and one of the pendulum angles ``theta_rad``;
+* a **3D** panel showing ``/scene`` (``foxglove.SceneUpdate``: rail, stops, carts, rods,
+  the leader's targets) in the ``world`` frame;
+* a **Log** panel on ``/log`` (``foxglove.Log``: the events) and **Raw Messages** on
+  ``/events``.
+
+The format is the one Foxglove's *Export to file* writes and *Import from file* reads:
+``configById`` (panel id ``Type!name`` -> its settings), ``layout`` (a binary tree of
+``first`` / ``second`` / ``direction`` / ``splitPercentage``; the leaves are panel ids),
+``globalVariables``, ``userNodes`` and ``playbackConfig``. It was not opened in a Foxglove app
+here (none runs on these machines); tests/test_foxglove_layout.py checks that every series
+path names a field that the log's schema has, and that the tree and the panel settings agree.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from mjbench.errors import MjbenchInputError
+
+ROS2_SCALARS = ("float64", "float32", "int32", "int64", "uint32", "uint8", "bool", "string")
+
+
+def log_fields(path: str | Path) -> dict[str, set[str]]:
+    """Every channel of an MCAP log: topic -> the top-level field names of its ros2msg schema
+    (empty for JSON channels). Reads the summary only (fast for any log length)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    path = Path(path)
+    try:
+        with open(path, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+    except (OSError, McapError, ValueError) as error:
+        raise MjbenchInputError(f"{path}: cannot read it as an MCAP log ({error})") from None
+    if summary is None or not summary.channels:
+        raise MjbenchInputError(f"{path}: an MCAP file without a summary or channels; was the run killed before it closed? "
+                                "(mjbench replay reads such logs)")
+    fields: dict[str, set[str]] = {}
+    for channel in summary.channels.values():
+        schema = summary.schemas.get(channel.schema_id)
+        names: set[str] = set()
+        if schema is not None and schema.encoding == "ros2msg":
+            for line in schema.data.decode("utf-8").splitlines():
+                words = line.split("#", 1)[0].split()
+                if line.startswith("=") or len(words) != 2:
+                    continue  # '===' separates nested definitions; constants have three words
+                names.add(words[1])
+        fields[channel.topic] = names
+    return fields
+
+
+def _series(path: str, label: str, **style) -> dict:
+    return {"value": path, "enabled": True, "timestampMethod": "receiveTime", "label": label, **style}
+
+
+def _plot(title: str, series: list[dict]) -> dict:
+    return {"paths": series, "foxglovePanelTitle": title, "showLegend": True, "legendDisplay": "floating",
+            "showXAxisLabels": True, "showYAxisLabels": True, "isSynced": True, "xAxisVal": "timestamp",
+            "sidebarDimension": 240}
+
+
+def _split(items: list, direction: str) -> dict | str:
+    """A mosaic tree splitting ``items`` (panel ids or trees) evenly along ``direction``."""
+    if len(items) == 1:
+        return items[0]
+    return {"first": items[0], "second": _split(items[1:], direction), "direction": direction,
+            "splitPercentage": 100.0 / len(items)}
+
+
+def run_layout(fields: dict[str, set[str]]) -> dict:
+    """The layout (module docstring) for a log with these channels (:func:`log_fields`)."""
+    agents = sorted(topic[len("/agents/"):] for topic in fields if topic.startswith("/agents/"))
+    if not agents:
+        raise MjbenchInputError("the log has no /agents/NAME channels; is it an mjbench run log?")
+    config: dict[str, dict] = {}
+    leader = "/leader" in fields and "y0_m" in fields["/leader"]
+    agent_panels = []
+    for name in agents:
+        have = fields[f"/agents/{name}"]
+        series = [_series(f"/agents/{name}.y_m", "y")]
+        if "y_ref_m" in have:
+            series.append(_series(f"/agents/{name}.y_ref_m", "y_r", lineStyle="dashed"))
+        if leader:
+            series.append(_series("/leader.y0_m", "y0", lineStyle="dotted"))
+        panel = f"Plot!{name}"
+        config[panel] = _plot(f"{name}: y, y_r, y0 (m)", series)
+        agent_panels.append(panel)
+    weights = [name for name in agents if "w_hat_norm" in fields[f"/agents/{name}"]]
+    summary_panels = []
+    if weights:
+        series = [_series(f"/agents/{name}.w_hat_norm", f"{name} ||W||") for name in weights]
+        series += [_series(f"/agents/{name}.w_max", f"{name} W_max", lineStyle="dashed")
+                   for name in weights if "w_max" in fields[f"/agents/{name}"]]
+        config["Plot!weights"] = _plot("||W_hat|| (V)", series)
+        summary_panels.append("Plot!weights")
+    config["Plot!voltages"] = _plot("applied voltage u (V)", [_series(f"/agents/{n}.u_v", n) for n in agents])
+    config["Plot!angles"] = _plot("pendulum angle (rad)", [_series(f"/agents/{n}.theta_rad", n) for n in agents
+                                                            if "theta_rad" in fields[f"/agents/{n}"]])
+    summary_panels += ["Plot!voltages", "Plot!angles"]
+    side = []
+    if "/scene" in fields:
+        config["3D!scene"] = {"foxglovePanelTitle": "the carts (/scene)", "followTf": "world",
+                              "topics": {"/scene": {"visible": True}}, "layers": {}, "transforms": {}, "scene": {},
+                              "cameraState": {"distance": 1.6, "perspective": True, "phi": 70, "thetaOffset": 0,
+                                              "target": [0, 0, 0.15], "targetOffset": [0, 0, 0],
+                                              "targetOrientation": [0, 0, 0, 1], "fovy": 45, "near": 0.01, "far": 100}}
+        side.append("3D!scene")
+    if "/log" in fields:
+        config["RosOut!events"] = {"foxglovePanelTitle": "events (/log)", "topicToRender": "/log",
+                                   "searchTerms": [], "minLogLevel": 1}
+        side.append("RosOut!events")
+    if "/events" in fields:
+        config["RawMessages!events"] = {"foxglovePanelTitle": "events (/events)", "topicPath": "/events",
+                                        "diffEnabled": False, "diffMethod": "custom", "diffTopicPath": "",
+                                        "showFullMessageForDiff": False}
+        side.append("RawMessages!events")
+    left = {"first": _split(agent_panels, "column"), "second": _split(summary_panels, "column"),
+            "direction": "row", "splitPercentage": 50.0}
+    tree = left if not side else {"first": left, "second": _split(side, "column"), "direction": "row",
+                                  "splitPercentage": 70.0}
+    return {"configById": config, "globalVariables": {}, "userNodes": {}, "linkedGlobalVariables": [],
+            "playbackConfig": {"speed": 1.0}, "layout": tree}
+
+
+def find_log(source: str | Path) -> Path:
+    """The run.mcap a run folder holds, or the given .mcap file."""
+    source = Path(source)
+    if source.is_dir():
+        if (source / "run.mcap").is_file():
+            return source / "run.mcap"
+        raise MjbenchInputError(f"{source}: no run.mcap in this folder; give a run folder or its run.mcap "
+                                "(a compare folder holds one per arm: DIR/adaptive_on)")
+    if not source.is_file():
+        raise MjbenchInputError(f"{source}: no such file or folder; give a run folder or its run.mcap")
+    return source
+
+
+def write_layout(source: str | Path, out: str | Path | None = None) -> Path:
+    """Write the layout of a run folder's (or a log's) run.mcap; default: next to the log, foxglove_layout.json."""
+    from mjbench.io.atomic import write_text_atomic
+
+    log = find_log(source)
+    layout = run_layout(log_fields(log))
+    target = Path(out) if out is not None else log.with_name("foxglove_layout.json")
+    write_text_atomic(target, json.dumps(layout, indent=2) + "\n")
+    return target
+
+
+def register_layout_command(subparsers) -> None:
+    """``mjbench layout RUN_DIR_OR_LOG [--out FILE.json]``."""
+    parser = subparsers.add_parser("layout", help="write a Foxglove layout (plots, 3-D scene, events) for a run log")
+    parser.add_argument("source", metavar="RUN_DIR_OR_LOG", help="a run folder or its run.mcap")
+    parser.add_argument("--out", help="the layout JSON to write (default: foxglove_layout.json next to the log)")
+
+    def command_layout(args) -> int:
+        target = write_layout(args.source, args.out)
+        print(f"wrote {target}: in Foxglove open the log, then Layouts -> Import from file... and pick it")
+        return 0
+
+    parser.set_defaults(handler=command_layout)
