@@ -5,11 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pydantic
 
 from mjbench.errors import MjbenchInputError
 from mjbench.laws.arms import Arm, arm_scenario, parse_arm
+from mjbench.scenario.seeding import with_seed  # noqa: F401 (also imported from here)
 from mjbench.suite.schema import Suite
 from mjbench.sweep.plan import override_value  # the sweep's override text: JSON, parsed back exactly
 
@@ -100,22 +100,6 @@ def load_suite_plan(path: str | Path) -> SuitePlan:
                 scenario = scenario.model_copy(update={"name": _name(entry.name, arm.label)})
                 runs.append(SuiteRun(f"{entry.name}__{arm.label}__s{seed}", entry.name, arm.label, arm.law, seed, scenario))
     return SuitePlan(suite, path, arms, tuple(runs), seeded)
-
-
-def with_seed(scenario, seed: int, jitter_rad: float):
-    """The scenario with ``seed``; with ``jitter_rad`` > 0 each pendulum cart starts at an angle
-    drawn uniformly in +/- jitter_rad (numpy default_rng(seed), carts in order)."""
-    update = {"seed": int(seed)}
-    if jitter_rad > 0.0:
-        rng = np.random.default_rng(int(seed))
-        carts = []
-        for cart in scenario.platform.carts:
-            draw = float(rng.uniform(-jitter_rad, jitter_rad))
-            if cart.pendulum != "none":
-                cart = cart.model_copy(update={"initial_angle_rad": cart.initial_angle_rad + draw})
-            carts.append(cart)
-        update["platform"] = scenario.platform.model_copy(update={"carts": tuple(carts)})
-    return scenario.model_copy(update=update)
 
 
 def _name(scenario_name: str, label: str) -> str:
