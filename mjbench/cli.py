@@ -233,7 +233,8 @@ def _print_events(events: list) -> None:
 
 def command_compare(args: argparse.Namespace) -> int:
     """Run adaptation off and on from one scenario; print the table; write comparison.json,
-    one run folder per arm (each with its run.mcap and figures) and figures/ side by side."""
+    one run folder per arm (each with its run.mcap and figures), figures/ side by side and
+    report.html (mjbench.io.html_report)."""
     from mjbench.io.logged import compare_logged
 
     scenario = _load(args)
@@ -250,6 +251,10 @@ def command_compare(args: argparse.Namespace) -> int:
                              while_writing=lambda done: write_comparison(out, done, arms_written=True))
     print(format_metrics_table({arm: r.metrics for arm, r in results.items()}))
     print(f"wrote {out}/comparison.json, {out}/figures/ (with rms_bars.png) and one folder per arm (run.mcap, figures/)")
+    if not args.no_report:
+        from mjbench.io.report_cli import write_report_and_say
+
+        print(write_report_and_say(out))
     return 0
 
 
@@ -375,6 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--jobs", type=int, default=2, help="processes to run the arms in (default 2)")
     comp.add_argument("--arms", help="comma-separated arms: law names with optional settings, NAME[:key=value...] "
                       "(default adaptive_off,adaptive_on; 'mjbench laws' lists the laws)")
+    comp.add_argument("--no-report", action="store_true", help="do not write DIR/report.html (mjbench report)")
     _add_plugin_argument(comp)
     comp.set_defaults(handler=command_compare)
 
@@ -417,6 +423,9 @@ def build_parser() -> argparse.ArgumentParser:
     from mjbench.bench_cli import register_bench_command  # the parser only: mjbench.bench loads when it runs
 
     register_bench_command(sub)
+    from mjbench.io.report_cli import register_report_command
+
+    register_report_command(sub)
     return parser
 
 

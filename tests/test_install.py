@@ -250,3 +250,12 @@ def test_version_names_mjbench_and_the_installed_mujoco(capsys):
         main(["--version"])
     assert stop.value.code == 0
     assert capsys.readouterr().out.startswith(f"mjbench {mjbench.__version__} (MuJoCo {mujoco.__version__},")
+
+
+def test_ci_runs_exactly_the_readme_test_command():
+    readme = (REPO / "README.md").read_text()
+    block = readme.split("```bash", 1)[1].split("```", 1)[0]
+    command = [line for line in block.splitlines() if "pytest" in line]
+    assert len(command) == 1
+    ci = [line for line in (REPO / ".ci" / "run").read_text().splitlines() if line and not line.startswith(("#", "set ", "cd "))]
+    assert ci == command

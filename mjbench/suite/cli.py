@@ -11,10 +11,10 @@ from mjbench.errors import MjbenchInputError
 def register_suite_command(subparsers, add_plugin_argument) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "suite",
-        help="run every law of a suite over every scenario with seeds; write leaderboard.json/.csv/.md/.png",
+        help="run every law of a suite over every scenario with seeds; write leaderboard.json/.csv/.md/.png and report.html",
         description="Expand a suite file (scenarios x laws x seeds), run the runs not yet recorded in DIR "
         "(local worker processes or Ray; DIR/runs.jsonl, resumable), then write DIR/leaderboard.json, "
-        "leaderboard.csv, leaderboard.md and leaderboard.png (docs/laws.md).",
+        "leaderboard.csv, leaderboard.md, leaderboard.png and report.html, the sortable page (docs/laws.md, docs/report.md).",
     )
     parser.add_argument("suite", help="suite YAML file, or a built-in name such as suites/thesis (mjbench scenarios --kind suite)")
     parser.add_argument("--executor", default="local", choices=("local", "ray"))
@@ -22,6 +22,7 @@ def register_suite_command(subparsers, add_plugin_argument) -> argparse.Argument
     parser.add_argument("--jobs", type=int, default=2, help="worker processes or local Ray CPUs (default 2)")
     parser.add_argument("--out", help="results folder (default runs/suites/NAME); rerunning resumes it")
     parser.add_argument("--dry-run", action="store_true", help="print the runs and write nothing")
+    parser.add_argument("--no-report", action="store_true", help="do not write DIR/report.html (mjbench report)")
     add_plugin_argument(parser)
     parser.set_defaults(handler=command_suite)
     return parser
@@ -53,4 +54,8 @@ def command_suite(args: argparse.Namespace) -> int:
     records = run_suite(plan, out, executor=args.executor, jobs=args.jobs, address=args.address)
     print(leaderboard_markdown(build_leaderboard(plan, records)))
     print(f"wrote {out}/leaderboard.json, leaderboard.csv, leaderboard.md, leaderboard.png and runs.jsonl")
+    if not args.no_report:
+        from mjbench.io.report_cli import write_report_and_say
+
+        print(write_report_and_say(out))
     return 0
