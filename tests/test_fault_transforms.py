@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from fast_path import fast_path_or_skip
 
 from mjbench.adverse.faults import FaultInjector
 from mjbench.scenario import load_scenario
@@ -263,7 +264,7 @@ _RUNS: dict = {}
 def _every_kind_run(implementation: str) -> dict:
     """The rows of the every-kind scenario on one controller (run once per module)."""
     if implementation == "fast":
-        pytest.importorskip("mjbench.fast.dispatcher", reason="the compiled controller needs a C compiler")
+        fast_path_or_skip("the compiled controller needs a C compiler")
     if implementation not in _RUNS:
         from mjbench.runner import run_scenario
 

@@ -259,3 +259,11 @@ def test_ci_runs_exactly_the_readme_test_command():
     assert len(command) == 1
     ci = [line for line in (REPO / ".ci" / "run").read_text().splitlines() if line and not line.startswith(("#", "set ", "cd "))]
     assert ci == command
+
+
+def test_no_test_uses_importorskip_on_the_fast_path():
+    """pytest.importorskip does not skip FastPathUnavailable (pytest 9 warns, 9.1 errors):
+    every test reaches the compiled controller through tests/fast_path.py."""
+    offenders = [p.name for p in (REPO / "tests").glob("test_*.py")
+                 if p.name != "test_install.py" and 'importorskip("mjbench.fast' in p.read_text()]
+    assert offenders == []

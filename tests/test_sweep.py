@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from fast_path import fast_path_or_skip
 
 from mjbench.sweep.cli import main
 from mjbench.sweep.plan import load_plan
@@ -179,13 +180,16 @@ def test_interrupt_and_resume_lose_and_redo_nothing(tmp_path, capsys, path_taken
     finishes. Batched (24 runs of 12 s, 8 to a batch with 2 jobs): a whole batch is recorded
     at once, the Ctrl-C waiting until it is."""
     # runs long enough that the sweep cannot end between the first record and the Ctrl-C (they
-    # got fast), and in the batched case a third batch that starts only after the first two
+    # got fast), and in the batched case a third batch that starts only after the first two;
+    # 40 s batched runs: with 12 s ones a fresh, idle machine once finished all three batches
+    # before the Ctrl-C arrived
     if path_taken == "processes":
         values, extra, runs = "[0.0, 0.5, 1.0, 2.0]", ["--no-batch"], 8
     else:
+        fast_path_or_skip("the batched sweep needs the compiled controller (without it the runs go to worker processes)")
         values, extra, runs = "[" + ", ".join(str(0.25 * k) for k in range(12)) + "]", [], 24
     path = _sweep(tmp_path, "eight", f"axes:\n  - {{key: uncertainty.cable.stiffness_n_per_m, values: {values}}}\n")
-    path.write_text(path.read_text().replace('"duration=3"', '"duration=12"' if path_taken == "batch" else '"duration=10"'))
+    path.write_text(path.read_text().replace('"duration=3"', '"duration=40"' if path_taken == "batch" else '"duration=10"'))
     out = tmp_path / "out"
     def default_sigint():  # a shell's background job inherits SIGINT ignored; Ctrl-C in a terminal is not
         signal.signal(signal.SIGINT, signal.SIG_DFL)
