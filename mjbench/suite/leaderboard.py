@@ -77,17 +77,20 @@ def run_summary(record: dict, base: dict | None) -> dict:
     return out
 
 
-def build_leaderboard(plan, records: dict) -> dict:
+def build_leaderboard(plan, records: dict, information: dict | None = None) -> dict:
     """``{"suite", "baseline", "laws": {LAW: {"law", "information", "settings", "scenarios":
     {SCENARIO: M}, "summary": {KEY: interval}}}}``; M is the metrics object averaged over seeds
-    (``agents``, ``window_s``) with ``seeds`` (each seed's agents) and ``status``."""
+    (``agents``, ``window_s``) with ``seeds`` (each seed's agents) and ``status``.
+    ``information``: label -> "local" / "global" for rows that are not registered laws (a
+    learning-environment policy, :mod:`mjbench.suite.policies`)."""
     from mjbench.laws.registry import get_law
 
     baseline = plan.suite.baseline
     by_key = {(r.scenario_name, r.arm, r.seed): records.get(r.run_id) for r in plan.runs}
     laws = {}
+    information = information or {}
     for arm in plan.arms:
-        cls = get_law(arm.law)
+        cls = None if arm.label in information else get_law(arm.law)
         scenarios, values = {}, {key: [] for key in SUMMARY_KEYS}
         for entry in plan.suite.scenarios:
             runs = [r for r in plan.runs if r.scenario_name == entry.name and r.arm == arm.label]
@@ -107,7 +110,7 @@ def build_leaderboard(plan, records: dict) -> dict:
             "law": arm.law,
             "settings": arm.settings,
             "adaptation": arm.adaptation,
-            "information": getattr(cls, "information", "local"),
+            "information": information.get(arm.label) or getattr(cls, "information", "local"),
             "scenarios": scenarios,
             "summary": {key: interval(vals) for key, vals in values.items()},
         }
@@ -230,9 +233,9 @@ def plot_leaderboard(board: dict, path: Path) -> Path:
     return path
 
 
-def write_leaderboard(out: Path, plan, records: dict) -> list[Path]:
+def write_leaderboard(out: Path, plan, records: dict, information: dict | None = None) -> list[Path]:
     """DIR/leaderboard.json, leaderboard.csv, leaderboard.md and leaderboard.png."""
-    board = build_leaderboard(plan, records)
+    board = build_leaderboard(plan, records, information)
     out = Path(out)
     files = [out / "leaderboard.json", out / "leaderboard.csv", out / "leaderboard.md"]
     write_text_atomic(files[0], json.dumps(board, indent=1, allow_nan=False, default=str) + "\n")
