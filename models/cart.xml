@@ -1,7 +1,7 @@
 <!--
   One Quanser IP02 cart on the track: a slide joint along x, a box body that collides
   with the end stops and the other carts, and its DC motor as MuJoCo 4's dcmotor
-  actuator with voltage input (REFERENCE.md Sec. 1). The builder overwrites every
+  actuator with voltage input (docs/platform.md). The builder overwrites every
   number here from the scenario's parameters; the values below are the thesis defaults.
     gear       = K_g / r_mp          = 584.25 rad/m
     resistance = R_m                 = 2.6 ohm

@@ -1,10 +1,10 @@
 """The pure-math controller package mjbench.control against thesis Sec. 2.2-2.6.
 
-Equation, table and assumption numbers are those of the thesis (shared/seed/000_...txt):
+Equation, table and assumption numbers are those of the thesis (Yildirim 2019):
 projection eq. 2.1-2.2, reference model eq. 2.6-2.12, gamma_i eq. 2.13-2.14, condition
 (2.15), control law (2.17), integrator (2.19), weight update (2.20), Table 2.1 (the law),
 Table 2.4 (gains). Expected numbers not printed in the thesis (slowest eigenvalues,
-rho(F A) of the chain and ring) come from shared/REFERENCE.md Sec. 2.
+rho(F A) of the chain and ring) are checked against independent computations here.
 """
 
 from __future__ import annotations

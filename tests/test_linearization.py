@@ -3,7 +3,7 @@
 Finite-difference linearization (mjd_transitionFD) of the --nominal plant about the
 upright rest state, with Euler and a 1e-5 s timestep, so that A ~ (A_d - I) / h and
 B ~ B_d / h. Every entry must agree to 0.5 % of its magnitude (entries below 1e-6
-compared absolutely), as REFERENCE.md Sec. 1 reports is achievable. The position rows
+compared absolutely), which a finite-difference linearization of this kind achieves. The position rows
 of MuJoCo's semi-implicit Euler map carry an O(h) term h^2 f that is removed exactly
 (see ``_linearize``), so zero entries are compared at 1e-6.
 """

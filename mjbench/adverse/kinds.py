@@ -80,7 +80,7 @@ FAILURE_KINDS = ("pendulum_limit", "stop_contact", "cart_contact", "voltage_satu
 # monitor's reports of them only where it has not.
 ONSET_KINDS = ("pendulum_limit", "stop_contact", "cart_contact")
 
-# Quanser's own safety limit for the IP02 pendulums (REFERENCE.md Sec. 1): the default of
+# Quanser's own safety limit for the IP02 pendulums (docs/platform.md): the default of
 # safety.pendulum_limit_rad, and the limit of the log's pendulum events.
 PENDULUM_LIMIT_DEG = 20.0
 PENDULUM_LIMIT_RAD = math.radians(PENDULUM_LIMIT_DEG)

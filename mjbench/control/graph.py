@@ -14,7 +14,7 @@ Conventions (thesis Sec. 2.2):
 * The agent-wise condition (2.15) needs ``rho(F A)``, the spectral radius of ``F A``.
 
 The thesis does not list the edges of its Fig. 2.3; :func:`chain` is the project default
-and :func:`ring` a cyclic alternative (``shared/REFERENCE.md`` Sec. 2). For networks of
+and :func:`ring` a cyclic alternative (docs/controller.md). For networks of
 N carts there are also :func:`star` and :func:`random_spanning_tree`.
 """
 

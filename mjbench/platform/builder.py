@@ -4,7 +4,7 @@ One MJCF file per part (``models/track.xml``, ``cart.xml``, ``pendulum.xml``); e
 variant (number of carts, which pendulum, which uncertainty) is assembled here with
 ``mujoco.MjSpec`` attachments. Every number is set from the scenario's parameters.
 
-Mapping of the thesis' motor model onto MuJoCo 4's ``dcmotor`` (REFERENCE.md Sec. 1):
+Mapping of the thesis' motor model onto MuJoCo 4's ``dcmotor`` (docs/platform.md):
 the actuator acts on the slide joint with ``gear = K_g / r_mp`` (rad/m), so the force on
 the cart is F = gear K (V - K gear xdot) / R. To carry the efficiencies eta_g eta_m of
 eq. 2.22-2.24 exactly, ``motorconst = [K_m, K_m]`` and ``resistance = R_m K_m / (eta_g eta_m K_t)``

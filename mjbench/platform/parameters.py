@@ -1,6 +1,6 @@
 """Physical parameters of the Quanser IP02 three-cart platform (thesis Sec. 2.5, Table 2.3).
 
-All values in SI units. Sources and checks: ``shared/REFERENCE.md`` Sec. 1.
+All values in SI units. Sources and checks: docs/platform.md (each value with its thesis table or its source).
 
 Pitfall in thesis Table 2.3: the listed pendulum "l_p" (0.6413 m, 0.3365 m) are the
 *full* lengths L (J_p = m_p L^2 / 12 matches them exactly). Eq. 2.22-2.24 need the

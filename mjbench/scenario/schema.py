@@ -217,7 +217,7 @@ class PlatformConfig(Strict):
 
 
 class SensorConfig(Strict):
-    """Encoders and velocity estimation as on the hardware (REFERENCE.md Sec. 1).
+    """Encoders and velocity estimation as on the hardware (docs/platform.md, Sensors).
 
     ``ideal: true`` (as in the nominal plant) passes exact positions and velocities.
     Velocities are otherwise estimated from the quantized positions by a derivative filter

@@ -1,5 +1,5 @@
 # The 16-agent tree of thesis Fig. 3.1. The figure is not listed in the text; the examples fix
-# what matters (shared/REFERENCE.md Sec. 3): the path 9-5-4-2-16, node 13 hanging off 9,
+# what matters (thesis Sec. 3.5-3.6, docs/network.md): the path 9-5-4-2-16, node 13 hanging off 9,
 # {1, 6, 14} off 4, {3, 7, 11} off 2 and {8, 10, 12, 15} off 16. How the nodes inside each
 # branch are joined is a reconstruction; steady states do not depend on it (Theorem 2),
 # transients do.
