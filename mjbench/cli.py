@@ -332,6 +332,19 @@ def _add_video_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--size", default="640x480", metavar="WxH", help="frame size, even numbers (default 640x480)")
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: reads the installed versions only when asked (the metadata lookup costs
+    ~35 ms, too much for every start of the command)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0,
+                         help=help or "print mjbench's, MuJoCo's and Python's versions and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(_versions())  # on stdout, as argparse's own version action
+        parser.exit()
+
+
 def _versions() -> str:
     """``mjbench X (MuJoCo Y, Python Z)``, read from the installed metadata (no import of mujoco)."""
     from importlib.metadata import PackageNotFoundError, version
@@ -350,7 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="mjbench",
         description="MuJoCo testbed for distributed adaptive control of multiagent systems (three-cart IP02 platform).",
     )
-    parser.add_argument("--version", action="version", version=_versions())
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     model = sub.add_parser("model", help="write the compiled MJCF of a scenario's plant and print its summary")

@@ -139,7 +139,8 @@ def resolve_input_path(argument: str | Path, *, what: str = "scenario") -> Path:
         for candidate in _candidates(text, what):
             if candidate.is_file():
                 return candidate
-    names = [b.name for b in builtin_scenarios() if b.kind == what] or [b.name for b in builtin_scenarios()]
+    found = builtin_scenarios()
+    names = [b.name for b in found if b.kind == what] or [b.name for b in found]
     bare = Path(text).with_suffix("").as_posix().removeprefix("scenarios/") if text.endswith(".yaml") else text
     close = difflib.get_close_matches(bare, names, n=3, cutoff=0.5)
     hint = f"; did you mean {', '.join(close)}?" if close else ""

@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import pytest
+from fast_path import fast_path_or_skip
 
 from mjbench.adverse import faults as reference_faults
 from mjbench.adverse.kinds import FAILURE_KINDS, FAULT_KIND, FAULT_KINDS, TARGET_FIELDS
@@ -83,12 +84,10 @@ def test_the_abi_number_lives_in_kernel_c_only():
 
 @pytest.fixture(scope="module")
 def lib():
-    from mjbench.fast.build import FastPathUnavailable, load_kernel
+    from mjbench.fast.build import load_kernel
 
-    try:
-        return load_kernel()
-    except FastPathUnavailable as error:
-        pytest.skip(f"the compiled controller needs a C compiler ({error})")
+    fast_path_or_skip("the compiled controller needs a C compiler")
+    return load_kernel()
 
 
 def test_the_kernel_knows_every_kind_and_no_other(lib):

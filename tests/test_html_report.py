@@ -357,15 +357,7 @@ def test_the_command_as_a_process(outputs, tmp_path):
     assert done.stdout.startswith(f"wrote {out}: run report, ") and out.is_file()
 
 
-def _report_registered() -> bool:
-    from mjbench.cli import build_parser
-
-    return "report" in next(a for a in build_parser()._actions if a.dest == "command").choices
-
-
 def test_mjbench_report_subcommand_and_the_default_reports(outputs, tmp_path):
-    if not _report_registered():
-        pytest.skip("`report` is not registered in mjbench/cli.py yet (register_report_command; docs/report.md)")
     assert written_by_the_commands == {"compare": True, "run": False, "suite": True}
     done = _cli("report", str(tmp_path))
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "tools" / "mutation.py"
 # the mutants docs/testing.md promises (issue 13): the script may add more, never lose these
@@ -58,9 +60,5 @@ def test_a_stale_mutant_is_reported(tmp_path):
     missing = mutation.Mutant("missing", "", (mutation.Edit("a.py", "y = 1", "y = 2"),), ("tests/t.py",))
     assert "found 2 times" in mutation.check_mutant(twice, tmp_path)[0]
     assert "not found" in mutation.check_mutant(missing, tmp_path)[0]
-    try:
+    with pytest.raises(mutation.StaleMutant):
         mutation.apply_mutant(missing, tmp_path)
-    except mutation.StaleMutant:
-        pass
-    else:
-        raise AssertionError("a stale mutant was applied")
