@@ -89,7 +89,6 @@ ends, at the next ``reset`` or at ``close``.
 from __future__ import annotations
 
 import math
-from functools import partial
 from pathlib import Path
 
 import mujoco
@@ -143,29 +142,19 @@ class SplitDispatcher(NetworkDispatcher):
     """The reference dispatcher with its tick split in two: :meth:`observe` (steps 1-2 of
     :meth:`NetworkDispatcher.tick`: readings, sensor faults, sent messages, link faults) and
     :meth:`act` (steps 3-4 without the law: actuator faults, the clip, ``data.ctrl``, the
-    messages, the leader), in the same order and with the same calls, so the random faults
-    draw the same numbers. Never installed as ``mjcb_control``: the environment calls it."""
+    messages, the leader): the observation is the tick's own ``read_and_send`` and ``deliver``,
+    in the same order, so the random faults draw the same numbers. Never installed as ``mjcb_control``: the environment calls it."""
 
     def observe(self, data, tick: int) -> list[Inputs]:
         t = tick * self.period_s
-        faults = self.faults
-        y0 = self.leader.output_m
-        messages = self.messages
-        if faults is None:
-            measurements = self.sensors.measure_readonly(data)
-            sent = messages
-        else:
-            faults.begin_tick(t)
-            measurements = self.sensors.measure_readonly(data, corrupt=partial(faults.corrupt_readings, t))
-            sent = faults.sent_messages(t, messages, y0)
+        measurements, sent, y0 = self.read_and_send(data, t)
         inputs = []
         for k, _law, _label, name, pick_neighbours, hears_leader, _global in self._plan:
-            if faults is None:
+            if self.faults is None:
                 neighbour_messages = pick_neighbours(sent)
                 leader_message = y0 if hears_leader else None
             else:
-                neighbour_messages = tuple([faults.deliver(t, self.names[j], name, sent[j]) for j in self.in_neighbours[k]])
-                leader_message = faults.deliver(t, "leader", name, y0) if hears_leader else None
+                neighbour_messages, leader_message = self.deliver(k, name, hears_leader, t, sent, y0)
             inputs.append(Inputs(t, measurements[k], tuple(neighbour_messages), leader_message, None))
         self._observed = (tick, t, measurements, y0)
         return inputs

@@ -201,6 +201,23 @@ class NetworkDispatcher:
         self._ctrl = (data, data.ctrl.data)
         return self._ctrl[1]
 
+    def read_and_send(self, data, t: float):
+        """Steps 1-2 of :meth:`tick` before the laws: the readings after sensor faults, the
+        messages as sent after message faults, and y0. Returns (measurements, sent, y0)."""
+        faults = self.faults
+        y0 = self.leader.output_m
+        if faults is None:
+            return self.sensors.measure_readonly(data), self.messages, y0
+        faults.begin_tick(t)
+        measurements = self.sensors.measure_readonly(data, corrupt=partial(faults.corrupt_readings, t))
+        return measurements, faults.sent_messages(t, self.messages, y0), y0
+
+    def deliver(self, k: int, name: str, hears_leader: bool, t: float, sent, y0):
+        """What agent ``k`` receives through the faulty links: (in-neighbours' messages, y0 or None)."""
+        faults = self.faults
+        neighbour_messages = tuple([faults.deliver(t, self.names[j], name, sent[j]) for j in self.in_neighbours[k]])
+        return neighbour_messages, (faults.deliver(t, "leader", name, y0) if hears_leader else None)
+
     def tick(self, data, t: float) -> None:
         """One control period starting at ``t`` (see the module docstring).
 
@@ -209,15 +226,7 @@ class NetworkDispatcher:
         the tick makes one numpy array (the readings); the record's arrays are made when it is read.
         """
         faults = self.faults
-        y0 = self.leader.output_m
-        messages = self.messages
-        if faults is None:
-            measurements = self.sensors.measure_readonly(data)
-            sent = messages
-        else:
-            faults.begin_tick(t)
-            measurements = self.sensors.measure_readonly(data, corrupt=partial(faults.corrupt_readings, t))
-            sent = faults.sent_messages(t, messages, y0)
+        measurements, sent, y0 = self.read_and_send(data, t)
         everyone = measurements if self._any_global else None
         commanded, outgoing, references = [], [], []
         for k, law, label, name, pick_neighbours, hears_leader, global_view in self._plan:
@@ -225,8 +234,7 @@ class NetworkDispatcher:
                 neighbour_messages = pick_neighbours(sent)
                 leader_message = y0 if hears_leader else None
             else:
-                neighbour_messages = tuple([faults.deliver(t, self.names[j], name, sent[j]) for j in self.in_neighbours[k]])
-                leader_message = faults.deliver(t, "leader", name, y0) if hears_leader else None
+                neighbour_messages, leader_message = self.deliver(k, name, hears_leader, t, sent, y0)
             inputs = _new_tuple(Inputs, (t, measurements[k], neighbour_messages, leader_message,
                                          everyone if global_view else None))
             try:
@@ -253,7 +261,7 @@ class NetworkDispatcher:
             ctrl[i] = u
         adaptation_on = any(law.adaptation_on(t) for law in self._adaptive_laws) if self._adaptive_laws else False
         self._latest = None  # the TickRecord is built from these when it is read (see ``latest``)
-        self._latest_values = (t, measurements, references, y0, applied, adaptation_on, commanded, tuple(messages))
+        self._latest_values = (t, measurements, references, y0, applied, adaptation_on, commanded, tuple(self.messages))
         self.messages = outgoing
         self.leader.advance(t)
         if self.on_tick is not None:
