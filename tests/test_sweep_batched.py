@@ -5,7 +5,6 @@ import json
 import shutil
 from pathlib import Path
 
-import pytest
 from fast_path import fast_path_or_skip
 
 fast_path_or_skip("the batched path needs the compiled controller (a C compiler)")

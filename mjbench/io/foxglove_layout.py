@@ -30,8 +30,6 @@ from pathlib import Path
 
 from mjbench.errors import MjbenchInputError
 
-ROS2_SCALARS = ("float64", "float32", "int32", "int64", "uint32", "uint8", "bool", "string")
-
 
 def log_fields(path: str | Path) -> dict[str, set[str]]:
     """Every channel of an MCAP log: topic -> the top-level field names of its ros2msg schema
