@@ -73,18 +73,27 @@ def _load_plugins(args: argparse.Namespace) -> None:
 
 
 def command_laws(args: argparse.Namespace) -> int:
-    """List the registered control laws, one line each."""
+    """List the registered control laws, one line each; with --tunables each law's tunable
+    settings (``Law.tunables``) below it, one per line, with the default of its __init__."""
     from mjbench.laws.arms import BUILTIN_ARMS
-    from mjbench.laws.registry import available_laws, law_source
+    from mjbench.laws.registry import available_laws, law_source, law_tunables
 
     _load_plugins(args)
     laws = available_laws()
     width = max(len(n) for n in list(laws) + list(BUILTIN_ARMS))
+    # every declaration checked before anything is printed: a bad one is one LawError line (exit 2)
+    tunables = {name: law_tunables(cls) for name, cls in laws.items()} if args.tunables else {}
+    indent = " " * (width + 2)
     for name, cls in laws.items():
         where = law_source(name)
         tag = "" if where == "built-in" else f"  [{where}]"
         summary = cls.summary or ((cls.__doc__ or "").strip().splitlines() or [""])[0]
         print(f"{name:<{width}}  {summary}{tag}")
+        if args.tunables:
+            for tunable, default in tunables[name].values():
+                print(f"{indent}{tunable.describe()} (default {default!r})")
+            if not tunables[name]:
+                print(f"{indent}(no tunables)")
     print(f"{'adaptive_off':<{width}}  (compare arm) thesis with the adaptive part off")
     print(f"{'adaptive_on':<{width}}  (compare arm) thesis with the adaptive part on as the scenario says")
     return 0
@@ -108,7 +117,11 @@ def command_scenarios(args: argparse.Namespace) -> int:
         return 0
     found = builtin_scenarios()
     if args.kind:
-        found = [b for b in found if b.kind == args.kind.replace("network", "network scenario")]
+        kind = {"network": "network scenario", "tuned": "tuned settings"}.get(args.kind, args.kind)
+        found = [b for b in found if b.kind == kind]
+    if not found:
+        print(f"no built-in of kind {args.kind} in {scenarios_dir()}")
+        return 0
     width = max(len(b.name) for b in found)
     kinds = max(len(b.kind) for b in found)
     columns = shutil.get_terminal_size((120, 20)).columns
@@ -411,12 +424,14 @@ def build_parser() -> argparse.ArgumentParser:
     render.set_defaults(handler=command_render)
     scenarios = sub.add_parser("scenarios", help="list the built-in scenarios, sweeps and suites (run any by name)")
     scenarios.add_argument("name", nargs="?", help="print this built-in's path and YAML (e.g. paper, adverse/link_cut)")
-    scenarios.add_argument("--kind", choices=["scenario", "network", "sweep", "suite"], help="list only this kind")
+    scenarios.add_argument("--kind", choices=["scenario", "network", "sweep", "suite", "tuned"], help="list only this kind")
     scenarios.add_argument("--resolved", action="store_true",
                            help="with NAME (a platform scenario): print it merged with its base: chain and every default, a file that stands alone")
     scenarios.set_defaults(handler=command_scenarios)
     laws = sub.add_parser("laws", help="list the registered control laws, one line each")
     _add_plugin_argument(laws)
+    laws.add_argument("--tunables", action="store_true",
+                      help="also list each law's tunable settings (range, scale, default) below it (docs/laws.md)")
     laws.set_defaults(handler=command_laws)
     from mjbench.io.foxglove_layout import register_layout_command
 
@@ -424,6 +439,9 @@ def build_parser() -> argparse.ArgumentParser:
     from mjbench.suite.cli import register_suite_command
 
     register_suite_command(sub, _add_plugin_argument)
+    from mjbench.tune.cli import register_tune_command
+
+    register_tune_command(sub, _add_plugin_argument)
     from mjbench.network.cli import register_network_command
 
     register_network_command(sub)

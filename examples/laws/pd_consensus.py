@@ -10,6 +10,10 @@ K1 is the scenario's nominal state gain (Table 2.4 for the thesis carts: it keep
 up), so the "PD" is the position and velocity part of that state feedback; ``integral_gain``
 (V per m s, default 0: a pure PD) adds an integrator on the consensus error.
 
+``tunables`` declares what a hyperparameter search may change (``mjbench laws --tunables``):
+the integral gain in [-40, 0] V/(m s), linear (negative like Table 2.4's K2 of the pendulum
+carts; 0, the default, is the pure PD).
+
 Run it:
 
     mjbench run scenarios/paper.yaml --plugin examples/laws/pd_consensus.py --set controller.law=pd_consensus
@@ -19,13 +23,14 @@ Run it:
 
 import math
 
-from mjbench.laws import Command, Law, LogField
+from mjbench.laws import Command, Law, LogField, Tunable
 
 
 class PDConsensus(Law):
     name = "pd_consensus"
     summary = "example: decentralized PD towards the neighbours' average position (examples/laws/pd_consensus.py)"
     fields = (LogField("r_m", "m", "consensus target r_i"), LogField("z", "m s", "integral of y_i - r_i"))
+    tunables = (Tunable("integral_gain", -40.0, 0.0, description="gain ki of the consensus integrator (V per m s)"),)
 
     def __init__(self, integral_gain: float = 0.0):
         if not math.isfinite(integral_gain):

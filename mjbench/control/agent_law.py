@@ -38,6 +38,10 @@ Discretization over one period (inputs mu, y, sigma held at their start-of-perio
   (xi~ = 0 up to round-off); with "zoh" xi~ is O(dt) because the plant's u is held while
   the continuous reference model's feedback is not (Table 2.4 gains, 0.1 m leader step,
   1 kHz: |y - y_r| <= 8e-6 m, halving with dt).
+* ``reference_time_scale`` s (default 1, the thesis): the reference model runs s times
+  faster, xi_r' = s (A_f xi_r + B_f mu) (A_f and B_f are stored scaled, P solves the Lyapunov
+  equation of s A_f, i.e. P = P_1 / s): the same steady state, every pole times s, and the
+  discrete step over dt is the unscaled one over s dt. "zoh" only.
 * z: z+ = z + dt (y - mu). Forward Euler, which is also exact for held y and mu.
 * W_hat: forward Euler of W_hat' = Proj_m(W_hat, Y) with Y = Gamma sigma xi~^T P Bbar held
   at its start-of-period value. The projection is stiff in its boundary layer (thickness
@@ -78,6 +82,18 @@ def bias_and_state(x: np.ndarray) -> np.ndarray:
     return np.concatenate(([1.0], x))
 
 
+def check_reference_time_scale(scale, reference_discretization: str = "zoh") -> float:
+    """The reference model's time scale s as a float: finite and > 0, and 1 with "sampled_loop"."""
+    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.floating, np.integer)) \
+            or not np.isfinite(scale) or not scale > 0.0:
+        raise ValueError(f"reference_time_scale must be a finite number > 0, got {scale!r}")
+    scale = float(scale)
+    if scale != 1.0 and reference_discretization == "sampled_loop":
+        raise ValueError(f"reference_time_scale = {scale:g} needs reference_discretization 'zoh': 'sampled_loop' "
+                         "rebuilds the reference loop from K1 and the plant and cannot be time-scaled")
+    return scale
+
+
 class DistributedAdaptiveAgent:
     """One agent of Table 2.1 with its reference model, integrator and adaptive weights.
 
@@ -96,6 +112,11 @@ class DistributedAdaptiveAgent:
         weight_substep_fraction: W_hat Euler sub-steps keep dt_sub ||col_j Y|| below this
             fraction of eps W_max (module docstring).
         max_weight_substeps: upper limit on the sub-steps per period.
+        reference_time_scale: s > 0, the reference model runs s times faster,
+            xi_r' = s (A_f xi_r + B_f mu): the same steady state, every pole times s (the
+            ``thesis`` law's tunable setting). ``P`` is taken as given: build with
+            :meth:`from_design` to get P for s A_f. Only with ``"zoh"`` (``"sampled_loop"``
+            rebuilds the loop from K1 and cannot be time-scaled; s != 1 is then a ValueError).
 
     The initial state is zero; see :meth:`reset`.
     """
@@ -116,6 +137,7 @@ class DistributedAdaptiveAgent:
         reference_discretization: ReferenceDiscretization = "zoh",
         weight_substep_fraction: float = 0.25,
         max_weight_substeps: int = 1000,
+        reference_time_scale: float = 1.0,
     ) -> None:
         self.A_m = np.array(A_m, dtype=float)
         n = self.A_m.shape[0]
@@ -134,6 +156,7 @@ class DistributedAdaptiveAgent:
                 f"reference_discretization must be 'zoh' or 'sampled_loop', got {reference_discretization!r}"
             )
         self.reference_discretization: ReferenceDiscretization = reference_discretization
+        self.reference_time_scale = check_reference_time_scale(reference_time_scale, reference_discretization)
         if not weight_substep_fraction > 0.0 or int(max_weight_substeps) < 1:
             raise ValueError("weight_substep_fraction must be > 0 and max_weight_substeps >= 1")
         self.weight_substep_fraction = float(weight_substep_fraction)
@@ -143,8 +166,10 @@ class DistributedAdaptiveAgent:
             raise ValueError(f"Gamma must be ({s}, {s}) to match the basis, got {self.Gamma.shape}")
         self.n_states = n
         self.n_basis = s
-        self.A_f = np.block([[self.A_m, self.B_m], [self.C, np.zeros((1, 1))]])
-        self.B_f = np.vstack([np.zeros((n, 1)), -np.eye(1)])
+        # xi_r' = s (A_f xi_r + B_f mu); s = 1 (the thesis) leaves both bit for bit (x * 1.0 == x)
+        scale = self.reference_time_scale
+        self.A_f = scale * np.block([[self.A_m, self.B_m], [self.C, np.zeros((1, 1))]])
+        self.B_f = scale * np.vstack([np.zeros((n, 1)), -np.eye(1)])
         self._discrete_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self.reset()
 
@@ -164,11 +189,16 @@ class DistributedAdaptiveAgent:
         Q: np.ndarray | None = None,
         basis: Callable[[np.ndarray], np.ndarray] = bias_and_state,
         reference_discretization: ReferenceDiscretization = "zoh",
+        reference_time_scale: float = 1.0,
     ) -> DistributedAdaptiveAgent:
-        """Build from the design model (A (n, n), B (n, 1), C (1, n)) and gains; P from Q (default I)."""
+        """Build from the design model (A (n, n), B (n, 1), C (1, n)) and gains; P from Q (default I).
+
+        With ``reference_time_scale`` s, P solves (s A_f)^T P + P (s A_f) = -Q (so P = P_1 / s)."""
+        scale = check_reference_time_scale(reference_time_scale, reference_discretization)
         m = reference_model_matrices(A, B, C, K1, K2)
-        P = lyapunov_P(m.A_f, Q)
-        return cls(m.A_m, m.B_m, m.C, K1, K2, P, m.Bbar, Gamma_W, eps, W_max, basis, reference_discretization)
+        P = lyapunov_P(scale * m.A_f, Q)
+        return cls(m.A_m, m.B_m, m.C, K1, K2, P, m.Bbar, Gamma_W, eps, W_max, basis, reference_discretization,
+                   reference_time_scale=scale)
 
     @classmethod
     def from_gains(

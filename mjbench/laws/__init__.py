@@ -23,7 +23,7 @@ Then ``mjbench run SCENARIO --plugin my_law.py --set controller.law=my_law``, or
 ``mjbench.laws.run(scenario, law=MyLaw)``.
 """
 
-from mjbench.laws.api import AgentContext, Command, Inputs, Law, LawError, LogField
+from mjbench.laws.api import AgentContext, Command, Inputs, Law, LawError, LogField, Tunable
 from mjbench.laws.registry import ENTRY_POINT_GROUP, available_laws, get_law, load_plugin, register_law
 
 
@@ -49,4 +49,5 @@ __all__ = [
     "load_plugin",
     "register_law",
     "run",
+    "Tunable",
 ]

@@ -177,6 +177,53 @@ class Command(NamedTuple):
     reference_m: float | None = None
 
 
+@dataclass(frozen=True)
+class Tunable:
+    """One setting of a law that ``mjbench tune`` may search (docs/laws.md, "Tuning").
+
+    Attributes:
+        name: the keyword of the law's ``__init__`` it sets (its default there is the untuned value).
+        low, high: the closed search range, in the setting's own unit (low < high).
+        log: search on a log scale (both bounds > 0).
+        integer: an integer setting (the search draws whole numbers).
+        description: one line with the unit, for ``mjbench laws --tunables``.
+    """
+
+    name: str
+    low: float
+    high: float
+    log: bool = False
+    integer: bool = False
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier():
+            raise ValueError(f"Tunable name {self.name!r} is not an identifier (the keyword of the law's __init__)")
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
+            raise ValueError(f"Tunable {self.name!r}: needs finite low < high, got [{self.low}, {self.high}]")
+        if self.log and self.low <= 0.0:
+            raise ValueError(f"Tunable {self.name!r}: a log scale needs low > 0, got {self.low}")
+        if self.integer and (self.low != int(self.low) or self.high != int(self.high)):
+            raise ValueError(f"Tunable {self.name!r}: an integer setting needs whole bounds, got [{self.low}, {self.high}]")
+
+    def contains(self, value) -> bool:
+        """Whether ``value`` is a number inside [low, high] (and whole for an integer setting)."""
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            return False
+        if isinstance(value, bool) or not math.isfinite(number):
+            return False
+        if self.integer and number != int(number):
+            return False
+        return self.low <= number <= self.high
+
+    def describe(self) -> str:
+        scale = "log" if self.log else "linear"
+        kind = "int" if self.integer else "float"
+        return f"{self.name} in [{self.low:g}, {self.high:g}] ({scale}, {kind})" + (f": {self.description}" if self.description else "")
+
+
 class Law:
     """Base class of a control law (the contract is in the module docstring).
 
@@ -186,12 +233,15 @@ class Law:
         fields: the :class:`LogField` s that :meth:`log` returns.
         information: ``"local"`` (distributed: own readings and in-neighbours' messages) or
             ``"global"`` (centralized: every agent's readings; breaks the distributed rule).
+        tunables: the :class:`Tunable` settings ``mjbench tune`` may search (empty: the law
+            cannot be tuned); each names a keyword of ``__init__`` whose default lies in its range.
     """
 
     name: ClassVar[str] = ""
     summary: ClassVar[str] = ""
     fields: ClassVar[tuple[LogField, ...]] = ()
     information: ClassVar[str] = "local"
+    tunables: ClassVar[tuple[Tunable, ...]] = ()
 
     context: AgentContext
 
@@ -257,4 +307,4 @@ def nan_if_none(value: float | None) -> float:
     return math.nan if value is None else value
 
 
-__all__ = ["AgentContext", "Command", "Inputs", "Law", "LawError", "LogField", "check_command", "law_label"]
+__all__ = ["AgentContext", "Command", "Inputs", "Law", "LawError", "LogField", "Tunable", "check_command", "law_label"]

@@ -1,7 +1,10 @@
 """Comparison arms: a law with its settings (and, for the thesis law, its adaptation), by label.
 
 An arm spec is ``NAME`` or ``NAME:key=value[:key=value...]``, values parsed as YAML (never
-evaluated), for example ``sigma_mod:sigma=0.1`` or ``friction_comp:coulomb_guess_n=0.5``.
+evaluated), for example ``sigma_mod:sigma=0.1`` or ``friction_comp:coulomb_guess_n=0.5``, or
+``NAME@PATH``: NAME with the settings of the ``tuned.yaml`` at PATH (:mod:`mjbench.laws.tuned`;
+relative to ``base``, the suite file's folder in a suite), labelled ``NAME@tuned`` (or
+``NAME@STEM`` for a file named otherwise than ``NAME.yaml`` or ``tuned.yaml``).
 Two names are arms of the thesis law rather than laws: ``adaptive_off`` (Table 2.1 with the
 adaptive part off) and ``adaptive_on`` (on, as the scenario's ``adaptation`` says, or from
 t = 0 if it says off). Every other arm keeps the scenario's ``adaptation`` section.
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import yaml
 
@@ -33,11 +37,13 @@ class Arm:
     adaptation: str | None = None  # "off" / "on" for the built-in arms, None: as the scenario says
 
 
-def parse_arm(spec: str) -> Arm:
-    """An Arm from ``NAME[:key=value...]`` (module docstring)."""
+def parse_arm(spec: str, base: str | Path | None = None) -> Arm:
+    """An Arm from ``NAME[:key=value...]`` or ``NAME@PATH`` (module docstring)."""
     text = spec.strip()
     if not text:
         raise MjbenchInputError("--arms: an empty arm; give law names separated by commas, e.g. adaptive_off,sigma_mod")
+    if "@" in text:
+        return _tuned_arm(text, Path(base) if base is not None else Path.cwd())
     name, *pairs = text.split(":")
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,63}", name):
         raise MjbenchInputError(f"--arms: {name!r} is not a law name (letters, digits and _)")
@@ -53,6 +59,25 @@ def parse_arm(spec: str) -> Arm:
     if name in BUILTIN_ARMS:
         return Arm(text if not settings else _label(name, settings), "thesis", settings, "off" if name == "adaptive_off" else "on")
     return Arm(_label(name, settings), name, settings)
+
+
+def _tuned_arm(text: str, base: Path) -> Arm:
+    from mjbench.laws.tuned import tuned_for
+
+    name, _, where = text.partition("@")
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,63}", name) or not where:
+        raise MjbenchInputError(f"{text!r}: NAME@PATH needs a law name and the path of a tuned.yaml, e.g. sigma_mod@tuned/sigma_mod.yaml")
+    path = Path(where).expanduser()
+    path = path if path.is_absolute() else base / path
+    tuned = tuned_for(name, path)
+    stem = Path(tuned["path"]).stem
+    suffix = "tuned" if stem in (name, "tuned") else re.sub(r"[^A-Za-z0-9_.-]", "", stem)[:40]
+    label = f"{name}@{suffix}"
+    if name in BUILTIN_ARMS:
+        return Arm(label, "thesis", dict(tuned["settings"]), "off" if name == "adaptive_off" else "on")
+    if tuned["law"] != name:
+        raise MjbenchInputError(f"{text}: that tuned.yaml is for law {tuned['law']!r}, not {name!r}")
+    return Arm(label, name, dict(tuned["settings"]))
 
 
 def parse_arms(text: str | None) -> list[Arm]:

@@ -32,7 +32,7 @@ import numpy as np
 import scipy.linalg
 
 from mjbench.control.ordered import dot
-from mjbench.laws.api import AgentContext, Command, Inputs, Law, LawError, LogField
+from mjbench.laws.api import AgentContext, Command, Inputs, Law, LawError, LogField, Tunable
 
 
 def stacked_discrete_model(models, period_s: float):
@@ -75,6 +75,15 @@ def stacked_weights(models, state_weights, integrator_weight: float, formation_w
     return Q
 
 
+BRYSON_DEFAULTS = {"max_position_m": (0.03, "the largest acceptable cart position error (m)"),
+                   "max_angle_rad": (0.02, "the largest acceptable pendulum angle (rad)"),
+                   "max_velocity_m_s": (0.3, "the largest acceptable cart speed (m/s)"),
+                   "max_angular_rate_rad_s": (1.0, "the largest acceptable pendulum rate (rad/s)"),
+                   "max_integral_m_s": (0.03, "the largest acceptable integral of y_i - y0 (m s)"),
+                   "max_formation_m": (0.03, "the largest acceptable formation error y_i - y_j (m)"),
+                   "max_voltage_v": (1.0, "the largest acceptable voltage (V)")}
+"""Bryson's limits: {setting: (default, meaning)}; each is tunable in [default / 4, 4 default], log."""
+
 BRYSON_STATE_SETTINGS = {"x": "max_position_m", "theta": "max_angle_rad", "xdot": "max_velocity_m_s",
                          "thetadot": "max_angular_rate_rad_s"}
 
@@ -96,13 +105,16 @@ class CentralizedLQRLaw(Law):
 
     Settings (Bryson's rule, the largest acceptable values): max_position_m (0.03),
     max_angle_rad (0.02), max_velocity_m_s (0.3), max_angular_rate_rad_s (1.0),
-    max_integral_m_s (0.03), max_formation_m (0.03), max_voltage_v (1.0).
+    max_integral_m_s (0.03), max_formation_m (0.03), max_voltage_v (1.0). Each is tunable in
+    [default / 4, 4 default] on a log scale (:data:`BRYSON_DEFAULTS`).
     """
 
     name = "lqr_centralized"
     summary = "CENTRALIZED (breaks the distributed rule): full-information discrete LQR on the stacked nominal model"
     information = "global"
     fields = (LogField("z_all", "m s", "every agent's integrator of y_j - y0 (this agent's copy)", "N"),)
+    tunables = tuple(Tunable(key, default / 4.0, default * 4.0, log=True, description=meaning)
+                     for key, (default, meaning) in BRYSON_DEFAULTS.items())
 
     def __init__(self, max_position_m: float = 0.03, max_angle_rad: float = 0.02, max_velocity_m_s: float = 0.3,
                  max_angular_rate_rad_s: float = 1.0, max_integral_m_s: float = 0.03, max_formation_m: float = 0.03,

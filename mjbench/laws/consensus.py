@@ -11,6 +11,10 @@ servo; the gains are the scenario's nominal K1, K2 of eq. 2.17):
 
 No reference model, no adaptation. The y_j received at period k are the neighbours'
 measurements of period k - 1 (a message is delivered one period after it is sent).
+
+Settings (tunable): ``position_gain_scale`` k_p and ``integral_gain_scale`` k_i multiply the
+scenario's gains, K1 -> k_p K1 (and so the feedforward K1 C^T) and K2 -> k_i K2; both default
+to 1.0 (the nominal gains, the law as before).
 """
 
 from __future__ import annotations
@@ -18,7 +22,8 @@ from __future__ import annotations
 import numpy as np
 
 from mjbench.control.ordered import dot
-from mjbench.laws.api import AgentContext, Command, Inputs, Law, LogField
+from mjbench.laws.api import AgentContext, Command, Inputs, Law, LogField, Tunable
+from mjbench.laws.thesis import positive_scale
 
 
 def neighbour_average(messages, weights, leader, k_i: int) -> float:
@@ -33,7 +38,12 @@ def neighbour_average(messages, weights, leader, k_i: int) -> float:
 
 
 class ConsensusLaw(Law):
-    """Leader-follower consensus with integral action (module docstring). No settings."""
+    """Leader-follower consensus with integral action (module docstring).
+
+    Settings:
+        position_gain_scale: multiplies K1 (default 1.0).
+        integral_gain_scale: multiplies K2 (default 1.0).
+    """
 
     name = "consensus"
     summary = "consensus: u = -K1 (x - C' r) - K2 z towards the neighbours' average broadcast output r"
@@ -41,14 +51,22 @@ class ConsensusLaw(Law):
         LogField("z", "m s", "integrator of y_i - r_i"),
         LogField("r_m", "m", "target r_i: weighted average of the received outputs (and y0)"),
     )
+    tunables = (
+        Tunable("position_gain_scale", 0.25, 4.0, log=True, description="multiplies the state gain K1 and so K1 C^T (-)"),
+        Tunable("integral_gain_scale", 0.25, 4.0, log=True, description="multiplies the integrator gain K2 (-)"),
+    )
 
-    def __init__(self):
-        self._settings = {}
+    def __init__(self, position_gain_scale: float = 1.0, integral_gain_scale: float = 1.0):
+        self.position_gain_scale = positive_scale("position_gain_scale", position_gain_scale)
+        self.integral_gain_scale = positive_scale("integral_gain_scale", integral_gain_scale)
+        self._settings = {"position_gain_scale": self.position_gain_scale,
+                          "integral_gain_scale": self.integral_gain_scale}
 
     def setup(self, context: AgentContext) -> None:
         self.context = context
-        self.K1 = np.asarray(context.K1, dtype=float).reshape(-1)
-        self.K2 = float(np.asarray(context.K2).reshape(()))
+        # the compiled kernel reads these three (mjbench/fast/layout.py): scaled here, it stays exact
+        self.K1 = self.position_gain_scale * np.asarray(context.K1, dtype=float).reshape(-1)
+        self.K2 = self.integral_gain_scale * float(np.asarray(context.K2).reshape(()))
         self.C = np.asarray(context.C, dtype=float).reshape(-1)
         self.feedforward = float(self.K1 @ self.C)  # K1 C^T
         self.z = 0.0

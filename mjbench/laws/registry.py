@@ -25,7 +25,7 @@ import os
 import sys
 from pathlib import Path
 
-from mjbench.laws.api import Law, LawError
+from mjbench.laws.api import Law, LawError, Tunable
 
 ENTRY_POINT_GROUP = "mjbench.laws"
 PLUGINS_ENV = "MJBENCH_PLUGINS"
@@ -162,6 +162,49 @@ def get_law(name: str) -> type:
         f"controller.law: no law named {name!r}; registered: {', '.join(laws)} "
         f"(load your own with --plugin FILE.py, or install a package with an '{ENTRY_POINT_GROUP}' entry point)"
     )
+
+
+def law_tunables(cls: type) -> dict[str, tuple[Tunable, object]]:
+    """{setting: (Tunable, its default)} of a law class, in the order it declares them.
+
+    Checks the declaration (``cls.tunables``): a tuple of :class:`~mjbench.laws.api.Tunable`,
+    each naming a keyword of ``cls.__init__`` (once) whose default lies inside its range.
+
+    Raises:
+        LawError: one line naming the law and the setting that is wrong.
+    """
+    label = getattr(cls, "name", "") or getattr(cls, "__name__", repr(cls))
+    declared = getattr(cls, "tunables", ())
+    if not isinstance(declared, (tuple, list)):
+        raise LawError(f"law {label!r}: tunables must be a tuple of mjbench.laws.Tunable, got {type(declared).__name__}")
+    try:
+        params = inspect.signature(cls.__init__).parameters
+    except (TypeError, ValueError):
+        params = {}
+    keywords = {k: p for k, p in params.items()
+                if k != "self" and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+    out: dict[str, tuple[Tunable, object]] = {}
+    for tunable in declared:
+        if not isinstance(tunable, Tunable):
+            raise LawError(f"law {label!r}: tunables must hold mjbench.laws.Tunable objects, got {tunable!r}")
+        name = tunable.name
+        if name in out:
+            raise LawError(f"law {label!r}: tunable setting {name!r} is declared twice")
+        param = keywords.get(name)
+        if param is None:
+            raise LawError(f"law {label!r}: tunable setting {name!r} is not a keyword of its __init__ "
+                           f"(its settings: {', '.join(keywords) or '(none)'})")
+        if param.default is param.empty:
+            raise LawError(f"law {label!r}: tunable setting {name!r} has no default in __init__ (the untuned value)")
+        if not tunable.contains(param.default):
+            default = param.default
+            inside = isinstance(default, (int, float)) and not isinstance(default, bool) \
+                and tunable.low <= default <= tunable.high
+            why = "is not a whole number (an integer setting)" if inside and tunable.integer else (
+                f"outside its range [{tunable.low:g}, {tunable.high:g}]")
+            raise LawError(f"law {label!r}: tunable setting {name!r} has default {default!r} {why}")
+        out[name] = (tunable, param.default)
+    return out
 
 
 def instantiate(cls: type, settings: dict, where: str = "controller.law_settings") -> Law:

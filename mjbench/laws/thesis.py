@@ -22,17 +22,23 @@ both leaks are linear ODEs per weight, w_j' = Y_j - a_j w_j with a_j = sigma_s G
     w_j+ = exp(-a_j T) w_j + (-expm1(-a_j T) / a_j) Y_j     (w_j + T Y_j for a_j = 0),
 
 so they need no sub-steps and no W_max guard (what the leak bounds, it bounds by itself).
+
+Tunable settings (``Law.tunables``, docs/laws.md "Tunable settings"): every law of the family
+takes ``gamma_scale`` (Gamma = k Gamma_W) and ``reference_time_scale`` (xi_r' = s (A_f xi_r +
+B_f mu), P for s A_f); ``thesis`` and ``friction_comp`` also ``w_max_scale`` (W_max = k w_max;
+the leaky laws have no projection, so no W_max to scale). All default to 1.0, the law as before.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
-from mjbench.control.agent_law import DistributedAdaptiveAgent
+from mjbench.control.agent_law import DistributedAdaptiveAgent, check_reference_time_scale
 from mjbench.control.ordered import dot, norm, vecmat
-from mjbench.laws.api import AgentContext, Command, Inputs, Law, LawError, LogField
+from mjbench.laws.api import AgentContext, Command, Inputs, Law, LawError, LogField, Tunable
 
 THESIS_FIELDS = (
     LogField("W_hat", "V", "estimated weights What_i (one column, basis [1, x])", "n+1"),
@@ -43,25 +49,50 @@ THESIS_FIELDS = (
     LogField("z_r", "m s", "reference-model integrator state z_ri (eq. 2.7)"),
 )
 
+GAMMA_SCALE = Tunable("gamma_scale", 0.1, 10.0, log=True,
+                      description="multiplies the scenario's adaptive gain Gamma_W (-)")
+W_MAX_SCALE = Tunable("w_max_scale", 0.25, 4.0, log=True,
+                      description="multiplies the projection bound w_max (-)")
+REFERENCE_TIME_SCALE = Tunable("reference_time_scale", 0.5, 2.0, log=True,
+                               description="the reference model runs s times faster, poles times s (-)")
+
+
+def positive_scale(name: str, value) -> float:
+    """A multiplier setting as a float: a finite number > 0, else a ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or not value > 0.0:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return float(value)
+
 
 class ThesisLaw(Law):
     """Thesis Table 2.1: reference model, distributed integrator, projection-based adaptation.
 
-    Settings:
+    Settings (the three scales default to 1.0: the thesis' law bit for bit):
         reference_discretization: "zoh" (default) or "sampled_loop"
             (:mod:`mjbench.control.agent_law`).
+        gamma_scale: k, the adaptive gain is k Gamma_W (the scenario's Gamma_W).
+        w_max_scale: k, the projection bound is k w_max.
+        reference_time_scale: s, the reference model runs s times faster,
+            xi_r' = s (A_f xi_r + B_f mu), and P solves the Lyapunov equation of s A_f
+            ("zoh" only).
     """
 
     name = "thesis"
     summary = "Table 2.1: reference model + distributed integrator + projection adaptive law (eq. 2.17-2.20)"
     fields = THESIS_FIELDS
+    tunables = (GAMMA_SCALE, W_MAX_SCALE, REFERENCE_TIME_SCALE)
     adaptive = True
 
-    def __init__(self, reference_discretization: str = "zoh"):
+    def __init__(self, reference_discretization: str = "zoh", gamma_scale: float = 1.0, w_max_scale: float = 1.0,
+                 reference_time_scale: float = 1.0):
         if reference_discretization not in ("zoh", "sampled_loop"):
             raise ValueError(f"reference_discretization must be 'zoh' or 'sampled_loop', got {reference_discretization!r}")
         self.reference_discretization = reference_discretization
-        self._settings = {"reference_discretization": reference_discretization}
+        self.gamma_scale = positive_scale("gamma_scale", gamma_scale)
+        self.w_max_scale = positive_scale("w_max_scale", w_max_scale)
+        self.reference_time_scale = check_reference_time_scale(reference_time_scale, reference_discretization)
+        self._settings = {"reference_discretization": reference_discretization, "gamma_scale": self.gamma_scale,
+                          "w_max_scale": self.w_max_scale, "reference_time_scale": self.reference_time_scale}
 
     def setup(self, context: AgentContext) -> None:
         self.bind(context, self._make_agent(context))
@@ -76,9 +107,10 @@ class ThesisLaw(Law):
 
     def _make_agent(self, context: AgentContext) -> DistributedAdaptiveAgent:
         return DistributedAdaptiveAgent.from_design(
-            context.A, context.B, context.C, context.K1, context.K2, context.Gamma_W, context.w_max,
-            context.projection_epsilon, Q=context.lyapunov_q_scale * np.eye(context.n_states + 1),
-            reference_discretization=self.reference_discretization,
+            context.A, context.B, context.C, context.K1, context.K2, self.gamma_scale * context.Gamma_W,
+            self.w_max_scale * context.w_max, context.projection_epsilon,
+            Q=context.lyapunov_q_scale * np.eye(context.n_states + 1),
+            reference_discretization=self.reference_discretization, reference_time_scale=self.reference_time_scale,
         )
 
     def adaptation_on(self, t: float) -> bool:
@@ -154,19 +186,25 @@ class SigmaModificationLaw(ThesisLaw):
     Settings:
         sigma: the leak sigma_s (1/s per unit of Gamma; default 0.05: with Table 2.4's
             Gamma_W of 28-448 the leak time constants are 0.04-0.7 s).
+        reference_discretization, gamma_scale, reference_time_scale: as for :class:`ThesisLaw`
+            (no w_max_scale: without the projection W_max does not act).
     """
 
     name = "sigma_mod"
     summary = "Table 2.1 with sigma-modification W' = Gamma(sigma xi~'PB - sigma_s W) instead of projection"
     fields = THESIS_FIELDS[:2] + THESIS_FIELDS[3:]
+    tunables = (Tunable("sigma", 1e-3, 1.0, log=True, description="the leak sigma_s (1/s per unit of Gamma)"),
+                GAMMA_SCALE, REFERENCE_TIME_SCALE)
     leak_kind = "sigma"
 
-    def __init__(self, sigma: float = 0.05, reference_discretization: str = "zoh"):
-        super().__init__(reference_discretization)
+    def __init__(self, sigma: float = 0.05, reference_discretization: str = "zoh", gamma_scale: float = 1.0,
+                 reference_time_scale: float = 1.0):
+        super().__init__(reference_discretization, gamma_scale=gamma_scale, reference_time_scale=reference_time_scale)
         if not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma >= 0.0):
             raise ValueError(f"sigma must be a finite number >= 0, got {sigma!r}")
         self.sigma = float(sigma)
-        self._settings = {"sigma": self.sigma, "reference_discretization": reference_discretization}
+        self._settings = {"sigma": self.sigma, "reference_discretization": reference_discretization,
+                          "gamma_scale": self.gamma_scale, "reference_time_scale": self.reference_time_scale}
 
     def _make_agent(self, context: AgentContext) -> DistributedAdaptiveAgent:
         base = super()._make_agent(context)
@@ -195,10 +233,14 @@ class EModificationLaw(SigmaModificationLaw):
 
     name = "e_mod"
     summary = "Table 2.1 with e-modification W' = Gamma(sigma xi~'PB - sigma_e |xi~'PB| W) instead of projection"
+    tunables = (Tunable("sigma", 1e-2, 10.0, log=True, description="the leak sigma_e: a_j = sigma_e |xi~'P Bbar| Gamma_jj"),
+                GAMMA_SCALE, REFERENCE_TIME_SCALE)
     leak_kind = "e"
 
-    def __init__(self, sigma: float = 1.0, reference_discretization: str = "zoh"):
-        super().__init__(sigma, reference_discretization)
+    def __init__(self, sigma: float = 1.0, reference_discretization: str = "zoh", gamma_scale: float = 1.0,
+                 reference_time_scale: float = 1.0):
+        super().__init__(sigma, reference_discretization, gamma_scale=gamma_scale,
+                         reference_time_scale=reference_time_scale)
 
 
 class FrictionCompensationLaw(ThesisLaw):
@@ -211,15 +253,21 @@ class FrictionCompensationLaw(ThesisLaw):
             scenario's kinetic friction: the best a practitioner can hope to guess).
         smoothing_velocity_m_s: v_s (m/s), default 0.01.
         adaptive: also run the thesis' adaptive augmentation (default false).
+        reference_discretization, gamma_scale, w_max_scale, reference_time_scale: as for
+            :class:`ThesisLaw` (the first two scales act only with ``adaptive``).
     """
 
     name = "friction_comp"
     summary = "nominal law u = -K1 x - K2 z plus a Coulomb compensator (F_c_hat / b_u) tanh(xdot / v_s)"
     fields = THESIS_FIELDS + (LogField("u_friction_v", "V", "the compensator's voltage"),)
+    tunables = (Tunable("coulomb_guess_n", 0.0, 3.0, description="the guessed Coulomb force F_c_hat (N)"),
+                Tunable("smoothing_velocity_m_s", 1e-3, 0.1, log=True, description="the tanh smoothing speed v_s (m/s)"),
+                REFERENCE_TIME_SCALE)
 
     def __init__(self, coulomb_guess_n: float = 1.0, smoothing_velocity_m_s: float = 0.01, adaptive: bool = False,
-                 reference_discretization: str = "zoh"):
-        super().__init__(reference_discretization)
+                 reference_discretization: str = "zoh", gamma_scale: float = 1.0, w_max_scale: float = 1.0,
+                 reference_time_scale: float = 1.0):
+        super().__init__(reference_discretization, gamma_scale, w_max_scale, reference_time_scale)
         if not (isinstance(coulomb_guess_n, (int, float)) and math.isfinite(coulomb_guess_n)):
             raise ValueError(f"coulomb_guess_n must be a finite number of newtons, got {coulomb_guess_n!r}")
         if not (isinstance(smoothing_velocity_m_s, (int, float)) and smoothing_velocity_m_s > 0.0):
@@ -230,7 +278,8 @@ class FrictionCompensationLaw(ThesisLaw):
         self._u_fc = 0.0
         self._settings = {"coulomb_guess_n": self.coulomb_guess_n,
                           "smoothing_velocity_m_s": self.smoothing_velocity_m_s, "adaptive": self.adaptive,
-                          "reference_discretization": reference_discretization}
+                          "reference_discretization": reference_discretization, "gamma_scale": self.gamma_scale,
+                          "w_max_scale": self.w_max_scale, "reference_time_scale": self.reference_time_scale}
 
     def setup(self, context: AgentContext) -> None:
         super().setup(context)
