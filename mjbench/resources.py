@@ -57,7 +57,8 @@ class BuiltinScenario:
 
     Attributes:
         name: what to type (``adverse/link_cut``): its path under :func:`scenarios_dir` without ``.yaml``.
-        kind: ``scenario``, ``network scenario``, ``sweep`` or ``suite``.
+        kind: ``scenario``, ``network scenario``, ``sweep``, ``suite`` or ``tuned settings`` (a
+            ``tuned.yaml`` of ``mjbench tune`` shipped under ``suites/tuned/``).
         description: its ``description:`` (one line), else its first comment line.
         path: the file.
     """
@@ -73,7 +74,7 @@ def _kind_of(relative: Path, document: dict) -> str:
     if top == "sweeps":
         return "sweep"
     if top == "suites":
-        return "suite"
+        return "tuned settings" if len(relative.parts) > 2 and relative.parts[1] == "tuned" else "suite"
     if document.get("kind") == "network":
         return "network scenario"
     return "scenario"

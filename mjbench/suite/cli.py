@@ -21,6 +21,9 @@ def register_suite_command(subparsers, add_plugin_argument) -> argparse.Argument
     parser.add_argument("--address", help="Ray cluster address; default: a local Ray")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes or local Ray CPUs (default 2)")
     parser.add_argument("--out", help="results folder (default runs/suites/NAME); rerunning resumes it")
+    parser.add_argument("--split", default="test", choices=("train", "test", "all"),
+                        help="which scenarios to run: the held-out test split (default), the train split that "
+                        "mjbench tune tunes on, or all (a suite without splits is all test)")
     parser.add_argument("--dry-run", action="store_true", help="print the runs and write nothing")
     parser.add_argument("--no-report", action="store_true", help="do not write DIR/report.html (mjbench report)")
     add_plugin_argument(parser)
@@ -37,13 +40,13 @@ def command_suite(args: argparse.Namespace) -> int:
         from mjbench.laws.registry import load_plugins
 
         load_plugins(args.plugins)
-    plan = load_suite_plan(args.suite)
+    plan = load_suite_plan(args.suite, split=args.split)
     out = Path(args.out or f"runs/suites/{plan.name}")
     if out.exists() and not out.is_dir():
         raise MjbenchInputError(f"--out {out}: exists and is not a folder; give a folder for the results")
-    scenarios = len(plan.suite.scenarios)
-    print(f"suite {plan.name}: {len(plan.runs)} runs ({scenarios} scenarios x {len(plan.arms)} laws, "
-          f"seeds {plan.suite.seeds} where they matter)")
+    scenarios = len(plan.scenario_names)
+    print(f"suite {plan.name}, {plan.split} split: {len(plan.runs)} runs ({scenarios} scenarios x {len(plan.arms)} laws, "
+          f"seeds {plan.seeds} where they matter)")
     if args.dry_run:
         for run in plan.runs:
             print(f"  {run.run_id}")

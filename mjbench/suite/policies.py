@@ -38,7 +38,7 @@ def policy_runs(plan: SuitePlan, label: str) -> list[tuple[SuiteRun, str]]:
 
 
 def add_policy(suite: str | Path, out: str | Path, label: str, make_policy: Callable, *, information: str = "local",
-               env_options: dict | None = None, log: Callable[[str], None] | None = None) -> dict:
+               env_options: dict | None = None, log: Callable[[str], None] | None = None, split: str = "test") -> dict:
     """Run ``make_policy(env) -> policy`` (a callable ``policy(observations, infos) -> actions``,
     e.g. :class:`mjbench.envs.LawPolicy`) over the suite and add it to the leaderboard in ``out``.
 
@@ -48,6 +48,7 @@ def add_policy(suite: str | Path, out: str | Path, label: str, make_policy: Call
         label: the row's name; not one of the suite's laws.
         information: ``"local"`` or ``"global"`` (module docstring).
         env_options: keyword arguments of :func:`mjbench.envs.parallel_env` (``message``, ``global_state``, ...).
+        split: the suite's split the folder holds (``mjbench suite --split``; default ``test``).
 
     Returns:
         The leaderboard (``leaderboard.json``'s object).
@@ -60,7 +61,7 @@ def add_policy(suite: str | Path, out: str | Path, label: str, make_policy: Call
     log = log or (lambda line: print(line, flush=True))
     if information not in ("local", "global"):
         raise MjbenchInputError(f"information: {information!r}; give 'local' or 'global'")
-    plan = load_suite_plan(suite)
+    plan = load_suite_plan(suite, split=split)
     if label in {arm.label for arm in plan.arms}:
         raise MjbenchInputError(f"{label!r} is already a law of suite {plan.name}; give the policy another label")
     out = Path(out)
@@ -94,7 +95,7 @@ def add_policy(suite: str | Path, out: str | Path, label: str, make_policy: Call
     extended = SuitePlan(plan.suite, plan.path, plan.arms + (Arm(label=label, law=label),),
                          plan.runs + tuple(SuiteRun(run_id, run.scenario_name, label, label, run.seed, run.scenario)
                                            for run, run_id in policy_runs(plan, label)),
-                         plan.seeded)
+                         plan.seeded, plan.split, plan.scenario_names)
     in_plan = {run.run_id for run in extended.runs}
     kept = {k: v for k, v in records.items() if k in in_plan}
     write_leaderboard(out, extended, kept, information={label: information})
