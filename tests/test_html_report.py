@@ -1,4 +1,4 @@
-"""``mjbench report``: one self-contained HTML page for a run, compare or suite folder.
+"""``mjbench report``: one self-contained HTML page for a run, compare, suite or tune folder.
 
 Real outputs (12 s runs: a compare, a run with a small clip when there is off-screen GL, a
 two-law suite) are written once; the page of each is checked for content (every figure's
@@ -7,6 +7,8 @@ listed, the scenario text, nothing loaded from elsewhere) and, when Chromium (th
 package, /usr/bin/chromium) and playwright are installed, in headless Chromium: no console
 error or page error, no request that is not the page itself or a data: URI, every figure
 decoded (naturalWidth > 0), the table's rows, the leaderboard sorted by a click on a header.
+Hand-made folders (no simulation) check the suite page's rank against leaderboard.json's and a
+tune folder's page (tuned.yaml, trials.csv, history.png).
 """
 
 from __future__ import annotations
@@ -293,20 +295,164 @@ def test_suite_report(outputs):
     parsed = _parse(text)
     _assert_self_contained(text, parsed)
     _assert_figures_embedded(text, page, sorted(folder.glob("*.png")))
+    assert (folder / "tradeoff.png").is_file()
     board = json.loads((folder / "leaderboard.json").read_text())
     rows = parsed.tables["leaderboard"]
     assert [row[1][1]["data-v"] for row in rows] == ranked(board) == html_report.ranked_laws(board)
+    assert [int(row[0][0]) for row in rows] == [board["laws"][label]["rank"] for label in ranked(board)]
     for label, entry in board["laws"].items():
         for key, item in entry["summary"].items():
             digits = 2 if key in ("control_energy_v2_s", "monitor_failures") else 3
             expected = "-" if item["mean"] is None else f"{item['mean']:.{digits}f}"
             if item["mean"] is not None and item["ci95"] is not None:
                 expected += f" [{item['ci95'][0]:.{digits}f}, {item['ci95'][1]:.{digits}f}]"
+            if key == "failed_run_fraction":
+                expected = f"{item['count']}/{item['n']} {expected}"
             assert parsed.cells[f"{label}/{key}"] == expected
+    assert html.escape(board["rank_rule"]) in text and "Wilson" in text
     records = [json.loads(line) for line in (folder / "runs.jsonl").read_text().splitlines()]
     assert len(parsed.tables["runs"]) == len(records) == 2
     assert any("adaptation_on x1" in row[7][0] for row in parsed.tables["runs"])
     assert html.escape((folder / "suite.yaml").read_text()) in text
+
+
+# ----------------------------------------------------------------------------- hand-made folders
+
+
+def _hand_made_suite(folder: Path) -> dict:
+    """A suite folder written by write_leaderboard from hand-made records (tests/test_leaderboard_rank.py):
+    "risky" tracks best but fails a run, "twin_a" and "twin_b" tie."""
+    from test_leaderboard_rank import plan_of, run
+
+    from mjbench.suite.leaderboard import write_leaderboard
+
+    same = [run(0.8, energy=20.0), run(0.7, energy=25.0)]
+    laws = {"risky": [run(0.4), run(0.4, events={"cart_contact": 1})], "twin_a": list(same), "twin_b": list(same),
+            "lqr": [run(0.6, energy=50.0), run(0.65, energy=52.0)]}
+    write_leaderboard(folder, *plan_of(laws), information={"lqr": "global"})
+    return json.loads((folder / "leaderboard.json").read_text())
+
+
+def test_suite_page_ranks_as_the_leaderboard_says(tmp_path):
+    folder = tmp_path / "suite"
+    board = _hand_made_suite(folder)
+    assert {label: e["rank"] for label, e in board["laws"].items()} == {"base": 4, "risky": 5, "twin_a": 2, "twin_b": 2,
+                                                                       "lqr": 1}
+    path, page = write_report_page(folder)
+    text = path.read_text(encoding="utf-8")
+    parsed = _parse(text)
+    _assert_self_contained(text, parsed)
+    assert [p.name for p in page.figures] == ["leaderboard.png", "tradeoff.png"]
+    rows = parsed.tables["leaderboard"]
+    assert [(row[0][0], row[1][1]["data-v"]) for row in rows] == [("1", "lqr"), ("2", "twin_a"), ("2", "twin_b"),
+                                                                  ("4", "base"), ("5", "risky")]
+    assert rows[0][1][0] == "lqr (centralized)"
+    assert parsed.cells["risky/failed_run_fraction"].startswith("1/2 0.500 [")
+    assert html.escape(board["rank_rule"]) in text and html.escape(board["objective"]) in text
+    assert "Wilson score" in text and "percentile bootstrap" in text and "Student-t" in text
+    # an older leaderboard.json without ranks: the old order (mean tracking ratio) and a note saying so
+    for entry in board["laws"].values():
+        del entry["rank"]
+    for key in ("rank_rule", "objective", "intervals"):
+        del board[key]
+    (folder / "leaderboard.json").write_text(json.dumps(board))
+    text = write_report(folder).read_text(encoding="utf-8")
+    rows = _parse(text).tables["leaderboard"]
+    assert [row[1][1]["data-v"] for row in rows] == ["risky", "lqr", "twin_a", "twin_b", "base"]
+    assert [row[0][0] for row in rows] == ["1", "2", "3", "4", "5"]
+    assert "has no ranks" in text
+
+
+TUNED_YAML = """\
+# mjbench tune: a hand-made tuned.yaml (mjbench/tune/outputs.py writes the real one)
+law: sigma_mod
+arm: sigma_mod_tuned
+settings: {sigma: 0.125, gamma_scale: 2.5}
+score: 0.8125
+default_score: 0.9312
+best_trial: 1
+trials: 5
+split: {tune: [paper, stiction], test: [cut]}
+objective: "mean over runs of score_r; score_r = 10 if the run failed, else the RMS(y - y0) ratio"
+seed: 7
+versions: {mjbench: 0.1.0, mujoco: 4.1.0, optuna: 4.1.0}
+"""
+TRIALS_CSV = """\
+number,state,score,duration_s,pruned_after_runs,param_sigma,param_gamma_scale
+0,complete,0.9312,12.500,,0.5,1.0
+1,complete,0.8125,11.750,,0.125,2.5
+2,fail,,3.000,,0.01,9.0
+3,complete,10.0,12.000,,0.001,8.0
+4,pruned,0.95,6.250,2,0.25,1.5
+"""
+
+
+def _hand_made_tune(folder: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True)
+    (folder / "tuned.yaml").write_text(TUNED_YAML, encoding="utf-8")
+    (folder / "trials.csv").write_text(TRIALS_CSV, encoding="utf-8")
+    fig, ax = plt.subplots(figsize=(4, 3))
+    ax.plot([0, 1, 3, 4], [0.9312, 0.8125, 10.0, 0.95], "o-")
+    fig.savefig(folder / "history.png", dpi=60)
+    plt.close(fig)
+    return folder
+
+
+def test_tune_report(tmp_path):
+    folder = _hand_made_tune(tmp_path / "tune")
+    assert folder_kind(folder) == "tune"
+    path, page = write_report_page(folder)
+    assert page.kind == "tune" and path == folder / "report.html"
+    text = path.read_text(encoding="utf-8")
+    parsed = _parse(text)
+    _assert_self_contained(text, parsed)
+    _assert_figures_embedded(text, page, [folder / "history.png"])
+    assert parsed.cells == {"settings/sigma": "0.125", "settings/gamma_scale": "2.5"}
+    assert "tune sigma_mod (sigma_mod_tuned)" in text and "<dt>score</dt><dd>0.8125</dd>" in text
+    assert html.escape("mean over runs of score_r; score_r = 10 if the run failed") in text
+    for fact in ("optuna", "stiction", "sigma_mod_tuned"):
+        assert fact in text
+    header = text.partition('<table id="trials"')[2].partition("</thead>")[0]
+    columns = ["number", "state", "score", "duration_s", "pruned_after_runs", "sigma", "gamma_scale"]
+    assert [h for h in columns if f">{h}</th>" in header] == columns
+    trials = parsed.tables["trials"]
+    assert [row[0][0] for row in trials] == ["0", "1", "2", "3", "4"]
+    assert trials[2][1][0] == "fail" and trials[2][2][0] == "" and trials[1][5][0] == "0.125" and trials[4][4][0] == "2"
+    best = [tag for tag, attrs in parsed.tags if tag == "tr" and attrs.get("class") == "best"]
+    assert len(best) == 1 and 'class=best data-trial="1"' in text  # the lowest finished score
+    assert html.escape(TUNED_YAML) in text
+    # without trials.csv or history.png: the page says so
+    (folder / "trials.csv").unlink()
+    (folder / "history.png").unlink()
+    text = write_report(folder).read_text(encoding="utf-8")
+    assert "no trials.csv" in text and "no figures in this folder" in text
+    # before its first complete trial a tune folder has trials.csv and study.db, no tuned.yaml
+    (folder / "tuned.yaml").unlink()
+    (folder / "trials.csv").write_text(TRIALS_CSV.splitlines()[0] + "\n2,fail,,3.000,,0.01,9.0\n", encoding="utf-8")
+    (folder / "study.db").write_bytes(b"")
+    assert folder_kind(folder) == "tune"
+    text = write_report(folder).read_text(encoding="utf-8")
+    assert "no tuned.yaml yet" in text and len(_parse(text).tables["trials"]) == 1
+
+
+def test_a_broken_tuned_yaml_is_one_clear_error(tmp_path, capsys):
+    from mjbench.io.report_cli import main
+
+    folder = tmp_path / "tune"
+    folder.mkdir()
+    (folder / "tuned.yaml").write_text("law: [unclosed\n", encoding="utf-8")
+    assert main([str(folder)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "tuned.yaml: not readable YAML" in lines[0]
+    (folder / "tuned.yaml").write_text("- a list\n", encoding="utf-8")
+    assert main([str(folder)]) == 2
+    assert "not a mapping" in capsys.readouterr().err
+    assert not (folder / "report.html").exists()
 
 
 # ----------------------------------------------------------------------------- bad input
@@ -454,4 +600,19 @@ def test_suite_page_in_chromium_sorts_the_leaderboard(browser, outputs, tmp_path
     page.locator("#leaderboard th", has_text="law").first.click()
     assert order() == sorted(board["laws"])
     _check_page(page, said, len(report.figures), "leaderboard", len(board["laws"]), tmp_path / "suite.png")
+    page.close()
+
+
+def test_tune_page_in_chromium_sorts_the_trials(browser, tmp_path):
+    folder = _hand_made_tune(tmp_path / "tune")
+    path, report = write_report_page(folder)
+    page, said = _open(browser, path)
+    order = lambda: page.evaluate("Array.from(document.querySelectorAll('#trials tbody tr')).map(r => r.dataset.trial)")
+    assert order() == ["0", "1", "2", "3", "4"]
+    header = page.locator("#trials th", has_text="score")
+    header.click()
+    assert order() == ["1", "0", "4", "3", "2"]  # the FAIL trial has no score: last
+    header.click()
+    assert order() == ["3", "4", "0", "1", "2"]
+    _check_page(page, said, len(report.figures), "trials", 5, tmp_path / "tune.png")
     page.close()

@@ -382,14 +382,15 @@ def test_a_sweep_can_vary_the_law_and_its_arms_keep_that_law(tmp_path):
 def test_the_shipped_suite_expands_to_every_law_scenario_and_seed():
     from mjbench.suite.plan import load_suite_plan
 
-    plan = load_suite_plan(REPO / "scenarios" / "suites" / "thesis.yaml")
+    plan = load_suite_plan(REPO / "scenarios" / "suites" / "thesis.yaml", split="test")
     assert [a.label for a in plan.arms] == ["adaptive_off", "adaptive_on", "sigma_mod", "e_mod", "friction_comp",
                                            "consensus", "lqr_centralized"]
-    assert len(plan.runs) == 8 * 7 * 3 and all(plan.seeded.values())
+    assert len(plan.scenario_names) == 11 and plan.seeds == [10, 11, 12, 13, 14]
+    assert len(plan.runs) == 11 * 7 * 5 and all(plan.seeded.values())
     faults = {r.scenario_name: {f.kind for f in r.scenario.faults} for r in plan.runs}
     assert sum(1 for kinds in faults.values() if kinds) >= 5 and {"sensor_noise"} in faults.values()
     assert {r.scenario.duration for r in plan.runs} == {150.0}
     angles = {(r.seed, r.scenario.platform.carts[0].initial_angle_rad) for r in plan.runs}
-    assert len({a for _, a in angles}) == 3 and all(abs(a) <= 0.002 for _, a in angles)
+    assert len({a for _, a in angles}) == 5 and all(abs(a) <= 0.002 for _, a in angles)
     friction = {r.scenario_name: r.scenario.uncertainty.friction.coulomb_n for r in plan.runs}
     assert sorted({friction["paper"], friction["friction_low"], friction["friction_high"]}) == [0.5, 1.0, 2.0]

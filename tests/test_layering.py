@@ -28,6 +28,7 @@ LAYERS = (
     ("envs", "batch"),
     ("sweep",),
     ("suite", "calibrate", "network"),
+    ("tune",),         # mjbench tune: Optuna studies of one law on a suite's train split
     ("pipeline_bench",),
     ("bench_cli",),
     ("bench",),

@@ -272,9 +272,18 @@ def _save(plt, figure, path: Path) -> Path:
     """Write ``figure`` to ``path`` atomically (a temporary file, then a rename) and close it."""
     if _ON_FIGURE is not None:
         _ON_FIGURE(path, figure)
+    return save_figure(figure, path, dpi=DPI)
+
+
+def save_figure(figure, path: Path, dpi: int = DPI) -> Path:
+    """Write a matplotlib ``figure`` to the PNG ``path`` atomically (a temporary file beside it,
+    then a rename: an interrupted write never leaves half a file) and close the figure."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(f".{path.stem}.tmp.png")
-    figure.savefig(temporary, dpi=DPI)
+    figure.savefig(temporary, dpi=dpi)
     plt.close(figure)
     temporary.replace(path)
     return path

@@ -1,4 +1,4 @@
-"""One self-contained HTML page for a run, compare or suite folder (``mjbench report``).
+"""One self-contained HTML page for a run, compare, suite or tune folder (``mjbench report``).
 
 The page needs nothing but itself to be viewed: CSS and JavaScript are inline, every figure
 is a base64 ``data:image/png`` URI, a clip (``clip.mp4``) up to :data:`CLIP_EMBED_LIMIT_BYTES`
@@ -14,9 +14,13 @@ a ``data:`` URI. It shows:
 * compare folder (``comparison.json`` + one run folder per arm): the metrics table with
   every arm and the ratios to the first arm, the side-by-side figures, then each arm's own
   figures, events and facts, the first arm's scenario with each other arm's difference;
-* suite folder (``leaderboard.json``): the leaderboard (click a header to sort), the law x
-  scenario table of tracking-error ratios, the runs (status, events, wall time), the
-  figures (``leaderboard.png``) and the suite YAML.
+* suite folder (``leaderboard.json``): the leaderboard by rank (click a header to sort) with
+  the rank rule and how each interval was made under it, the law x scenario table of
+  tracking-error ratios, the runs (status, events, wall time), the figures
+  (``leaderboard.png``, ``tradeoff.png``) and the suite YAML;
+* tune folder (``tuned.yaml``, from ``mjbench tune``, with ``trials.csv``): the tuned law, its
+  settings and score, the objective, the trials (sortable), the figures (``history.png``) and
+  the tuned.yaml text.
 
 Nothing here imports the suite package (it sits above ``mjbench.io``); the leaderboard is
 read from its JSON.
@@ -43,7 +47,7 @@ REPORT_NAME = "report.html"
 CLIP_NAME = "clip.mp4"
 CLIP_EMBED_LIMIT_BYTES = 3_000_000  # a bigger clip is linked, not embedded
 EVENT_ROWS_LIMIT = 500  # per run; the log keeps them all
-KINDS = ("run", "compare", "suite")
+KINDS = ("run", "compare", "suite", "tune")
 
 # the columns of the metrics table: key, title, scale (the terminal table's plus two)
 REPORT_COLUMNS = METRIC_COLUMNS + (
@@ -53,6 +57,8 @@ REPORT_COLUMNS = METRIC_COLUMNS + (
 RATIO_KEYS = tuple(key for key, _, _ in METRIC_COLUMNS[:3])  # the RMS values
 
 SUITE_TITLES = {  # mjbench.suite.leaderboard.TITLES (not imported: the suite sits above io)
+    "score": "score",
+    "failed_run_fraction": "failed runs",
     "rms_tracking_error_ratio": "RMS(y-y0) / base",
     "rms_reference_error_ratio": "RMS(y-yr) / base",
     "rms_pendulum_angle_ratio": "RMS theta / base",
@@ -60,7 +66,7 @@ SUITE_TITLES = {  # mjbench.suite.leaderboard.TITLES (not imported: the suite si
     "saturated_fraction": "saturated",
     "monitor_failures": "failures",
 }
-FIGURE_ORDER = ("leaderboard", "rms_bars", "tracking", "angles", "voltages", "weight_norms", "law_fields", "reference_")
+FIGURE_ORDER = ("leaderboard", "tradeoff", "history", "rms_bars", "tracking", "angles", "voltages", "weight_norms", "law_fields", "reference_")
 IMAGE_TYPES = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".svg": "image/svg+xml"}
 
 CSP = ("default-src 'none'; img-src data:; media-src data:; style-src 'unsafe-inline'; "
@@ -82,10 +88,12 @@ class ReportPage:
 
 
 def folder_kind(folder) -> str:
-    """"run", "compare" or "suite"; MjbenchInputError for anything else."""
+    """"run", "compare", "suite" or "tune"; MjbenchInputError for anything else."""
     folder = Path(folder)
     if not folder.is_dir():
-        raise MjbenchInputError(f"{folder}: no such folder; give a folder that mjbench run, compare or suite wrote")
+        raise MjbenchInputError(f"{folder}: no such folder; give a folder that mjbench run, compare, suite or tune wrote")
+    if (folder / "tuned.yaml").is_file() or ((folder / "trials.csv").is_file() and (folder / "study.db").is_file()):
+        return "tune"  # mjbench tune (before its first complete trial: trials.csv and study.db only)
     if (folder / "leaderboard.json").is_file():
         return "suite"
     if (folder / "comparison.json").is_file():
@@ -93,8 +101,8 @@ def folder_kind(folder) -> str:
     if (folder / "metrics.json").is_file() and ((folder / "run.mcap").is_file() or (folder / "events.json").is_file()):
         return "run"
     raise MjbenchInputError(
-        f"{folder}: not a run, compare or suite folder (no metrics.json with run.mcap, no comparison.json, "
-        "no leaderboard.json); give a folder that mjbench run, compare or suite wrote"
+        f"{folder}: not a run, compare, suite or tune folder (no metrics.json with run.mcap, no comparison.json, "
+        "no leaderboard.json, no tuned.yaml); give a folder that mjbench run, compare, suite or tune wrote"
     )
 
 
@@ -456,12 +464,51 @@ def _interval_text(item: dict, digits: int) -> str:
     return text
 
 
+def _has_ranks(board: dict) -> bool:
+    return all(isinstance(entry.get("rank"), int) for entry in board["laws"].values())
+
+
 def ranked_laws(board: dict) -> list[str]:
-    """Law labels by mean tracking-error ratio, best first (:func:`mjbench.suite.leaderboard.ranked`)."""
+    """Law labels by ``rank``, best first, ties in the suite's law order; a leaderboard.json
+    without ranks (an older mjbench's): by mean tracking-error ratio
+    (:func:`mjbench.suite.leaderboard.ranked`)."""
+    laws = board["laws"]
+    if _has_ranks(board):
+        return sorted(laws, key=lambda label: laws[label]["rank"])
+
     def key(label):
-        mean = (board["laws"][label].get("summary", {}).get("rms_tracking_error_ratio") or {}).get("mean")
+        mean = (laws[label].get("summary", {}).get("rms_tracking_error_ratio") or {}).get("mean")
         return (mean is None, mean if mean is not None else 0.0)
-    return sorted(board["laws"], key=key)
+    return sorted(laws, key=key)
+
+
+def _summary_text(key: str, item: dict) -> str:
+    digits = 2 if key in ("control_energy_v2_s", "monitor_failures") else 3
+    text = _interval_text(item, digits)
+    if key == "failed_run_fraction" and item.get("n") and item.get("count") is not None:
+        text = f"{item['count']}/{item['n']} {text}"
+    return text
+
+
+def _leaderboard_notes(board: dict) -> str:
+    """Under the table: the rank rule, the objective and how each column's interval was made."""
+    if _has_ranks(board):
+        rule = str(board.get("rank_rule") or "rank: as leaderboard.json says")
+        lines = [rule.rstrip(".") + "."]  # the rule as mjbench.suite.objective.RANK_RULE_TEXT words it
+        if board.get("objective"):
+            lines.append(f"Score: {board['objective']}.")
+    else:
+        lines = ["Rank: by mean RMS(y - y0) ratio (this leaderboard.json has no ranks: an older mjbench wrote it)."]
+    intervals = board.get("intervals")
+    if isinstance(intervals, dict) and intervals:
+        by_text: dict[str, list[str]] = {}
+        for key, text in intervals.items():
+            by_text.setdefault(str(text), []).append(SUITE_TITLES.get(key, key))
+        lines.append("Intervals (95 %): " + "; ".join(f"{', '.join(keys)}: {text}" for text, keys in by_text.items()) + ".")
+    else:
+        lines.append("Intervals: Student-t 95 % intervals of the mean over the runs.")
+    lines.append("Click a header to sort (again to reverse).")
+    return "".join(f'<p class="note rule">{_e(line)}</p>' for line in lines)
 
 
 def _mean_ratio(law_agents: dict, base_agents: dict, key: str) -> float | None:
@@ -471,20 +518,21 @@ def _mean_ratio(law_agents: dict, base_agents: dict, key: str) -> float | None:
 
 
 def leaderboard_rows(board: dict) -> tuple[list[str], list[str]]:
-    """(headers, rows) of the leaderboard: best tracking first."""
+    """(headers, rows) of the leaderboard, by rank (:func:`ranked_laws`)."""
     keys = list(next(iter(board["laws"].values())).get("summary", {}))
     headers = ["rank", "law", "information"] + [SUITE_TITLES.get(k, k) for k in keys] + ["runs"]
     rows = []
-    for rank, label in enumerate(ranked_laws(board), 1):
+    with_ranks = _has_ranks(board)
+    for position, label in enumerate(ranked_laws(board), 1):
         entry = board["laws"][label]
+        rank = entry["rank"] if with_ranks else position
         summary = entry.get("summary", {})
         information = entry.get("information", "local")
         cells = [_cell(rank, rank), _cell(label + (" (centralized)" if information == "global" else ""), label),
                  _cell(information, information)]
         for key in keys:
             item = summary.get(key) or {}
-            cells.append(_cell(_interval_text(item, 2 if key in ("control_energy_v2_s", "monitor_failures") else 3),
-                               item.get("mean"), attrs=f' data-m="{_e(f"{label}/{key}")}"'))
+            cells.append(_cell(_summary_text(key, item), item.get("mean"), attrs=f' data-m="{_e(f"{label}/{key}")}"'))
         n = (summary.get("monitor_failures") or {}).get("n")
         cells.append(_cell(n if n is not None else "-", n))
         rows.append(f'<tr data-law="{_e(label)}">{"".join(cells)}</tr>')
@@ -499,7 +547,7 @@ def _suite_page(folder: Path, out_dir: Path) -> tuple[str, str, list[str], Repor
     headers, rows = leaderboard_rows(board)
     baseline = board.get("baseline", "?")
     leaderboard = _table(headers, rows, table_id="leaderboard", sortable=True,
-                         caption=f"ratios against {baseline}, mean [95 % interval] over the runs")
+                         caption=f"ratios against {baseline}, mean [95 % interval] over the runs, by rank")
     # law x scenario: mean over agents of RMS(y - y0) / the baseline's, from the seed-averaged metrics
     order = ranked_laws(board)
     scenarios = list(next(iter(board["laws"].values())).get("scenarios", {}))
@@ -543,8 +591,7 @@ def _suite_page(folder: Path, out_dir: Path) -> tuple[str, str, list[str], Repor
                     ("laws", str(len(board["laws"]))), ("scenarios", str(len(scenarios))), ("runs recorded", str(len(records)))])
     sections = [
         f'<section id="suite"><h2>Suite</h2>{facts}</section>',
-        f'<section id="metrics"><h2>Leaderboard</h2>{leaderboard}'
-        '<p class="note">Click a header to sort (again to reverse); the rank is by mean RMS(y - y0) ratio.</p>'
+        f'<section id="metrics"><h2>Leaderboard</h2>{leaderboard}{_leaderboard_notes(board)}'
         f"{grid}</section>",
         f'<section id="figures"><h2>Figures</h2>{_figures_html(figures, "")}</section>',
         f'<section id="events"><h2>Runs and events</h2>{runs}</section>',
@@ -552,6 +599,109 @@ def _suite_page(folder: Path, out_dir: Path) -> tuple[str, str, list[str], Repor
         f'{_pre(suite_yaml, "yaml") if suite_yaml is not None else "<p class=note>no suite.yaml</p>"}</section>',
     ]
     return f"suite {board.get('suite', folder.name)}", f"suite folder {folder.name}", sections, page
+
+
+# ----------------------------------------------------------------------------- tune
+
+TUNE_FACTS = ("law", "arm", "score", "default_score", "best_trial", "trials", "split", "seed", "versions")
+
+
+def _plain(value) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, (dict, list, tuple)):
+        return json.dumps(value, sort_keys=True, default=str)
+    return "-" if value is None else str(value)
+
+
+def _sort_value(text: str):
+    try:
+        number = float(text)
+    except ValueError:
+        return text
+    return number if math.isfinite(number) else text
+
+
+def _trial_text(text: str) -> str:
+    """A trials.csv value as shown: a float with at most 6 significant digits, anything else as written."""
+    value = _sort_value(text)
+    if isinstance(value, float) and not text.lstrip("+-").isdigit():
+        return f"{value:.6g}"
+    return text
+
+
+def read_trials(path: Path) -> tuple[list[str], list[dict]]:
+    """(columns, rows) of a tune folder's trials.csv (``number, state, score, duration_s,
+    param_NAME...``); ([], []) when there is none."""
+    import csv
+
+    text = _read_text(path)
+    if text is None:
+        return [], []
+    reader = csv.DictReader(text.splitlines())
+    rows = [row for row in reader if row]
+    return list(reader.fieldnames or []), rows
+
+
+def _tune_page(folder: Path, out_dir: Path) -> tuple[str, str, list[str], ReportPage]:
+    import yaml
+
+    page = ReportPage(kind="tune", html="")
+    present = (folder / "tuned.yaml").is_file()
+    text = _read_text(folder / "tuned.yaml") if present else None
+    if present and text is None:
+        raise MjbenchInputError(f"{folder / 'tuned.yaml'}: not readable as UTF-8 text")
+    try:
+        tuned = yaml.safe_load(text) if present else {}
+    except yaml.YAMLError as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise MjbenchInputError(f"{folder / 'tuned.yaml'}: not readable YAML ({first})") from None
+    if not isinstance(tuned, dict):
+        raise MjbenchInputError(f"{folder / 'tuned.yaml'}: not a mapping (expected law, arm, settings, score, trials, ...)")
+    law = tuned.get("law", "?")
+    facts = _facts([(key, _plain(tuned.get(key))) for key in TUNE_FACTS if key in tuned]
+                   + [(key, _plain(value)) for key, value in tuned.items()
+                      if key not in TUNE_FACTS and key not in ("settings", "objective")])
+    settings = tuned.get("settings") or {}
+    settings_rows = ["<tr>" + _cell(name, name) + _cell(_plain(value), value if isinstance(value, (int, float)) else _plain(value),
+                                                     attrs=f' data-m="{_e(f"settings/{name}")}"') + "</tr>"
+                     for name, value in (settings.items() if isinstance(settings, dict) else [])]
+    settings_table = (_table(["setting", "tuned value"], settings_rows, table_id="settings") if settings_rows
+                      else '<p class="note">no settings in tuned.yaml</p>' if present
+                      else '<p class="note">no tuned.yaml yet: no trial is complete</p>')
+    objective = tuned.get("objective")
+    objective_note = (f'<p class="note objective">Objective (lower is better): {_e(_plain(objective))}</p>'
+                      if objective is not None else "")
+    columns, trials = read_trials(folder / "trials.csv")
+    best = None  # the row of tuned.yaml's best_trial, else of the lowest complete score
+    if tuned.get("best_trial") is not None:
+        best = next((i for i, r in enumerate(trials) if r.get("number") == str(tuned["best_trial"])), None)
+    finished = [(float(r["score"]), i) for i, r in enumerate(trials)
+                if isinstance(_sort_value(r.get("score") or ""), float) and (r.get("state") or "").upper() in ("COMPLETE", "")]
+    if best is None and finished:
+        best = min(finished)[1]
+    trial_rows = []
+    for i, row in enumerate(trials):
+        cells = "".join(_cell(_trial_text(row.get(c) or ""), _sort_value(row.get(c) or "") if row.get(c) else None)
+                        for c in columns)
+        trial_rows.append(f'<tr{" class=best" if i == best else ""} data-trial="{_e(row.get("number", i))}">{cells}</tr>')
+    titles = [c[len("param_"):] if c.startswith("param_") else c for c in columns]
+    trials_table = (_table(titles, trial_rows, table_id="trials", sortable=True,
+                           caption=f"{len(trials)} trials from trials.csv (the best finished one in bold)")
+                    if trial_rows else '<p class="note">no trials.csv (or no trials in it)</p>')
+    figures = figure_files(folder)
+    page.figures = figures
+    sections = [
+        f'<section id="run"><h2>Tuned</h2>{facts}{settings_table}{objective_note}</section>',
+        f'<section id="metrics"><h2>Trials</h2>{trials_table}'
+        '<p class="note">Click a header to sort (again to reverse); the param columns are the tunable settings.</p></section>',
+        f'<section id="figures"><h2>Figures</h2>{_figures_html(figures, "")}</section>',
+        f'<section id="scenario"><h2>tuned.yaml</h2>'
+        f'{_pre(text, "yaml") if present else "<p class=note>no tuned.yaml yet</p>"}</section>',
+    ]
+    score = tuned.get("score")
+    return (f"tune {law}" + (f" ({tuned['arm']})" if tuned.get("arm") and tuned.get("arm") != law else ""),
+            f"tune folder {folder.name}; score {_plain(score)}", sections, page)
 
 
 # ----------------------------------------------------------------------------- the page
@@ -578,6 +728,8 @@ table.sortable th:hover{background:#e2e7f0}
 th[aria-sort=ascending]::after{content:" \\25B2";font-size:10px}
 th[aria-sort=descending]::after{content:" \\25BC";font-size:10px}
 tr.ratio td{background:var(--ratio);color:var(--muted);font-style:italic}
+tr.best td{font-weight:600}
+p.rule{margin:2px 0;max-width:1100px}
 #events td:last-child,#runs td:last-child{white-space:normal;min-width:240px}
 .note{color:var(--muted);font-size:12.5px}
 .facts{display:grid;grid-template-columns:max-content 1fr;gap:2px 14px;margin:4px 0}
@@ -642,7 +794,7 @@ def plural(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
 
 
-PAGES = {"run": _run_page, "compare": _compare_page, "suite": _suite_page}
+PAGES = {"run": _run_page, "compare": _compare_page, "suite": _suite_page, "tune": _tune_page}
 
 
 def build_report(folder, out_dir=None) -> ReportPage:
@@ -654,9 +806,10 @@ def build_report(folder, out_dir=None) -> ReportPage:
     kind = folder_kind(folder)
     out_dir = Path(out_dir) if out_dir is not None else folder
     title, subtitle, sections, page = PAGES[kind](folder, out_dir.absolute())
-    anchors = [("run", "Arms" if kind == "compare" else "Run"), ("suite", "Suite"), ("metrics", "Leaderboard" if kind == "suite" else "Metrics"),
+    anchors = [("run", {"compare": "Arms", "tune": "Tuned"}.get(kind, "Run")), ("suite", "Suite"),
+               ("metrics", {"suite": "Leaderboard", "tune": "Trials"}.get(kind, "Metrics")),
                ("figures", "Figures"), ("events", "Runs and events" if kind == "suite" else "Events"),
-               ("clip", "Clip"), ("scenario", "Suite file" if kind == "suite" else "Scenario")]
+               ("clip", "Clip"), ("scenario", {"suite": "Suite file", "tune": "tuned.yaml"}.get(kind, "Scenario"))]
     body = "".join(sections)
     nav = "".join(f'<a href="#{a}">{_e(t)}</a>' for a, t in anchors if f'<section id="{a}"' in body)
     page.html = (
@@ -677,9 +830,9 @@ def build_report(folder, out_dir=None) -> ReportPage:
 
 
 def write_report(folder, out=None) -> Path:
-    """Write the page of a run, compare or suite folder to ``out`` (default FOLDER/report.html),
-    atomically; returns its path. MjbenchInputError (nothing written) for a folder of none of
-    the three kinds or an ``out`` that is a folder."""
+    """Write the page of a run, compare, suite or tune folder to ``out`` (default
+    FOLDER/report.html), atomically; returns its path. MjbenchInputError (nothing written) for
+    a folder of none of the four kinds or an ``out`` that is a folder."""
     return write_report_page(folder, out)[0]
 
 

@@ -12,8 +12,9 @@ carts touching (:data:`mjbench.adverse.kinds.ONSET_KINDS`), or when it did not c
 1.0 is the baseline, lower is better, and one failed run in N adds at least
 (FAILURE_PENALTY - 1) / N, more than any tracking gain can win back when N is small.
 
-The rank (:func:`rank_key`): fewer failures per run first, then the lower score, then the lower
-control energy; a law that fails more often never ranks above one that fails less.
+The rank (:func:`rank_key`): the lower fraction of failed runs first, then the lower score, then
+the lower control energy; a law whose runs fail more often never ranks above one whose runs fail
+less (a run with several failure events counts once: it failed).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ FAILURE_PENALTY = 10.0
 OBJECTIVE_TEXT = (f"mean over runs of score_r; score_r = {FAILURE_PENALTY:g} if the run failed (pendulum limit, end stop, "
                   "cart contact or an incomplete run), else the mean over agents of RMS(y_i - y0) / the baseline's "
                   "on the same scenario and seed (lower is better; the baseline scores 1)")
-RANK_RULE_TEXT = ("rank: fewer failures per run first, then the lower score (the tuning objective: the mean RMS(y - y0) "
+RANK_RULE_TEXT = ("rank: the lower fraction of failed runs first, then the lower score (the tuning objective: the mean RMS(y - y0) "
                   f"ratio with a failed run counted as {FAILURE_PENALTY:g}), then the lower control energy; "
                   "equal on all three: the same rank")
 
@@ -49,8 +50,9 @@ def mean_score(summaries) -> float | None:
     return sum(scores) / len(scores) if scores else None
 
 
-def rank_key(failures_per_run: float | None, score: float | None, energy: float | None) -> tuple:
-    """The sort key of a law (ascending = better); a missing number sorts last."""
+def rank_key(failed_fraction: float | None, score: float | None, energy: float | None) -> tuple:
+    """The sort key of a law (ascending = better): its fraction of failed runs, its score, its
+    control energy (V^2 s); a missing number sorts last."""
     def last(value):
         return (value is None or not math.isfinite(value), value if value is not None and math.isfinite(value) else 0.0)
-    return last(failures_per_run) + last(score) + last(energy)
+    return last(failed_fraction) + last(score) + last(energy)

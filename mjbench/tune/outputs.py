@@ -39,18 +39,17 @@ def _versions() -> dict:
     return out
 
 
-def command_line(setup, trials: int, seed: int, batch: int) -> str:
-    from mjbench.tune.study import DEFAULT_BATCH
-
+def command_line(setup, trials: int, seed: int, batch: int, default_batch: int) -> str:
+    """The command that makes this study again (``--out`` left out)."""
     text = f"mjbench tune {setup.suite_path.name if setup.suite_path else setup.suite_name} --law {setup.law_spec} --trials {trials} --seed {seed}"
-    if batch != DEFAULT_BATCH:
+    if batch != default_batch:
         text += f" --batch {batch}"
     if setup.split != "train":
         text += f" --split {setup.split}"
     return text
 
 
-def summary(setup, study, *, seed: int, batch: int) -> dict:
+def summary(setup, study, *, seed: int, batch: int, default_batch: int) -> dict:
     """The tuned.yaml object (module docstring); ``score`` is None while no trial is complete."""
     from optuna.trial import TrialState
 
@@ -85,7 +84,7 @@ def summary(setup, study, *, seed: int, batch: int) -> dict:
         "space": describe_space(setup.distributions),
         "fixed_settings": dict(setup.arm.settings),
         "runs": [f"{r.scenario_name} seed {r.seed}" for r in setup.runs],
-        "command": command_line(setup, finished, seed, batch),
+        "command": command_line(setup, finished, seed, batch, default_batch),
         "versions": _versions(),
         "made_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
@@ -134,24 +133,26 @@ def plot_history(study, path: Path, title: str) -> Path:
     values = [v for _, v in complete + pruned]
     if values and max(values) > 5 * max(min(values), 1e-9) and min(values) > 0:
         ax.set_yscale("log")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("trial")
     ax.set_ylabel("score (mean RMS(y - y0) ratio, failure = penalty)")
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(temporary, dpi=110)
-    plt.close(fig)
-    temporary.replace(path)
-    return path
+    from mjbench.io.figures import save_figure
+
+    return save_figure(fig, path, dpi=110)
 
 
-def write_outputs(setup, study, out: Path, *, seed: int, batch: int, log) -> dict:
+def write_outputs(setup, study, out: Path, *, seed: int, batch: int, default_batch: int, log) -> dict:
     """Write tuned.yaml (once a trial is complete), trials.csv, history.png and report.html."""
     import yaml
 
-    data = summary(setup, study, seed=seed, batch=batch)
+    from mjbench.io.report_cli import write_report_and_say
+
+    data = summary(setup, study, seed=seed, batch=batch, default_batch=default_batch)
     names = list(setup.distributions)
     write_text_atomic(out / "trials.csv", trials_csv(study, names))
     plot_history(study, out / "history.png", f"mjbench tune {setup.arm.label} on {setup.suite_name} ({setup.split} split)")
@@ -160,10 +161,5 @@ def write_outputs(setup, study, out: Path, *, seed: int, batch: int, log) -> dic
                   f"suite {setup.suite_name}\n# made by: {data['command']}\n"
                   f"# use it in a suite's laws: as {setup.arm.label}@PATH (PATH relative to the suite file)\n")
         write_text_atomic(out / TUNED_FILE, header + yaml.safe_dump(data, sort_keys=False, width=120))
-    try:
-        from mjbench.io.report_cli import write_report_and_say
-
-        log(write_report_and_say(out))
-    except Exception as error:  # noqa: BLE001 - the page is a view; the study and tuned.yaml are what count
-        log(f"tune: no report.html ({type(error).__name__}: {error})")
+    log(write_report_and_say(out))
     return data

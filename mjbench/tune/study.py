@@ -257,7 +257,7 @@ def tune(setup: TuneSetup, out: str | Path, *, trials: int, seed: int = 0, batch
             pool.close(interrupted=True)
             pool = None
         store.close()
-        write_outputs(setup, study, out, seed=seed, batch=batch, log=log)
+        write_outputs(setup, study, out, seed=seed, batch=batch, default_batch=DEFAULT_BATCH, log=log)
         log(f"tune: interrupted; {len(finished_trials(study))} trials are finished and kept in {out / STUDY_FILE}; "
             "rerun the same command to go on")
         raise
@@ -265,7 +265,7 @@ def tune(setup: TuneSetup, out: str | Path, *, trials: int, seed: int = 0, batch
         if pool is not None:
             pool.close()
         store.close()
-    summary = write_outputs(setup, study, out, seed=seed, batch=batch, log=log)
+    summary = write_outputs(setup, study, out, seed=seed, batch=batch, default_batch=DEFAULT_BATCH, log=log)
     log(f"tune {setup.arm.label}: {len(finished_trials(study))} trials, best score {summary['score']:.4f} "
         f"(defaults {summary['default_score']:.4f}) in {time.perf_counter() - start:.1f} s")
     return summary

@@ -5,7 +5,7 @@
 # Each run is 150 s (one + and one - swing of the leader's square wave). A seed sets the
 # random faults' streams and each pendulum's start angle (+/- 2 mrad, about 1.3 encoder counts,
 # which the encoders then read as zero, as a hand-held start-up would).
-# Train: 4 scenarios x seeds 0, 1. Test: 7 scenarios and 4 plants drawn near the paper's x seeds
+# Train: 4 scenarios x seed 0 (4 runs a trial: the 60-minute budget of docs/performance.md). Test: 7 scenarios and 4 plants drawn near the paper's x seeds
 # 10-14: other seeds, three fault kinds tuning never saw (dead zone, link delay, link cut), and
 # plants with other friction, cable and encoder noise. Masses are not drawn: they enter the
 # design model (docs/platform.md), so a changed mass is a different nominal plant, not an uncertainty.
@@ -15,7 +15,7 @@ description: >-
   consensus and a centralized LQR, on the three-cart platform under friction and faults;
   a train split for tuning and a held-out test split.
 duration: 150.0
-seeds: {train: [0, 1], test: [10, 11, 12, 13, 14]}
+seeds: {train: [0], test: [10, 11, 12, 13, 14]}
 initial_angle_jitter_rad: 0.002
 baseline: adaptive_off
 scenarios:
