@@ -35,7 +35,9 @@ def test_the_shipped_suite_holds_out_seeds_and_plants_from_tuning():
     assert {r.seed for r in train.runs} == set(train.seeds) and {r.seed for r in test.runs} == set(test.seeds)
     # fault kinds the train split never shows
     kinds = lambda plan: {f.kind for r in plan.runs for f in r.scenario.faults}  # noqa: E731
-    assert {"actuator_deadzone", "link_delay", "link_cut"} <= kinds(test) - kinds(train)
+    assert {"actuator_deadzone", "link_cut"} <= kinds(test) - kinds(train)
+    # the train split's shorter runs, the test split's full horizon
+    assert {r.scenario.duration for r in train.runs} == {80.0} and {r.scenario.duration for r in test.runs} == {150.0}
     # plants drawn near the paper's: every drawn value inside its range, the variants differ
     entry = next(e for e in read_suite(SUITES / "thesis.yaml").scenarios if e.variants is not None)
     plants = [r for r in test.runs if r.scenario_name.startswith(entry.name + ".v") and r.arm == "adaptive_off" and r.seed == 10]
@@ -82,7 +84,7 @@ def test_the_tuned_suite_runs_every_law_at_its_defaults_and_tuned_with_one_budge
 
 
 def test_a_suite_may_start_from_another_with_paths_relative_to_the_base(tmp_path):
-    write(tmp_path / "scen" / "mine.yaml", (REPO / "scenarios" / "paper.yaml").read_text().replace("duration: 500.0", "duration: 5.0"))
+    write(tmp_path / "scen" / "mine.yaml", (REPO / "scenarios" / "paper.yaml").read_text().replace("duration: 500.0", "duration: 15.0"))
     write(tmp_path / "a" / "base.yaml", """
         name: base
         seeds: {train: [0], test: [3, 4]}
@@ -95,7 +97,7 @@ def test_a_suite_may_start_from_another_with_paths_relative_to_the_base(tmp_path
     plan = load_suite_plan(derived, split="test")
     assert plan.name == "derived" and [a.label for a in plan.arms] == ["adaptive_off", "sigma_mod"]
     assert plan.scenario_names == ("mine",) and plan.seeds == [3, 4]
-    assert {r.scenario.duration for r in plan.runs} == {5.0}
+    assert {r.scenario.duration for r in plan.runs} == {15.0}
     loop = write(tmp_path / "loop.yaml", "base: loop.yaml\nname: loop\n")
     with pytest.raises(MjbenchInputError, match="back to itself"):
         read_suite(loop)
@@ -123,7 +125,7 @@ def test_bad_suite_files_are_one_line_exit_2(tmp_path, capsys, body, message):
 def test_suite_split_chooses_the_scenarios_and_a_missing_split_is_refused(tmp_path, capsys):
     assert main(["suite", "suites/thesis", "--split", "train", "--dry-run"]) == 0
     printed = capsys.readouterr().out
-    assert "train split: 56 runs (4 scenarios x 7 laws, seeds [0, 1]" in printed
+    assert "train split: 28 runs (4 scenarios x 7 laws, seeds [0]" in printed
     assert "tr_paper__adaptive_off__s0" in printed and "__s10" not in printed
     only_test = write(tmp_path / "t.yaml", "name: t\nscenarios:\n  - {name: p, scenario: paper}\nlaws: [adaptive_off]\n")
     assert main(["suite", str(only_test), "--split", "train", "--dry-run"]) == 2

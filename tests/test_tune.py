@@ -237,3 +237,17 @@ class _nothing:
 
     def __exit__(self, *exc):
         return False
+
+
+@pytest.mark.slow
+def test_trials_on_ray_are_the_trials_of_local_workers(tmp_path):
+    pytest.importorskip("ray")
+    suite = tiny_suite(tmp_path)
+    local, ray_out = tmp_path / "local", tmp_path / "ray"
+    assert main(["tune", str(suite), "--law", "sigma_mod", "--trials", "4", "--jobs", "2", "--out", str(local)]) == 0
+    assert main(["tune", str(suite), "--law", "sigma_mod", "--trials", "4", "--jobs", "2", "--executor", "ray",
+                 "--out", str(ray_out)]) == 0
+    a, b = study_trials(local), study_trials(ray_out)
+    assert [t.params for t in a] == [t.params for t in b] and [t.value for t in a] == [t.value for t in b]
+    executors = {json.loads(line).get("executor") for line in (ray_out / "runs.jsonl").read_text().splitlines()}
+    assert "ray" in executors

@@ -137,8 +137,9 @@ def load_suite_plan(path: str | Path, split: str = "test", arms: list[str] | Non
             continue
         for name, values in expand_variants(entry):
             overrides = [f"{key}={override_value(value)}" for key, value in {**entry.set, **values}.items()]
-            if suite.duration is not None:
-                overrides.append(f"duration={override_value(suite.duration)}")
+            duration = suite.split_duration(entry.split)
+            if duration is not None:
+                overrides.append(f"duration={override_value(duration)}")
             try:
                 base = load_scenario(_scenario_path(path, entry.scenario), overrides)
             except MjbenchInputError as error:

@@ -2,7 +2,8 @@
 
     name: thesis
     description: every baseline law on the paper experiment, friction levels and faults
-    duration: 150.0                  # replaces each scenario's duration (optional)
+    duration: 150.0                  # replaces each scenario's duration (optional; or per split:
+                                     # {train: 80.0, test: 150.0})
     seeds: [0, 1, 2]                 # scenario seed; with initial_angle_jitter_rad also the start
                                      # (or per split: {train: [0, 1], test: [10, 11, 12, 13, 14]})
     initial_angle_jitter_rad: 0.002  # each pendulum starts at a seeded uniform +/- this angle
@@ -77,6 +78,16 @@ class SuiteScenario(Strict):
 Seeds = Annotated[list[Annotated[int, Field(ge=0, le=2**62)]], Field(min_length=1, max_length=100)]
 
 
+Duration = Annotated[float, Field(gt=0.0, le=1e5)]
+
+
+class SplitDurations(Strict):
+    """A duration per split (s): tuning may use shorter runs than the held-out report."""
+
+    train: Duration
+    test: Duration
+
+
 class SplitSeeds(Strict):
     """Seeds per split: the test split's must be other seeds than the train split's."""
 
@@ -89,7 +100,7 @@ class Suite(Strict):
 
     name: Name
     description: str = ""
-    duration: Annotated[float, Field(gt=0.0, le=1e5)] | None = None
+    duration: Duration | SplitDurations | None = None
     seeds: Seeds | SplitSeeds = [0]
     initial_angle_jitter_rad: Annotated[float, Field(ge=0.0, le=0.2)] = 0.0
     baseline: str = "adaptive_off"
@@ -116,6 +127,12 @@ class Suite(Strict):
     def split_seeds(self, split: str) -> list[int]:
         """The seeds of the ``train`` or ``test`` split."""
         return list(getattr(self.seeds, split)) if isinstance(self.seeds, SplitSeeds) else list(self.seeds)
+
+    def split_duration(self, split: str) -> float | None:
+        """The duration (s) that replaces the scenarios' own in ``split``; None: their own."""
+        if isinstance(self.duration, SplitDurations):
+            return float(getattr(self.duration, split))
+        return self.duration
 
     def has_split(self, split: str) -> bool:
         return any(entry.split == split for entry in self.scenarios)

@@ -19,6 +19,8 @@ from mjbench.sweep.executors import RunTask, execute_run, lost_outcome
 class LocalPool:
     """``jobs`` == 1: runs in this process, one per :meth:`wait`; else a spawned process pool."""
 
+    kind = "local"
+
     def __init__(self, jobs: int):
         self.jobs = max(1, int(jobs))
         self._queue: collections.deque = collections.deque()
@@ -82,6 +84,8 @@ class LocalPool:
 
 class RayPool:
     """Ray tasks of one CPU each, on the Ray of this process, ``address``, or a local Ray of ``jobs`` CPUs."""
+
+    kind = "ray"
 
     def __init__(self, jobs: int, address: str | None = None):
         import ray

@@ -81,7 +81,8 @@ class TuneSetup:
         return {"suite": self.suite_name, "split": self.split, "law": self.arm.law, "arm": self.arm.label,
                 "fixed_settings": self.arm.settings, "baseline": self.baseline.label, "seed": int(seed),
                 "space": describe_space(self.distributions),
-                "runs": [f"{r.scenario_name}__s{r.seed}" for r in self.runs]}
+                "runs": [f"{r.scenario_name}__s{r.seed}" for r in self.runs],
+                "scenarios": scenario_fingerprint(self.runs)}
 
 
 def prepare(suite: str | Path, law_spec: str, split: str = "train") -> TuneSetup:
@@ -114,6 +115,15 @@ def prepare(suite: str | Path, law_spec: str, split: str = "train") -> TuneSetup
         law_run = by_key.get((run.scenario_name, run.seed, arm.label), run)
         runs.append(TrainRun(run.scenario_name, run.seed, law_run.scenario, run.scenario))
     return TuneSetup(path, plan.name, split, law_spec, arm, law_class, baseline, tuple(runs), distributions, defaults)
+
+
+def scenario_fingerprint(runs) -> str:
+    """A hash of every train run's scenario (for both arms): a resumed study must run the same ones."""
+    digest = hashlib.sha1()
+    for run in runs:
+        digest.update(run.law_scenario.model_dump_json().encode())
+        digest.update(run.baseline_scenario.model_dump_json().encode())
+    return digest.hexdigest()[:16]
 
 
 def settings_key(law: str, adaptation: str | None, settings: dict) -> str:
@@ -380,7 +390,7 @@ def _run_batch(setup, study, batch: list[_TrialRun], best_before: float, pool, s
                 elif not item.finished:
                     item.retry.append(index)
                 continue
-            record = {**outcome, "arm": item.arm.label, "trial": item.trial.number}
+            record = {**outcome, "arm": item.arm.label, "trial": item.trial.number, "executor": pool.kind}
             store.append(record)
             records[record["run_id"]] = record
             item.results[index] = record

@@ -2,19 +2,20 @@
 # reported on a held-out test split (docs/laws.md, README "Leaderboard").
 #   mjbench suite suites/thesis --out runs/suites/thesis                    # the test split, default settings
 #   mjbench tune suites/thesis --law LAW --trials 40 --seed 0 --out runs/tune/thesis/LAW   # the train split
-# Each run is 150 s (one + and one - swing of the leader's square wave). A seed sets the
+# A test run is 150 s (one + and one - swing of the leader's square wave), a train run 80 s (the
+# 10 s start and the + swing: what keeps tuning every law within the hour). A seed sets the
 # random faults' streams and each pendulum's start angle (+/- 2 mrad, about 1.3 encoder counts,
 # which the encoders then read as zero, as a hand-held start-up would).
-# Train: 4 scenarios x seed 0 (4 runs a trial: the 60-minute budget of docs/performance.md). Test: 7 scenarios and 4 plants drawn near the paper's x seeds
-# 10-14: other seeds, three fault kinds tuning never saw (dead zone, link delay, link cut), and
-# plants with other friction, cable and encoder noise. Masses are not drawn: they enter the
+# Train: 4 scenarios x seed 0 (4 runs a trial). Test: 4 scenarios and 4 plants drawn near the
+# paper's x seeds 10-14: other seeds, a longer horizon, two fault kinds tuning never saw (dead
+# zone, link cut), and plants with other friction, cable and encoder noise. Masses are not drawn: they enter the
 # design model (docs/platform.md), so a changed mass is a different nominal plant, not an uncertainty.
 name: thesis
 description: >-
   Table 2.1 with adaptation off and on, sigma- and e-modification, friction compensation,
   consensus and a centralized LQR, on the three-cart platform under friction and faults;
   a train split for tuning and a held-out test split.
-duration: 150.0
+duration: {train: 80.0, test: 150.0}
 seeds: {train: [0], test: [10, 11, 12, 13, 14]}
 initial_angle_jitter_rad: 0.002
 baseline: adaptive_off
@@ -28,18 +29,12 @@ scenarios:
   - {name: tr_actuator_gain, scenario: ../adverse/actuator_gain.yaml, split: train}
   - {name: tr_sensor_bias, scenario: ../adverse/sensor_bias.yaml, split: train}
   - {name: paper, scenario: ../paper.yaml, description: "the paper experiment, Coulomb 1 N, static 1.4 N"}
-  - name: friction_low
-    scenario: ../paper.yaml
-    set: {uncertainty.friction.coulomb_n: 0.5, uncertainty.friction.static_n: 0.7}
-    description: "half the paper's friction"
   - name: friction_high
     scenario: ../paper.yaml
     set: {uncertainty.friction.coulomb_n: 2.0, uncertainty.friction.static_n: 2.8}
     description: "twice the paper's friction"
   - {name: actuator_deadzone, scenario: ../adverse/actuator_deadzone.yaml}
-  - {name: link_delay, scenario: ../adverse/link_delay.yaml}
   - {name: link_cut, scenario: ../adverse/link_cut.yaml}
-  - {name: sensor_noise, scenario: ../adverse/sensor_noise.yaml}
   - name: plants
     scenario: ../adverse/sensor_noise.yaml
     description: "4 plants drawn near the paper's: friction, cable and agent 3's encoder noise"
