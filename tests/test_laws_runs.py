@@ -385,14 +385,15 @@ def test_the_shipped_suite_expands_to_every_law_scenario_and_seed():
     plan = load_suite_plan(REPO / "scenarios" / "suites" / "thesis.yaml", split="test")
     assert [a.label for a in plan.arms] == ["adaptive_off", "adaptive_on", "sigma_mod", "e_mod", "friction_comp",
                                            "consensus", "lqr_centralized"]
-    assert len(plan.scenario_names) == 8 and plan.seeds == [10, 11, 12, 13, 14]
-    assert len(plan.runs) == 8 * 7 * 5 and all(plan.seeded.values())
+    assert len(plan.scenario_names) == 11 and plan.seeds == [10, 11, 12, 13, 14]
+    assert len(plan.runs) == 11 * 7 * 5 and all(plan.seeded.values())
     faults = {r.scenario_name: {f.kind for f in r.scenario.faults} for r in plan.runs}
     assert sum(1 for kinds in faults.values() if kinds) >= 5 and {"sensor_noise"} in faults.values()
-    assert {kind for kinds in faults.values() for kind in kinds} == {"sensor_noise", "actuator_deadzone", "link_cut"}
+    assert {kind for kinds in faults.values() for kind in kinds} == {"sensor_noise", "actuator_deadzone", "link_cut",
+                                                                     "link_delay"}
     assert {r.scenario.duration for r in plan.runs} == {150.0}
     angles = {(r.seed, r.scenario.platform.carts[0].initial_angle_rad) for r in plan.runs}
     assert len({a for _, a in angles}) == 5 and all(abs(a) <= 0.002 for _, a in angles)
     friction = {r.scenario_name: r.scenario.uncertainty.friction.coulomb_n for r in plan.runs}
-    assert sorted({friction["paper"], friction["friction_high"]}) == [1.0, 2.0]
+    assert sorted({friction["paper"], friction["friction_low"], friction["friction_high"]}) == [0.5, 1.0, 2.0]
     assert all(0.6 <= friction[f"plants.v{k}"] <= 1.6 for k in range(4))

@@ -35,7 +35,7 @@ def test_the_shipped_suite_holds_out_seeds_and_plants_from_tuning():
     assert {r.seed for r in train.runs} == set(train.seeds) and {r.seed for r in test.runs} == set(test.seeds)
     # fault kinds the train split never shows
     kinds = lambda plan: {f.kind for r in plan.runs for f in r.scenario.faults}  # noqa: E731
-    assert {"actuator_deadzone", "link_cut"} <= kinds(test) - kinds(train)
+    assert {"actuator_deadzone", "link_delay", "link_cut", "sensor_noise"} <= kinds(test) - kinds(train)
     # the train split's shorter runs, the test split's full horizon
     assert {r.scenario.duration for r in train.runs} == {80.0} and {r.scenario.duration for r in test.runs} == {150.0}
     # plants drawn near the paper's: every drawn value inside its range, the variants differ

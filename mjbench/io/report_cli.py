@@ -1,4 +1,4 @@
-"""``mjbench report RUN_OR_COMPARE_OR_SUITE_DIR [--out FILE.html]``: one self-contained HTML page
+"""``mjbench report RUN_COMPARE_SUITE_OR_TUNE_DIR [--out FILE.html]``: one self-contained HTML page
 (:mod:`mjbench.io.html_report`). Also runs alone: ``python -m mjbench.io.report_cli DIR``."""
 
 from __future__ import annotations
@@ -15,14 +15,14 @@ EXIT_BAD_INPUT = 2
 def register_report_command(subparsers) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "report",
-        help="write one self-contained HTML page of a run, compare or suite folder (DIR/report.html)",
+        help="write one self-contained HTML page of a run, compare, suite or tune folder (DIR/report.html)",
         description="Write one HTML file that needs nothing else to be viewed (no network): the metrics "
         "table(s), every figure, the events, the scenario and the clip if there is one; for a suite "
-        "the leaderboard, sortable by clicking a header (docs/report.md). compare and suite write "
-        "it by themselves.",
+        "the leaderboard, sortable by clicking a header, and its rank rule; for a tune folder the tuned settings, "
+        "the trials and the history (docs/report.md). compare, suite and tune write it by themselves.",
     )
-    parser.add_argument("folder", metavar="RUN_OR_COMPARE_OR_SUITE_DIR",
-                        help="a folder written by mjbench run (or replay), compare or suite")
+    parser.add_argument("folder", metavar="RUN_COMPARE_SUITE_OR_TUNE_DIR",
+                        help="a folder written by mjbench run (or replay), compare, suite or tune")
     parser.add_argument("--out", metavar="FILE.html", help="the page to write (default DIR/report.html)")
     parser.set_defaults(handler=command_report)
     return parser

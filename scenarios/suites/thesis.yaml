@@ -6,9 +6,10 @@
 # 10 s start and the + swing: what keeps tuning every law within the hour). A seed sets the
 # random faults' streams and each pendulum's start angle (+/- 2 mrad, about 1.3 encoder counts,
 # which the encoders then read as zero, as a hand-held start-up would).
-# Train: 4 scenarios x seed 0 (4 runs a trial). Test: 4 scenarios and 4 plants drawn near the
-# paper's x seeds 10-14: other seeds, a longer horizon, two fault kinds tuning never saw (dead
-# zone, link cut), and plants with other friction, cable and encoder noise. Masses are not drawn: they enter the
+# Train: 4 scenarios x seed 0 (4 runs a trial). Test: 7 scenarios and 4 plants drawn near the
+# paper's x seeds 10-14: other seeds, a longer horizon, half the friction, four fault kinds tuning
+# never saw (dead zone, link delay, link cut, encoder noise), and plants with other friction,
+# cable and encoder noise. Masses are not drawn: they enter the
 # design model (docs/platform.md), so a changed mass is a different nominal plant, not an uncertainty.
 name: thesis
 description: >-
@@ -29,12 +30,18 @@ scenarios:
   - {name: tr_actuator_gain, scenario: ../adverse/actuator_gain.yaml, split: train}
   - {name: tr_sensor_bias, scenario: ../adverse/sensor_bias.yaml, split: train}
   - {name: paper, scenario: ../paper.yaml, description: "the paper experiment, Coulomb 1 N, static 1.4 N"}
+  - name: friction_low
+    scenario: ../paper.yaml
+    set: {uncertainty.friction.coulomb_n: 0.5, uncertainty.friction.static_n: 0.7}
+    description: "half the paper's friction"
   - name: friction_high
     scenario: ../paper.yaml
     set: {uncertainty.friction.coulomb_n: 2.0, uncertainty.friction.static_n: 2.8}
     description: "twice the paper's friction"
   - {name: actuator_deadzone, scenario: ../adverse/actuator_deadzone.yaml}
+  - {name: link_delay, scenario: ../adverse/link_delay.yaml}
   - {name: link_cut, scenario: ../adverse/link_cut.yaml}
+  - {name: sensor_noise, scenario: ../adverse/sensor_noise.yaml}
   - name: plants
     scenario: ../adverse/sensor_noise.yaml
     description: "4 plants drawn near the paper's: friction, cable and agent 3's encoder noise"
