@@ -111,12 +111,16 @@ def test_scenarios_kind_filter_and_show(capsys):
 def test_every_built_in_loads_by_name_with_its_loader():
     from mjbench.network.loader import load_network_scenario
     from mjbench.scenario import load_scenario
+    from types import SimpleNamespace
+
+    from mjbench.laws.tuned import read_tuned
     from mjbench.suite.plan import read_suite
     from mjbench.sweep.plan import read_sweep
 
     loaders = {"scenario": load_scenario, "network scenario": load_network_scenario,
                "sweep": lambda name: read_sweep(resolve_input_path(name, what="sweep")),
-               "suite": read_suite}
+               "suite": read_suite,
+               "tuned settings": lambda name: SimpleNamespace(name=read_tuned(resolve_input_path(name))["law"])}
     for built_in in builtin_scenarios():
         loaded = loaders[built_in.kind](built_in.name)
         assert loaded.name, built_in.name
@@ -195,6 +199,16 @@ def installed_wheel(tmp_path_factory):
     wheel = next((where / "dist").glob("mjbench-*.whl"))
     venv.EnvBuilder(system_site_packages=True, with_pip=False).create(where / "venv")
     python = where / "venv" / "bin" / "python"
+    if sys.prefix != sys.base_prefix:
+        # run from a virtual environment: system_site_packages sees the base interpreter's packages,
+        # not this environment's, so a .pth file adds this one's site folders after the new one's own
+        # (its .pth files, the editable install of mjbench among them, are not read from there)
+        import sysconfig
+
+        inner = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+        outer = dict.fromkeys((sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]))
+        (Path(inner) / "_outer_environment.pth").write_text("\n".join(outer) + "\n")
     install = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps",
                               "--no-index", str(wheel)], capture_output=True, text=True, timeout=300)
     if install.returncode != 0 and "no such option: --python" in install.stderr:  # pip < 22.3

@@ -175,6 +175,44 @@ MUTANTS: tuple[Mutant, ...] = (
               "time_constant_s: 1.5           # y0' = -y0 + c(t), eq. 2.25"),),
         ("tests/test_closed_form_checks.py::test_the_paper_run_s_leader_is_eq_2_25_with_a_one_second_time_constant",),
     ),
+    Mutant(
+        "rank_ignores_failures",
+        "leaderboard: the rank by the score and the energy only (the failed-run fraction left out)",
+        (Edit("mjbench/suite/leaderboard.py",
+              'return rank_key(summary["failed_run_fraction"]["mean"], summary["score"]["mean"]',
+              'return rank_key(0.0, summary["score"]["mean"]'),),
+        ("tests/test_leaderboard_rank.py",),
+    ),
+    Mutant(
+        "pruning_off",
+        "tune: a trial that cannot win runs on (the pruning rule never fires)",
+        (Edit("mjbench/tune/study.py", "elif bound > best_before:", "elif False:"),),
+        ("tests/test_tune.py::test_a_trial_that_cannot_win_is_pruned_and_recorded_as_pruned",),
+    ),
+    Mutant(
+        "tune_defaults_not_enqueued",
+        "tune: trial 0 is a sampled trial, not the law's defaults",
+        (Edit("mjbench/tune/study.py", 'study.enqueue_trial(setup.defaults, user_attrs={"defaults": True})', "pass"),),
+        ("tests/test_tune.py::test_a_study_resumes_without_rerunning_and_the_seed_fixes_the_trials",),
+    ),
+    Mutant(
+        "variants_ignore_their_seed",
+        "suite: every variants entry drawn from seed 0, whatever its seed",
+        (Edit("mjbench/suite/plan.py", "rng = np.random.default_rng(entry.variants.seed)", "rng = np.random.default_rng(0)"),),
+        ("tests/test_suite_splits.py::test_variants_are_uniform_draws_of_their_seed_in_the_order_given",),
+    ),
+    Mutant(
+        "tuned_settings_ignored",
+        "suite: NAME@PATH runs the law at its defaults, not with the tuned.yaml's settings",
+        (Edit("mjbench/laws/arms.py", 'return Arm(label, name, dict(tuned["settings"]))', "return Arm(label, name, {})"),),
+        ("tests/test_tune.py::test_a_suite_runs_a_law_with_the_settings_of_its_tuned_yaml",),
+    ),
+    Mutant(
+        "splits_share_seeds",
+        "suite: a test split that reuses the train split's seeds is accepted",
+        (Edit("mjbench/suite/schema.py", "shared = sorted(set(self.seeds.train) & set(self.seeds.test))", "shared = []"),),
+        ("tests/test_suite_splits.py::test_bad_suite_files_are_one_line_exit_2",),
+    ),
 )
 
 # The pytest plugin the runs load (-p): refuses to run unless mjbench comes from the copy.
