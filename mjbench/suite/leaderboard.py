@@ -471,6 +471,10 @@ def plot_tradeoff(board: dict, path: Path) -> Path:
         ax.set_title(title + (f"; no value: {', '.join(missing)}" if missing else ""), fontsize=9)
         ax.grid(True, lw=0.4, alpha=0.5)
         ax.margins(0.15)
+        ys = [board["laws"][l]["summary"][y_key]["mean"] for l in order]
+        ys = [v for v in ys if v is not None and v > 0]
+        if ys and max(ys) > 20 * min(ys):  # a failing law's swing would flatten every other point
+            ax.set_yscale("log")
     legend = [Line2D([], [], marker="o", color="#4c72b0", mec="k", mew=0.6, ls="none", label="local, no failed run"),
               Line2D([], [], marker="D", color="#dd8452", mec="k", mew=0.6, ls="none", label="centralized, no failed run"),
               Line2D([], [], marker="x", color="#c44e52", mew=2.2, ls="none", label="failed in a run (X: centralized)"),
