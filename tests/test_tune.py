@@ -28,9 +28,12 @@ from mjbench.laws.thesis import ThesisLaw
 
 
 class Shaky(ThesisLaw):
-    """The thesis law with its voltage times ``scale``: below about 0.2 the pendulums fall."""
+    """The thesis law without adaptation, its voltage times ``scale``: below about 0.2 the
+    pendulums fall (with adaptation on, a falling pendulum would make the Python law's weight
+    sub-steps, and the test, slow)."""
 
     name = "shaky"
+    adaptive = False
     tunables = (Tunable("scale", -1.0, 1.0),)
 
     def __init__(self, scale: float = 1.0):
