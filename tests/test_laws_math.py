@@ -93,15 +93,19 @@ def test_e_mod_with_zero_error_keeps_the_weights_the_leak_scales_with_the_error(
     assert np.array_equal(law.agent.W_hat[:, 0], W0)
 
 
+@pytest.mark.parametrize("sign", [1.0, -1.0], ids=["e_PB>0", "e_PB<0"])
 @pytest.mark.parametrize("cls,sigma", [(SigmaModificationLaw, 0.05), (EModificationLaw, 1.0)])
-def test_leaky_weight_step_matches_an_ode_solver_for_the_held_rate(cls, sigma):
+def test_leaky_weight_step_matches_an_ode_solver_for_the_held_rate(cls, sigma, sign):
+    """Both signs of xi~^T P Bbar: e-modification's leak is sigma_e |xi~^T P Bbar| Gamma_jj, a
+    decay either way (a law that dropped the absolute value would grow the weights for e_PB < 0)."""
     law, context = _one_agent(cls(sigma=sigma))
     agent = law.agent
     W0 = np.array([0.3, -0.2, 0.5, 0.1, -0.4])
     agent.reset(W_hat=W0)
-    x = np.array([0.004, 0.01, -0.02, 0.05])  # an error xi~ != 0
+    x = sign * np.array([0.004, 0.01, -0.02, 0.05])  # an error xi~ != 0 (x_r = 0: xi~ is linear in x)
     Y = agent.weight_update_input(x)[:, 0]
     e_PB = float(agent.xi_tilde(x) @ agent.P @ agent.Bbar[:, 0])
+    assert np.sign(e_PB) == sign
     gamma = np.diag(agent.Gamma)
     leak = sigma * gamma * (1.0 if cls is SigmaModificationLaw else abs(e_PB))
     T = context.period_s

@@ -176,6 +176,14 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/test_closed_form_checks.py::test_the_paper_run_s_leader_is_eq_2_25_with_a_one_second_time_constant",),
     ),
     Mutant(
+        "e_mod_abs_dropped_both",
+        "e-modification: the leak sigma_e xi~^T P Bbar Gamma_jj without its absolute value, in the reference and the kernel",
+        (Edit("mjbench/laws/thesis.py", "else self.leak_gain * abs(self._e_PB)", "else self.leak_gain * (self._e_PB)"),
+         Edit("mjbench/fast/kernel.c", "a->leak * fabs(e_PB);", "a->leak * (e_PB);")),
+        ("tests/test_laws_math.py",),
+        select="ode_solver",
+    ),
+    Mutant(
         "rank_ignores_failures",
         "leaderboard: the rank by the score and the energy only (the failed-run fraction left out)",
         (Edit("mjbench/suite/leaderboard.py",
