@@ -46,6 +46,7 @@ LAWS = {
     "friction_comp_adaptive": ["controller.law=friction_comp",
                                "controller.law_settings={adaptive: true, coulomb_guess_n: 0.8, smoothing_velocity_m_s: 0.02}"],
     "consensus": ["controller.law=consensus"],
+    "lqi": ["controller.law=lqi", "controller.law_settings={max_angle_rad: 0.03, max_voltage_v: 1.5}"],
     "lqr_centralized": ["controller.law=lqr_centralized",
                         "controller.law_settings={max_formation_m: 0.1, max_voltage_v: 0.7}"],
 }
@@ -141,7 +142,7 @@ def test_each_law_kind_matches_the_python_law_bit_for_bit(case):
     # what the run exercised: carts moving, and the weights as the law has them
     assert np.ptp(got["qpos"], axis=0).max() > 0.005
     norms = got["weight_norms"]
-    if name in ("consensus", "lqr_centralized"):
+    if name in ("consensus", "lqi", "lqr_centralized"):
         assert np.isnan(norms).all() and np.isnan(got_series.weight_norm).all()
         assert not got["leader"][:, 3].any()  # no adaptation_on for a law without adaptation
     elif case == "friction_comp":
@@ -149,7 +150,7 @@ def test_each_law_kind_matches_the_python_law_bit_for_bit(case):
         assert np.abs(got_series.fields["agent1/u_friction_v"]).max() > 0.1
     else:
         assert norms[:600].max() == 0.0 and norms[-1].min() > 0.0  # on from the switch at 0.6 s
-    if name == "consensus":  # it tracks the neighbours' average of the broadcast outputs y_j
+    if name in ("consensus", "lqi"):  # it tracks the neighbours' average of the broadcast outputs y_j
         assert np.array_equal(got_series.reference_output_m[:, 0], got_series.fields["agent1/r_m"])
 
 

@@ -184,6 +184,12 @@ MUTANTS: tuple[Mutant, ...] = (
         select="ode_solver",
     ),
     Mutant(
+        "lqi_integral_sign",
+        "distributed LQI: the integrator gain's sign flipped (the kernel reads the law's gains, so both)",
+        (Edit("mjbench/laws/lqi.py", "self.K2 = float(K[-1])", "self.K2 = -float(K[-1])"),),
+        ("tests/test_laws_lqi.py",),
+    ),
+    Mutant(
         "rank_ignores_failures",
         "leaderboard: the rank by the score and the energy only (the failed-run fraction left out)",
         (Edit("mjbench/suite/leaderboard.py",

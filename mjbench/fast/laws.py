@@ -25,11 +25,13 @@ def kernel_law_classes() -> dict[type, int]:
     """{built-in Law class: kernel law kind}: exactly the classes the kernel implements."""
     from mjbench.laws.centralized import CentralizedLQRLaw
     from mjbench.laws.consensus import ConsensusLaw
+    from mjbench.laws.lqi import DistributedLQILaw
     from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
 
     classes = (ThesisLaw, SigmaModificationLaw, EModificationLaw, FrictionCompensationLaw, ConsensusLaw,
                CentralizedLQRLaw)
-    return {cls: LAW_KINDS[cls.name] for cls in classes}
+    # the distributed LQI is the consensus law's step with its own gains (mjbench/laws/lqi.py)
+    return {**{cls: LAW_KINDS[cls.name] for cls in classes}, DistributedLQILaw: LAW_KINDS["consensus"]}
 
 
 def law_kind(law) -> int:

@@ -14,7 +14,7 @@
 name: thesis
 description: >-
   Table 2.1 with adaptation off and on, sigma- and e-modification, friction compensation,
-  consensus and a centralized LQR, on the three-cart platform under friction and faults;
+  consensus, a distributed LQI and a centralized LQR, on the three-cart platform under friction and faults;
   a train split for tuning and a held-out test split.
 duration: {train: 80.0, test: 150.0}
 seeds: {train: [0], test: [10, 11, 12, 13, 14]}
@@ -61,4 +61,5 @@ laws:
   - e_mod
   - friction_comp
   - consensus
+  - lqi
   - lqr_centralized

@@ -1,6 +1,6 @@
 # The thesis suite with every built-in law twice: at its defaults and with the settings that
 # mjbench tune found on the train split, each with the same budget and seed:
-#   for LAW in adaptive_on sigma_mod e_mod friction_comp consensus lqr_centralized; do
+#   for LAW in adaptive_on sigma_mod e_mod friction_comp consensus lqi lqr_centralized; do
 #     mjbench tune suites/thesis --law $LAW --trials 40 --seed 0 --jobs 2 --out runs/tune/thesis/$LAW
 #     cp runs/tune/thesis/$LAW/tuned.yaml scenarios/suites/tuned/$LAW.yaml
 #   done
@@ -24,5 +24,7 @@ laws:
   - friction_comp@tuned/friction_comp.yaml
   - consensus
   - consensus@tuned/consensus.yaml
+  - lqi
+  - lqi@tuned/lqi.yaml
   - lqr_centralized
   - lqr_centralized@tuned/lqr_centralized.yaml
