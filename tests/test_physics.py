@@ -451,7 +451,8 @@ def _is_platform_scenario(path):
 
     document = parse_yaml(path.read_text())
     return (isinstance(document, dict) and document.get("kind") is None and "axes" not in document
-            and "laws" not in document)  # not a network scenario, a sweep or a suite
+            and "laws" not in document and "law" not in document)  # not a network scenario, a sweep, a suite
+    # or a tuned.yaml of mjbench tune (suites/tuned/)
 
 
 SCENARIO_FILES = sorted(p for p in (REPO / "scenarios").rglob("*.yaml") if _is_platform_scenario(p))

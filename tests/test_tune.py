@@ -66,7 +66,7 @@ def _plugins_env_restored(monkeypatch):
     monkeypatch.setenv("MJBENCH_PLUGINS", os.environ.get("MJBENCH_PLUGINS", ""))
 
 
-def tiny_suite(folder: Path, laws=("adaptive_off", "sigma_mod"), train=True) -> Path:
+def tiny_suite(folder: Path, laws=("adaptive_off", "sigma_mod"), train=True, duration: float = 3.0) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     train_entries = textwrap.dedent(f'''
           - {{name: tr_paper, scenario: paper, split: train, set: {SHORT}}}
@@ -78,12 +78,12 @@ def tiny_suite(folder: Path, laws=("adaptive_off", "sigma_mod"), train=True) -> 
     path = folder / "tiny.yaml"
     path.write_text(textwrap.dedent('''
         name: tiny
-        duration: 3.0
+        duration: DURATION
         seeds: {train: [0], test: [5]}
         initial_angle_jitter_rad: 0.002
         baseline: adaptive_off
         scenarios:
-    ''') + textwrap.indent(train_entries, "  ") + f"  - {{name: paper, scenario: paper, set: {SHORT}}}\n"
+    ''').replace("DURATION", repr(float(duration))) + textwrap.indent(train_entries, "  ") + f"  - {{name: paper, scenario: paper, set: {SHORT}}}\n"
         + f"laws: [{', '.join(laws)}]\n")
     return path
 
@@ -155,7 +155,9 @@ def test_a_trial_that_cannot_win_is_pruned_and_recorded_as_pruned(tmp_path, shak
 
 
 def test_a_trial_cut_by_ctrl_c_is_marked_failed_and_asked_again(tmp_path):
-    suite = tiny_suite(tmp_path, laws=("adaptive_off",))
+    # 40 s runs: a trial lasts about a second, long enough to be seen running (with 3 s runs a
+    # trial ends in 0.2 s, before a poll of the study can see it)
+    suite = tiny_suite(tmp_path, laws=("adaptive_off",), duration=40.0)
     out = tmp_path / "t"
     command = [sys.executable, "-m", "mjbench.cli", "tune", str(suite), "--law", "sigma_mod", "--trials", "3",
                "--batch", "1", "--jobs", "1", "--out", str(out)]
@@ -164,8 +166,9 @@ def test_a_trial_cut_by_ctrl_c_is_marked_failed_and_asked_again(tmp_path):
         if line.startswith("trial 0 "):
             break
     deadline = time.monotonic() + 60
-    while not any(t.state.name == "RUNNING" for t in study_trials(out)) and time.monotonic() < deadline:
-        time.sleep(0.05)
+    while not any(t.state.name == "RUNNING" for t in study_trials(out)):
+        assert time.monotonic() < deadline and process.poll() is None, "trial 1 was never seen running"
+        time.sleep(0.02)
     process.send_signal(signal.SIGINT)  # trial 1 is running now
     rest, err = process.communicate(timeout=120)
     assert process.returncode == 130, err
