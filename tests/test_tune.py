@@ -161,7 +161,10 @@ def test_a_trial_cut_by_ctrl_c_is_marked_failed_and_asked_again(tmp_path):
     out = tmp_path / "t"
     command = [sys.executable, "-m", "mjbench.cli", "tune", str(suite), "--law", "sigma_mod", "--trials", "3",
                "--batch", "1", "--jobs", "1", "--out", str(out)]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    # SIGINT at its default in the child: a shell's background job (CI) starts with it ignored,
+    # and Python then installs no Ctrl-C handler, so the signal would do nothing
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     for line in process.stdout:
         if line.startswith("trial 0 "):
             break
