@@ -68,7 +68,6 @@ class DistributedLQILaw(ConsensusLaw):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and value > 0.0 and np.isfinite(value)):
                 raise ValueError(f"{key} must be a finite number > 0, got {value!r}")
         self.limits = {k: float(v) for k, v in limits.items()}
-        self.position_gain_scale = self.integral_gain_scale = 1.0
         self._settings = dict(self.limits)
 
     def setup(self, context: AgentContext) -> None:

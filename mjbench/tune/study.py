@@ -223,6 +223,7 @@ def tune(setup: TuneSetup, out: str | Path, *, trials: int, seed: int = 0, batch
          log: Callable[[str], None] | None = None) -> dict:
     """Run the study until it holds ``trials`` finished trials; returns the summary
     (:func:`mjbench.tune.outputs.summary`) and writes the folder's files."""
+    import optuna
     from optuna.trial import TrialState
 
     from mjbench.tune.outputs import write_outputs
@@ -249,8 +250,6 @@ def tune(setup: TuneSetup, out: str | Path, *, trials: int, seed: int = 0, batch
             finished = len(finished_trials(study))
             size = min(batch, trials - finished)
             first = len(study.get_trials(deepcopy=False))
-            import optuna
-
             study.sampler = optuna.samplers.TPESampler(seed=(seed * 1_000_003 + first) % 2**32, constant_liar=True)
             best_before = best_complete(study)
             batch_trials = [_TrialRun(study.ask(setup.distributions), setup) for _ in range(size)]
