@@ -87,6 +87,8 @@ def command_laws(args: argparse.Namespace) -> int:
     for name, cls in laws.items():
         where = law_source(name)
         tag = "" if where == "built-in" else f"  [{where}]"
+        if getattr(cls, "kind", "") == "learned":  # a trained policy (mjbench train), not a designed law
+            tag = "  [learned]" + tag
         summary = cls.summary or ((cls.__doc__ or "").strip().splitlines() or [""])[0]
         print(f"{name:<{width}}  {summary}{tag}")
         if args.tunables:

@@ -49,6 +49,8 @@ LAWS = {
     "lqi": ["controller.law=lqi", "controller.law_settings={max_angle_rad: 0.03, max_voltage_v: 1.5}"],
     "lqr_centralized": ["controller.law=lqr_centralized",
                         "controller.law_settings={max_formation_m: 0.1, max_voltage_v: 0.7}"],
+    "learned": ["controller.law=learned",
+                "controller.law_settings={weights: tests/data/learned_test_policy.npz, residual_scale: 0.8}"],
 }
 ROWS = ("qpos", "qvel", "act", "ctrl", "commanded", "weight_norms", "references", "messages", "leader", "measurements")
 SERIES = ("time_s", "output_m", "reference_output_m", "leader_output_m", "command_m", "angle_rad", "voltage_v",
@@ -142,7 +144,7 @@ def test_each_law_kind_matches_the_python_law_bit_for_bit(case):
     # what the run exercised: carts moving, and the weights as the law has them
     assert np.ptp(got["qpos"], axis=0).max() > 0.005
     norms = got["weight_norms"]
-    if name in ("consensus", "lqi", "lqr_centralized"):
+    if name in ("consensus", "lqi", "lqr_centralized", "learned"):
         assert np.isnan(norms).all() and np.isnan(got_series.weight_norm).all()
         assert not got["leader"][:, 3].any()  # no adaptation_on for a law without adaptation
     elif case == "friction_comp":
@@ -150,7 +152,7 @@ def test_each_law_kind_matches_the_python_law_bit_for_bit(case):
         assert np.abs(got_series.fields["agent1/u_friction_v"]).max() > 0.1
     else:
         assert norms[:600].max() == 0.0 and norms[-1].min() > 0.0  # on from the switch at 0.6 s
-    if name in ("consensus", "lqi"):  # it tracks the neighbours' average of the broadcast outputs y_j
+    if name in ("consensus", "lqi", "learned"):  # it tracks the neighbours' average of the broadcast outputs y_j
         assert np.array_equal(got_series.reference_output_m[:, 0], got_series.fields["agent1/r_m"])
 
 

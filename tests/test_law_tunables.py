@@ -50,6 +50,7 @@ EXPECTED = {  # the brief's table: name -> {setting: (low, high, log)}
     "lqr_centralized": {key: (d / 4, d * 4, True) for key, d in (
         ("max_position_m", 0.03), ("max_angle_rad", 0.02), ("max_velocity_m_s", 0.3), ("max_angular_rate_rad_s", 1.0),
         ("max_integral_m_s", 0.03), ("max_formation_m", 0.03), ("max_voltage_v", 1.0))},
+    "learned": {"residual_scale": (0, 2, False)},
 }
 
 

@@ -222,6 +222,18 @@ MUTANTS: tuple[Mutant, ...] = (
         ("tests/test_tune.py::test_a_suite_runs_a_law_with_the_settings_of_its_tuned_yaml",),
     ),
     Mutant(
+        "learned_residual_sign",
+        "learned: the residual voltage subtracted instead of added (u = u_c - u_res)",
+        (Edit("mjbench/laws/learned.py", "        u = u + u_res\n", "        u = u - u_res\n"),),
+        ("tests/test_learned.py::test_the_policy_is_consensus_plus_an_independent_numpy_mlp_and_bounded",),
+    ),
+    Mutant(
+        "learned_hidden_linear",
+        "learned: the hidden layer's tanh removed (h = W1 f + b1)",
+        (Edit("mjbench/laws/learned.py", "a = a + w * math.tanh(s + b)", "a = a + w * (s + b)"),),
+        ("tests/test_learned.py::test_the_policy_is_consensus_plus_an_independent_numpy_mlp_and_bounded",),
+    ),
+    Mutant(
         "splits_share_seeds",
         "suite: a test split that reuses the train split's seeds is accepted",
         (Edit("mjbench/suite/schema.py", "shared = sorted(set(self.seeds.train) & set(self.seeds.test))", "shared = []"),),

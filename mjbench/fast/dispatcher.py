@@ -102,7 +102,7 @@ class AgentStateView:
 
     * thesis, sigma_mod, e_mod, friction_comp: ``xr`` (n,), ``zr``, ``z`` (m s), ``W_hat``
       (s, 1) (V), ``y_ref`` = C x_r (m); friction_comp also ``u_friction_v`` (V);
-    * consensus: ``z`` (m s), ``r`` (m);
+    * consensus: ``z`` (m s), ``r`` (m); learned: those and ``u_res_v`` (V);
     * lqr_centralized: ``z`` (N,) (m s, this agent's copies of every integrator).
 
     Other attributes (constants: ``W_max``, ``Gamma``, ``K1``, ``context``, settings, ...) are
@@ -182,9 +182,16 @@ class AgentStateView:
     @property
     def r(self) -> float:
         """consensus: the target r_i of the latest tick (m)."""
-        if self._kind != LAW_KINDS["consensus"]:
+        if self._kind not in (LAW_KINDS["consensus"], LAW_KINDS["learned"]):
             raise AttributeError(f"law {self.law_name!r} has no r")
         return float(self._s()[self._layout.aux + 1])
+
+    @property
+    def u_res_v(self) -> float:
+        """learned: the residual voltage of the latest tick (V)."""
+        if self._kind != LAW_KINDS["learned"]:
+            raise AttributeError(f"law {self.law_name!r} has no u_res_v")
+        return float(self._s()[self._layout.aux + 2])
 
     @property
     def u_friction_v(self) -> float:
@@ -228,6 +235,8 @@ class AgentStateView:
         cut = lambda a, b: span[:, a - start : b - start]  # noqa: E731
         if kind == LAW_KINDS["consensus"]:
             return {"z": col(L.z), "r_m": col(L.aux + 1)}
+        if kind == LAW_KINDS["learned"]:
+            return {"z": col(L.z), "r_m": col(L.aux + 1), "u_res_v": col(L.aux + 2)}
         if kind == LAW_KINDS["lqr_centralized"]:
             return {"z_all": cut(L.aux + 1, L.aux + L.naux)}
         values = {"W_hat": cut(L.w, L.w + L.s), "W_hat_norm": weight_norm,
@@ -244,6 +253,8 @@ class AgentStateView:
         kind = self._kind
         if kind == LAW_KINDS["consensus"]:  # ConsensusLaw.log
             return {"z": self.z, "r_m": self.r}
+        if kind == LAW_KINDS["learned"]:  # LearnedPolicyLaw.log
+            return {"z": self.z, "r_m": self.r, "u_res_v": self.u_res_v}
         if kind == LAW_KINDS["lqr_centralized"]:  # CentralizedLQRLaw.log
             return {"z_all": self.z}
         W = self.W_hat  # ThesisLaw.log and its subclasses'

@@ -14,6 +14,7 @@
  *                      projection-based adaptation)
  *   L_CONSENSUS        mjbench/laws/consensus.py ConsensusLaw
  *   L_LQR_CENTRALIZED  mjbench/laws/centralized.py CentralizedLQRLaw (global information)
+ *   L_LEARNED          mjbench/laws/learned.py LearnedPolicyLaw (consensus + a residual MLP)
  * The faults act on the readings, the messages and the voltages, whatever the law.
  * Every floating-point operation is done in the order the reference does it (its products
  * in mjbench/control/ordered.py's one order, its sums as numpy's pairwise sum), so that the
@@ -44,7 +45,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 10             /* bump when a struct below changes; the one home of the number
+#define MJB_ABI 11             /* bump when a struct below changes; the one home of the number
                                   (mjbench/fast/build.py reads it from here) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
@@ -53,11 +54,13 @@
 
 /* The law kinds (mjbench/fast/laws.py LAW_KINDS). */
 enum {
-  L_THESIS = 0, L_SIGMA_MOD = 1, L_E_MOD = 2, L_FRICTION_COMP = 3, L_CONSENSUS = 4, L_LQR_CENTRALIZED = 5
+  L_THESIS = 0, L_SIGMA_MOD = 1, L_E_MOD = 2, L_FRICTION_COMP = 3, L_CONSENSUS = 4, L_LQR_CENTRALIZED = 5,
+  L_LEARNED = 9
 };
 
 /* One agent. Its state (offsets into the state vector): xr[n] zr z W[s] meas[n] aux[...], where
- * aux is [u_fc] (friction_comp), [out, r] (consensus), [out, z_all[N]] (lqr_centralized), with
+ * aux is [u_fc] (friction_comp), [out, r] (consensus), [out, z_all[N]] (lqr_centralized),
+ * [out, r, u_res] (learned), with
  * out the message it broadcast at the latest tick; consensus keeps its z in the z slot; the
  * thesis slots a law does not use stay zero. */
 typedef struct {
@@ -100,6 +103,16 @@ typedef struct {
   const double* row;  /* lqr_centralized: (nrow) this agent's row of the stacked gain K */
   const double* C_all;/* lqr_centralized: (n_total) every agent's C, concatenated in agent order */
   int off_aux;        /* the law's extra states (above) */
+  /* learned (ResidualPolicy, mjbench/laws/learned.py): K1, K2, C, feedforward as consensus, and */
+  int nhid;           /* H hidden units */
+  int nfeat;          /* m features */
+  const int* feat_src;      /* (m) -1: e = y - r, -2: z, i >= 0: the reading x[i] */
+  const double* feat_scale; /* (m) s_k: f_k = v_k * s_k */
+  const double* W1;   /* (H x m) row-major */
+  const double* b1;   /* (H) */
+  const double* w2;   /* (H) */
+  double b2;
+  double res_gain;    /* g = residual_scale * u_max (V) */
 } mjbAgent;
 
 /* A fault (mjbench/adverse/faults.py FaultInjector, one entry of the scenario's faults).
@@ -626,6 +639,44 @@ static double consensus_step(const mjbAgent* a, double* st, const double* x, con
   return u;
 }
 
+/* LearnedPolicyLaw.step = ResidualPolicy.control (mjbench/laws/learned.py): the consensus step
+ * plus u_res = g tanh(sum_j w2_j tanh(W1_j . f + b1_j) + b2), the sum over j left to right from
+ * 0.0, f_k = v_k * s_k with v = e = y - r, z (before its update) or x[i]; tanh is libm's
+ * (math.tanh). Broadcasts y; the reference is r. Returns u (V). */
+static double learned_step(const mjbAgent* a, double* st, const double* x, const double* recv, double y0k,
+                           double dt, double* ref) {
+  int n = a->n, m = a->nfeat;
+  double* z = st + a->off_z;
+  double total = numpy_sum(a->in_w, a->nin) + (double)a->k_leader;
+  double acc = 0.0;
+  for (int j = 0; j < a->nin; j++) acc = acc + a->in_w[j] * recv[j];
+  if (a->k_leader) acc = acc + y0k;
+  double r = acc / total;
+  double y = dot(a->C, x, n);
+  double u = -dot(a->K1, x, n) + a->feedforward * r - a->K2 * (*z);
+  double e = y - r;
+  double f[MJB_MAXQ + 2];
+  for (int k = 0; k < m; k++) {
+    int src = a->feat_src[k];
+    double v = src == -1 ? e : (src == -2 ? *z : x[src]);
+    f[k] = v * a->feat_scale[k];
+  }
+  double act = 0.0;
+  for (int j = 0; j < a->nhid; j++) {
+    double s = dot(a->W1 + (size_t)j * m, f, m);
+    act = act + a->w2[j] * tanh(s + a->b1[j]);
+  }
+  act = act + a->b2;
+  double u_res = a->res_gain * tanh(act);
+  u = u + u_res;
+  *z = *z + dt * (y - r);
+  st[a->off_aux] = y;         /* the message (out) */
+  st[a->off_aux + 1] = r;     /* ResidualPolicy.r */
+  st[a->off_aux + 2] = u_res; /* ResidualPolicy.u_res */
+  *ref = r;
+  return u;
+}
+
 /* CentralizedLQRLaw.step (mjbench/laws/centralized.py): every agent's readings x_j and the
  * leader's y0 (as delivered to this agent);
  *   X = [x_1 - C_1^T y0, ..., x_N - C_N^T y0, z_1, ..., z_N],  u = -row . X,
@@ -714,7 +765,7 @@ static void network_tick(const mjbInstance* inst, double* st, const mjModel* m, 
    * the others' stored out) and the leader's y0, all at t */
   for (int k = 0; k < N; k++) {
     const mjbAgent* a = net->agents + k;
-    if (a->law == L_CONSENSUS || a->law == L_LQR_CENTRALIZED) msg[k] = st[a->off_aux];
+    if (a->law == L_CONSENSUS || a->law == L_LQR_CENTRALIZED || a->law == L_LEARNED) msg[k] = st[a->off_aux];
     else msg[k] = dot(a->C, st + a->off_xr, a->n);
   }
   double y0 = st[net->off_y0];
@@ -742,6 +793,7 @@ static void network_tick(const mjbInstance* inst, double* st, const mjModel* m, 
     double u, reference = msg[k];
     if (a->law == L_CONSENSUS) u = consensus_step(a, st, x, recv, y0k, dt, &reference);
     else if (a->law == L_LQR_CENTRALIZED) u = lqr_step(net, a, st, k, y0k, dt, &reference);
+    else if (a->law == L_LEARNED) u = learned_step(a, st, x, recv, y0k, dt, &reference);
     else u = thesis_step(a, st, x, recv, y0k, on, dt);
     ucmd[k] = u;
     ref[k] = reference;

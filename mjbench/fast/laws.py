@@ -16,7 +16,7 @@ from __future__ import annotations
 from mjbench.control.agent_law import DistributedAdaptiveAgent
 
 # the kernel's law kinds (enum L_* in kernel.c), by the Python law's registry name
-LAW_KINDS = {"thesis": 0, "sigma_mod": 1, "e_mod": 2, "friction_comp": 3, "consensus": 4, "lqr_centralized": 5}
+LAW_KINDS = {"thesis": 0, "sigma_mod": 1, "e_mod": 2, "friction_comp": 3, "consensus": 4, "lqr_centralized": 5, "learned": 9}
 THESIS_FAMILY = frozenset({0, 1, 2, 3})  # ThesisLaw and its subclasses: reference model, z, W_hat
 LEAKY = frozenset({1, 2})  # sigma_mod, e_mod: the leak instead of the projection
 
@@ -25,11 +25,12 @@ def kernel_law_classes() -> dict[type, int]:
     """{built-in Law class: kernel law kind}: exactly the classes the kernel implements."""
     from mjbench.laws.centralized import CentralizedLQRLaw
     from mjbench.laws.consensus import ConsensusLaw
+    from mjbench.laws.learned import LearnedPolicyLaw
     from mjbench.laws.lqi import DistributedLQILaw
     from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
 
     classes = (ThesisLaw, SigmaModificationLaw, EModificationLaw, FrictionCompensationLaw, ConsensusLaw,
-               CentralizedLQRLaw)
+               CentralizedLQRLaw, LearnedPolicyLaw)
     # the distributed LQI is the consensus law's step with its own gains (mjbench/laws/lqi.py)
     return {**{cls: LAW_KINDS[cls.name] for cls in classes}, DistributedLQILaw: LAW_KINDS["consensus"]}
 
@@ -73,6 +74,12 @@ def _why_not(law) -> str:
             return f"law {_label(law)!r}: the kernel implements only the basis sigma = [1, x] (bias_and_state)"
         if type(context.adaptation) is not AdaptationSchedule:
             return f"law {_label(law)!r}: the kernel needs an AdaptationSchedule, got {type(context.adaptation).__name__}"
+    if kind == LAW_KINDS["learned"]:
+        from mjbench.laws.learned import Network, ResidualPolicy
+
+        policy = getattr(law, "policy", None)
+        if type(policy) is not ResidualPolicy or type(policy.network) is not Network:
+            return f"law {_label(law)!r}: its policy is not the ResidualPolicy the kernel implements"
     if kind == LAW_KINDS["lqr_centralized"] and not context.all_models:
         return f"law {_label(law)!r} has no global context"
     return ""

@@ -17,7 +17,8 @@ State vector of one network (doubles; :class:`StateLayout`)::
     per agent: xr[n]  zr  z  W[s]  meas[n]  aux[naux]   controller states, latest measurement,
                                                  the law's other states (:func:`aux_size`):
                                                  friction_comp [u_fc], consensus [out, r] (its
-                                                 z in the z slot), lqr_centralized [out, z_all[N]];
+                                                 z in the z slot), lqr_centralized [out, z_all[N]],
+                                                 learned [out, r, u_res] (z in the z slot);
                                                  out = the message it broadcast last
     rec_time rec_y0 rec_cmd rec_adapt msg[N] volt[N] ucmd[N] ref[N]   the latest tick (TickRecord;
                                                  msg the messages delivered at it, volt applied =
@@ -58,6 +59,8 @@ class AgentStruct(ctypes.Structure):
         ("adapt_mode", _i), ("switch_time", _d), ("has_weights", _i), ("leak", _d),
         ("fc_gain", _d), ("fc_speed", _d), ("vel_index", _i), ("feedforward", _d),
         ("nrow", _i), ("row", _p), ("C_all", _p), ("off_aux", _i),
+        ("nhid", _i), ("nfeat", _i), ("feat_src", _p), ("feat_scale", _p), ("W1", _p), ("b1", _p), ("w2", _p),
+        ("b2", _d), ("res_gain", _d),
     ]
 
 
@@ -140,6 +143,8 @@ def aux_size(kind: int, n_agents: int) -> int:
         return 1
     if kind == LAW_KINDS["consensus"]:
         return 2
+    if kind == LAW_KINDS["learned"]:
+        return 3
     if kind == LAW_KINDS["lqr_centralized"]:
         return 1 + n_agents
     return 0
@@ -295,12 +300,24 @@ class NetworkParams:
             a.has_weights = int(kind in THESIS_FAMILY)  # the Python law has W_hat (ThesisLaw.W_hat)
             if kind in THESIS_FAMILY:
                 self._thesis_family(a, law, kind, period)
-            elif kind == LAW_KINDS["consensus"]:
-                # ConsensusLaw.setup's own arrays: K1 (n,), K2, C (n,), feedforward = K1 C^T
+            elif kind in (LAW_KINDS["consensus"], LAW_KINDS["learned"]):
+                # ConsensusLaw.setup's own arrays (ResidualPolicy's for learned): K1 (n,), K2, C (n,),
+                # feedforward = K1 C^T
                 a.K1 = self._doubles(law.K1)
                 a.K2 = float(law.K2)
                 a.C = self._doubles(law.C)
                 a.feedforward = float(law.feedforward)
+                if kind == LAW_KINDS["learned"]:  # ResidualPolicy: its network and g
+                    policy = law.policy
+                    net = policy.network
+                    a.nhid, a.nfeat = net.hidden, net.n_features
+                    a.feat_src = self._ints(policy.sources)
+                    a.feat_scale = self._doubles(policy.scales)
+                    a.W1 = self._doubles(net.W1)  # row-major (H, m)
+                    a.b1 = self._doubles(net.b1)
+                    a.w2 = self._doubles(net.w2)
+                    a.b2 = float(net.b2)
+                    a.res_gain = float(policy.gain_v)
             else:  # CentralizedLQRLaw.setup: its row of K and every agent's C
                 sizes_n = [lay_j.n for lay_j in self.layout.agents]
                 if [c.size for c in law.C] != sizes_n or law.row.size != sum(sizes_n) + len(names):
@@ -422,6 +439,11 @@ class NetworkParams:
                 state[lay.z] = law.z
                 state[lay.aux] = float(law.initial_message())
                 state[lay.aux + 1] = law.r
+            elif kind == LAW_KINDS["learned"]:
+                state[lay.z] = law.z
+                state[lay.aux] = float(law.initial_message())
+                state[lay.aux + 1] = law.r
+                state[lay.aux + 2] = law.policy.u_res
             else:  # lqr_centralized
                 state[lay.aux] = float(law.initial_message())
                 state[lay.aux + 1 : lay.aux + lay.naux] = law.z
