@@ -444,6 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
     from mjbench.tune.cli import register_tune_command
 
     register_tune_command(sub, _add_plugin_argument)
+    from mjbench.learn.cli import register_train_command
+
+    register_train_command(sub)
     from mjbench.network.cli import register_network_command
 
     register_network_command(sub)

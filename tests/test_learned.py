@@ -185,3 +185,92 @@ def test_the_policy_driving_parallel_env_is_mjbench_run_with_the_law():
     for name in SERIES:
         np.testing.assert_array_equal(getattr(fast.series, name), getattr(runner.series, name), err_msg=name)
     assert np.abs(ours.voltage_v).max() > 0.1
+
+
+# ---------------------------------------------------------------- mjbench train
+
+TINY_SUITE = "tests/data/learned_tiny_suite.yaml"  # two 3 s train runs
+
+
+def _train(out, jobs=2, generations=2, seed=3):
+    pytest.importorskip("cma")
+    from mjbench.learn.train import TrainConfig, prepare, train
+
+    setup = prepare(TINY_SUITE)
+    config = TrainConfig(generations=generations, population=4, seed=seed, jobs=jobs)
+    return setup, config, train(setup, out, config, log=lambda line: None)
+
+
+def _independent_score(setup, theta, config, tmp_path) -> float:
+    """The suite objective recomputed by hand: per run, the mean over agents of RMS(y - y0) over the
+    baseline's, or 10 for a failed run (pendulum limit, end stop, contact, not completed)."""
+    path = save_weights(tmp_path / "rescored.npz", networks_from_vector(theta, config.hidden), config.u_max_v)
+    scores = []
+    for run in setup.runs:
+        learned = run.law_scenario.model_copy(update={"controller": run.law_scenario.controller.model_copy(
+            update={"law": "learned", "law_settings": {"weights": str(path)}})})
+        ours = run_scenario(learned, progress=False)
+        base = run_scenario(run.baseline_scenario, progress=False)
+        failed = ours.ended["state"] != "completed" or any(
+            e.kind in ("pendulum_limit", "end_stop", "cart_contact") for e in ours.events)
+        if failed:
+            scores.append(10.0)
+            continue
+        ratios = [ours.metrics["agents"][a]["rms_tracking_error_m"] / base.metrics["agents"][a]["rms_tracking_error_m"]
+                  for a in ours.metrics["agents"]]
+        scores.append(sum(ratios) / len(ratios))
+    return sum(scores) / len(scores)
+
+
+def test_a_tiny_training_writes_its_files_is_seeded_jobs_independent_resumable_and_scores_right(tmp_path):
+    import yaml
+
+    setup, config, summary = _train(tmp_path / "a", jobs=2)
+    a = tmp_path / "a"
+    for name in ("policy.npz", "learning_curve.png", "train.csv", "train.yaml", "candidates.npz", "state.pkl"):
+        assert (a / name).is_file() and (a / name).stat().st_size > 0, name
+    assert not list(a.glob("*.tmp*")) and not (a / "candidates").exists()
+    record = yaml.safe_load((a / "train.yaml").read_text())
+    assert record["budget"]["candidates"] == 8 and record["budget"]["runs"] == 2 * 2 + 8 * 2
+    assert record["search"]["seed"] == 3 and record["finished"] and record["versions"]["cma"]
+    rows = (a / "train.csv").read_text().splitlines()
+    assert len(rows) == 1 + 8 and rows[0].startswith("generation,candidate,score")
+    with np.load(a / "candidates.npz") as data:
+        thetas, scores = data["theta"], data["score"]
+    assert thetas.shape == (2, 4, n_parameters()) and np.abs(thetas).max() > 0.0
+    # the policy is the best candidate, and its score is what the log says
+    best = np.unravel_index(np.argmin(scores), scores.shape)
+    assert summary["score"] == pytest.approx(min(float(scores.min()), summary["consensus_score"]), abs=0)
+    if scores.min() < summary["consensus_score"]:
+        networks, _, _ = load_weights(a / "policy.npz")
+        assert np.array_equal(vector_from_networks(networks), thetas[best])
+    # one logged candidate re-scored independently (runs by hand, the ratio by hand)
+    g, k = 1, 2
+    assert float(rows[1 + 4 * g + k].split(",")[2]) == scores[g, k]
+    assert _independent_score(setup, thetas[g, k], config, tmp_path) == pytest.approx(float(scores[g, k]), rel=1e-12)
+    # the same seed with another --jobs: the same candidates and scores, bit for bit
+    _train(tmp_path / "b", jobs=1)
+    with np.load(tmp_path / "b" / "candidates.npz") as data:
+        assert np.array_equal(data["theta"], thetas) and np.array_equal(data["score"], scores)
+    # one generation, then resumed to two: the same as two at once
+    _train(tmp_path / "c", generations=1)
+    _train(tmp_path / "c", generations=2)
+    with np.load(tmp_path / "c" / "candidates.npz") as data:
+        assert np.array_equal(data["theta"], thetas) and np.array_equal(data["score"], scores)
+    # another seed: other candidates; another seed in the same folder: refused
+    from mjbench.errors import MjbenchInputError
+
+    with pytest.raises(MjbenchInputError, match="other arguments"):
+        _train(tmp_path / "c", generations=3, seed=4)
+
+
+def test_train_without_cma_is_one_line_and_exit_2(tmp_path):
+    code = ("import sys; sys.modules['cma'] = None\n"
+            "from mjbench.cli import main\n"
+            f"sys.exit(main(['train', {TINY_SUITE!r}, '--out', {str(tmp_path / 'x')!r}]))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "PYTHONPATH": os.getcwd()})
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'pip install "mjbench[train]"' in lines[0]
+    assert not (tmp_path / "x").exists()

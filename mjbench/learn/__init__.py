@@ -1,0 +1,1 @@
+"""Training the learned law (``mjbench train``, :mod:`mjbench.learn.train`); needs the ``train`` extra (cma)."""
