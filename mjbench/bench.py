@@ -13,13 +13,15 @@ timed steps exercise the whole law):
 * ``reference_*``: the readable reference controller (Python ``mjcb_control``);
 * ``fast_*``: the compiled controller (C ``mjcb_control``): logging off, logging into C
   buffers, and the runner's own loop shape (one ``mj_step`` per Python iteration with the
-  Python :class:`~mjbench.sim.recorder.Recorder` on the ``on_tick`` hook);
+  Python :class:`~mjbench.sim.recorder.Recorder` on the ``on_tick`` hook); and the compiled
+  ``consensus`` and ``learned`` laws, logging off (their difference: the residual MLP in C);
 * ``python_law`` (:func:`bench_python_laws`): what a law written in Python costs, run by the
   Python dispatcher (:class:`~mjbench.sim.dispatcher.NetworkDispatcher`): the dispatcher's own
   overhead (a :class:`TrivialLaw` returning ``Command(0.0, 0.0)``, minus ``mj_step`` of the
   same, bit-identical, physics) and an example law's own cost (:class:`ExamplePDLaw`, a PD
   towards the neighbours' average, minus a replay of its own voltages through the dispatcher:
-  the same physics and dispatcher work); also the same law written the plain numpy way;
+  the same physics and dispatcher work); also the same law written the plain numpy way, and the
+  ``learned`` law's reference step (consensus + the residual MLP, shipped weights);
 * ``batch``: ``mujoco.batch`` of ``--nsim`` runs, raw (zero control) against the controlled
   Monte Carlo batch (:mod:`mjbench.batch`);
 * scaling with the number of carts (``--carts``) and of simulations (``--sims``).
@@ -102,13 +104,16 @@ def _prepare(scenario):
     return plant, graph, schedule
 
 
-def _dispatcher(kind, scenario, plant, graph, schedule):
+def _dispatcher(kind, scenario, plant, graph, schedule, law=None):
+    """The thesis law's bare agents (``law`` None) or ``law``'s laws under the fast or reference dispatcher."""
     from mjbench.control.from_scenario import make_agents
     from mjbench.fast.dispatcher import FastNetworkDispatcher
+    from mjbench.laws.build import make_laws
     from mjbench.sim.dispatcher import NetworkDispatcher
 
     cls = FastNetworkDispatcher if kind == "fast" else NetworkDispatcher
-    return cls(scenario, plant, graph, make_agents(scenario), schedule)
+    agents = make_agents(scenario) if law is None else make_laws(scenario, law)
+    return cls(scenario, plant, graph, agents, schedule)
 
 
 def bench_single(scenario, steps: int, repeat: int, reference_steps: int, *, dm_control: bool = True) -> dict:
@@ -171,8 +176,8 @@ def bench_single(scenario, steps: int, repeat: int, reference_steps: int, *, dm_
         except Exception as error:  # noqa: BLE001 - optional reference point
             results["dm_control_env"] = {"error": f"{type(error).__name__}: {error}"}
 
-    def closed_loop(kind, n, *, log, python_loop_shape, keep_ctrl=None):
-        dispatcher = _dispatcher(kind, scenario, plant, graph, schedule)
+    def closed_loop(kind, n, *, log, python_loop_shape, keep_ctrl=None, law=None):
+        dispatcher = _dispatcher(kind, scenario, plant, graph, schedule, law)
         d = plant.make_data()
         dispatcher.start(d)
         n_ticks = n // scenario.control_substeps
@@ -227,6 +232,10 @@ def bench_single(scenario, steps: int, repeat: int, reference_steps: int, *, dm_
     plan["fast_runner_loop_python_recorder"] = (
         lambda: closed_loop("fast", steps, log="python", python_loop_shape=True), steps
     )
+    # the learned law's kernel (L_LEARNED: consensus + the residual MLP) beside the consensus kernel
+    # it adds to: fast_learned - fast_consensus is the MLP's cost (nearly the same physics)
+    for key, law in (("fast_consensus_logging_off", "consensus"), ("fast_learned_logging_off", "learned")):
+        plan[key] = (lambda law=law: closed_loop("fast", steps, log=None, python_loop_shape=False, law=law), steps)
     results.update(_round_robin(plan, repeat))
     for entry in results.values():
         if "us_per_step" in entry:
@@ -388,7 +397,10 @@ def bench_python_laws(scenario, steps: int, repeat: int) -> dict:
         return lambda: _python_dispatcher_run(scenario, plant, graph, schedule, law, steps)[2]
 
     plan = {"raw_mj_step": (raw_mj_step, steps), "trivial_law": (closed_loop(TrivialLaw), steps)}
-    for key, law in (("example_law", ExamplePDLaw), ("example_law_numpy", ExamplePDLawNumpy)):
+    from mjbench.laws.learned import LearnedPolicyLaw
+
+    for key, law in (("example_law", ExamplePDLaw), ("example_law_numpy", ExamplePDLawNumpy),
+                     ("learned_law", LearnedPolicyLaw)):
         replay = ReplayLaw(recorded_voltages(scenario, plant, graph, schedule, law, steps))
         plan[key] = (closed_loop(law), steps)
         plan[f"{key}_replay"] = (closed_loop(replay), steps)
@@ -400,6 +412,7 @@ def bench_python_laws(scenario, steps: int, repeat: int) -> dict:
         "python_dispatcher_overhead": _difference(timed, "trivial_law", "raw_mj_step"),
         "example_python_law": _difference(timed, "example_law", "example_law_replay"),
         "example_python_law_numpy": _difference(timed, "example_law_numpy", "example_law_numpy_replay"),
+        "learned_python_law": _difference(timed, "learned_law", "learned_law_replay"),
         "runs": timed,
     }
 
@@ -574,7 +587,8 @@ def format_report(report: dict) -> str:
         lines.append(f"{'Python law, ' + str(p['agents']) + ' agents (median of rounds)':50s} {'wall us':>8s} {'cpu us':>8s}   per step")
         for key, label in (("python_dispatcher_overhead", "python dispatcher overhead"),
                            ("example_python_law", "example Python law (PD, floats)"),
-                           ("example_python_law_numpy", "example Python law (PD, numpy)")):
+                           ("example_python_law_numpy", "example Python law (PD, numpy)"),
+                           ("learned_python_law", "learned law (consensus + MLP, reference step)")):
             e = p[key]
             lines.append(f"{label:50s} {e['us_per_step']:8.2f} {e['cpu_us_per_step']:8.2f}   ({e['measured_as']})")
         lines.append("a Python law costs about: raw physics + the dispatcher overhead + its own step() calls")

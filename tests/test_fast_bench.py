@@ -30,19 +30,19 @@ def test_a_tiny_benchmark_writes_every_measurement(tmp_path):
     single = report["single"]
     for name in ("raw_rollout", "raw_mj_step", "replay_rollout", "python_loop", "dm_control_env",
                  "reference_logging_off", "reference_logging_on", "fast_logging_off", "fast_logging_on",
-                 "fast_runner_loop_python_recorder"):
+                 "fast_runner_loop_python_recorder", "fast_consensus_logging_off", "fast_learned_logging_off"):
         assert single[name]["us_per_step"] > 0, name
         assert single[name]["ratio_to_raw"] > 0
     assert single["raw_rollout"]["ratio_to_raw"] == 1.0
     assert report["batch"]["nsim"] == 3 and report["batch"]["ratio"] > 0
     python_law = report["python_law"]  # the Python dispatcher's overhead and an example law's own cost
-    for key in ("python_dispatcher_overhead", "example_python_law", "example_python_law_numpy"):
+    for key in ("python_dispatcher_overhead", "example_python_law", "example_python_law_numpy", "learned_python_law"):
         assert {"us_per_step", "cpu_us_per_step", "repeats_us", "measured_as"} <= set(python_law[key]), key
     assert python_law["agents"] == 3 and python_law["steps"] == 40
     assert report["scaling_carts"][0]["carts"] == 3 and report["scaling_sims"][0]["nsim"] == 2
     text = format_report(report)
     assert "fast_logging_off" in text and "mujoco.batch" in text
-    assert "python dispatcher overhead" in text and "example Python law" in text
+    assert "python dispatcher overhead" in text and "example Python law" in text and "learned law" in text
     json.dumps(report)
     write_plot(report, tmp_path / "scaling.png")
     assert (tmp_path / "scaling.png").stat().st_size > 1000

@@ -299,6 +299,7 @@ def train(setup, out: str | Path, config: TrainConfig, *, log: Callable[[str], N
             log(f"train {_bar(g + 1, config.generations)} generation {g + 1}/{config.generations}: best {min(scores):.4f} "
                 f"mean {float(np.mean(scores)):.4f}, best so far {best:.4f} (consensus {consensus_score:.4f}); "
                 f"sigma {es.sigma:.3f}; {time.perf_counter() - tick:.1f} s")
+        _write_all(out, setup, config, state, finished=True)  # also when resumed with nothing left to run
     except KeyboardInterrupt:
         interrupted = True
         log(f"train: interrupted; {state['generation'] if state else 0} generation(s) are finished and kept in {out}; "
