@@ -242,6 +242,7 @@ def test_the_wheel_carries_every_model_and_scenario(installed_wheel):
             if path.is_file() and "__pycache__" not in path.parts:
                 assert f"mjbench/_data/{path.relative_to(REPO).as_posix()}" in names
     assert "mjbench/fast/kernel.c" in names
+    assert "mjbench/laws/data/learned_policy.npz" in names  # the learned law's shipped weights
 
 
 def test_a_resolved_copy_stands_alone_and_is_the_same_scenario(tmp_path, capsys):
