@@ -46,6 +46,7 @@ LAWS = {
     "friction_comp_adaptive": ["controller.law=friction_comp",
                                "controller.law_settings={adaptive: true, coulomb_guess_n: 0.8, smoothing_velocity_m_s: 0.02}"],
     "consensus": ["controller.law=consensus"],
+    "dob": ["controller.law=dob", "controller.law_settings={bandwidth_hz: 3.0, compensation_gain: 0.9, max_compensation_v: 0.6}"],
     "lqi": ["controller.law=lqi", "controller.law_settings={max_angle_rad: 0.03, max_voltage_v: 1.5}"],
     "lqr_centralized": ["controller.law=lqr_centralized",
                         "controller.law_settings={max_formation_m: 0.1, max_voltage_v: 0.7}"],
@@ -148,6 +149,10 @@ def test_each_law_kind_matches_the_python_law_bit_for_bit(case):
     elif case == "friction_comp":
         assert (norms == 0.0).all() and not got["leader"][:, 3].any()  # W_hat exists, never adapted
         assert np.abs(got_series.fields["agent1/u_friction_v"]).max() > 0.1
+    elif case == "dob":
+        assert (norms == 0.0).all() and not got["leader"][:, 3].any()  # W_hat exists, never adapted
+        u_dob = got_series.fields["agent1/u_dob_v"]
+        assert np.abs(u_dob).max() == 0.6 and 0.1 < np.abs(u_dob).mean() < 0.6  # the bound acted, and not always
     else:
         assert norms[:600].max() == 0.0 and norms[-1].min() > 0.0  # on from the switch at 0.6 s
     if name in ("consensus", "lqi"):  # it tracks the neighbours' average of the broadcast outputs y_j
@@ -215,7 +220,7 @@ def test_faults_with_non_thesis_laws_match_the_reference_bit_for_bit(case):
     assert len(starts) == len(load_scenario(path, overrides).faults)
 
 
-@pytest.mark.parametrize("case", ["consensus", "lqr_centralized", "friction_comp"])
+@pytest.mark.parametrize("case", ["consensus", "lqr_centralized", "friction_comp", "dob"])
 def test_state_restore_rewinds_the_law(case):
     """The law's states (consensus' z, r and message, the LQR's N integrators, the compensator's
     voltage) live in userdata: mj_setState of a saved state repeats the trajectory."""

@@ -102,6 +102,7 @@ class AgentStateView:
 
     * thesis, sigma_mod, e_mod, friction_comp: ``xr`` (n,), ``zr``, ``z`` (m s), ``W_hat``
       (s, 1) (V), ``y_ref`` = C x_r (m); friction_comp also ``u_friction_v`` (V);
+    * dob: the same, and ``d_hat_v``, ``u_dob_v`` (V) (its fields: z, x_r, z_r and those two);
     * consensus: ``z`` (m s), ``r`` (m);
     * lqr_centralized: ``z`` (N,) (m s, this agent's copies of every integrator).
 
@@ -193,6 +194,21 @@ class AgentStateView:
             raise AttributeError(f"law {self.law_name!r} has no u_friction_v")
         return float(self._s()[self._layout.aux])
 
+    def _aux(self, kind: str, i: int, name: str) -> float:
+        if self._kind != LAW_KINDS[kind]:
+            raise AttributeError(f"law {self.law_name!r} has no {name}")
+        return float(self._s()[self._layout.aux + i])
+
+    @property
+    def d_hat_v(self) -> float:
+        """dob: the disturbance estimate d_hat after the latest tick (V)."""
+        return self._aux("dob", 0, "d_hat_v")
+
+    @property
+    def u_dob_v(self) -> float:
+        """dob: the compensation of the latest tick (V)."""
+        return self._aux("dob", 1, "u_dob_v")
+
     @property
     def W_hat(self) -> np.ndarray:
         self._thesis_only("W_hat")
@@ -230,6 +246,9 @@ class AgentStateView:
             return {"z": col(L.z), "r_m": col(L.aux + 1)}
         if kind == LAW_KINDS["lqr_centralized"]:
             return {"z_all": cut(L.aux + 1, L.aux + L.naux)}
+        if kind == LAW_KINDS["dob"]:
+            return {"z": col(L.z), "x_r": cut(L.xr, L.xr + L.n), "z_r": col(L.zr), "d_hat_v": col(L.aux),
+                    "u_dob_v": col(L.aux + 1)}
         values = {"W_hat": cut(L.w, L.w + L.s), "W_hat_norm": weight_norm,
                   "W_max": np.full(span.shape[0], float(self._agent.W_max)), "z": col(L.z), "x_r": cut(L.xr, L.xr + L.n),
                   "z_r": col(L.zr)}
@@ -246,6 +265,8 @@ class AgentStateView:
             return {"z": self.z, "r_m": self.r}
         if kind == LAW_KINDS["lqr_centralized"]:  # CentralizedLQRLaw.log
             return {"z_all": self.z}
+        if kind == LAW_KINDS["dob"]:  # DisturbanceObserverLaw.log
+            return {"z": self.z, "x_r": self.xr, "z_r": self.zr, "d_hat_v": self.d_hat_v, "u_dob_v": self.u_dob_v}
         W = self.W_hat  # ThesisLaw.log and its subclasses'
         values = {"W_hat": W[:, 0].copy(), "W_hat_norm": float(np.linalg.norm(W)), "W_max": self._agent.W_max,
                   "z": self.z, "x_r": self.xr, "z_r": self.zr}

@@ -14,6 +14,7 @@
  *                      projection-based adaptation)
  *   L_CONSENSUS        mjbench/laws/consensus.py ConsensusLaw
  *   L_LQR_CENTRALIZED  mjbench/laws/centralized.py CentralizedLQRLaw (global information)
+ *   L_DOB              mjbench/laws/dob.py DisturbanceObserverLaw (nominal law + disturbance observer)
  * The faults act on the readings, the messages and the voltages, whatever the law.
  * Every floating-point operation is done in the order the reference does it (its products
  * in mjbench/control/ordered.py's one order, its sums as numpy's pairwise sum), so that the
@@ -44,7 +45,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 10             /* bump when a struct below changes; the one home of the number
+#define MJB_ABI 11             /* bump when a struct below changes; the one home of the number
                                   (mjbench/fast/build.py reads it from here) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
@@ -53,11 +54,13 @@
 
 /* The law kinds (mjbench/fast/laws.py LAW_KINDS). */
 enum {
-  L_THESIS = 0, L_SIGMA_MOD = 1, L_E_MOD = 2, L_FRICTION_COMP = 3, L_CONSENSUS = 4, L_LQR_CENTRALIZED = 5
+  L_THESIS = 0, L_SIGMA_MOD = 1, L_E_MOD = 2, L_FRICTION_COMP = 3, L_CONSENSUS = 4, L_LQR_CENTRALIZED = 5,
+  L_DOB = 6
 };
 
 /* One agent. Its state (offsets into the state vector): xr[n] zr z W[s] meas[n] aux[...], where
- * aux is [u_fc] (friction_comp), [out, r] (consensus), [out, z_all[N]] (lqr_centralized), with
+ * aux is [u_fc] (friction_comp), [out, r] (consensus), [out, z_all[N]] (lqr_centralized),
+ * [d_hat, u_dob, prediction, has_prediction] (dob), with
  * out the message it broadcast at the latest tick; consensus keeps its z in the z slot; the
  * thesis slots a law does not use stay zero. */
 typedef struct {
@@ -94,12 +97,17 @@ typedef struct {
   double leak;        /* sigma_mod: sigma_s; e_mod: sigma_e (1/s per unit of Gamma) */
   double fc_gain;     /* friction_comp: F_c_hat / b_u (N * V/N = V), as coulomb_n * volts_per_newton */
   double fc_speed;    /* friction_comp: v_s (m/s) */
-  int vel_index;      /* friction_comp: index of xdot in the measurement */
+  int vel_index;      /* friction_comp, dob: index of xdot in the measurement */
   double feedforward; /* consensus: K1 C^T (V/m) */
   int nrow;           /* lqr_centralized: n_total + N */
   const double* row;  /* lqr_centralized: (nrow) this agent's row of the stacked gain K */
   const double* C_all;/* lqr_centralized: (n_total) every agent's C, concatenated in agent order */
   int off_aux;        /* the law's extra states (above) */
+  /* dob (DisturbanceObserverLaw): d_hat+ = alpha d_hat + beta (xdot - p) / bd_v,
+   * u_dob = clip(-(gain d_hat), max), p = ad_v . x + bd_v clip(u, u_limit) */
+  const double* dob_ad; /* (n) ad_v, the xdot row of the exact ZOH Ad */
+  double dob_bd;        /* bd_v (m/s per V) */
+  double dob_alpha, dob_beta, dob_gain, dob_max, u_limit;
 } mjbAgent;
 
 /* A fault (mjbench/adverse/faults.py FaultInjector, one entry of the scenario's faults).
@@ -543,10 +551,35 @@ static void leak_weights(const mjbAgent* a, double* W, const double* Y, double e
   }
 }
 
+/* DisturbanceObserverLaw.observe and .extra_voltage (mjbench/laws/dob.py, eq. 5-6 and 1), on its
+ * aux [d_hat, u_dob, p, has_p]: with a prediction p of the previous period,
+ *   d_hat = alpha d_hat + beta ((xdot - p) / bd_v);   u_dob = clip(-(gain d_hat), max). Returns u_dob. */
+static double clip_symmetric(double v, double limit) {
+  v = v < -limit ? -limit : v; /* dob.py clip: the same two comparisons (NaN passes) */
+  return v > limit ? limit : v;
+}
+
+static double dob_compensation(const mjbAgent* a, double* aux, const double* x) {
+  if (aux[3] != 0.0) {
+    double raw = (x[a->vel_index] - aux[2]) / a->dob_bd;
+    aux[0] = a->dob_alpha * aux[0] + a->dob_beta * raw;
+  }
+  aux[1] = clip_symmetric(-(a->dob_gain * aux[0]), a->dob_max);
+  return aux[1];
+}
+
+/* DisturbanceObserverLaw.step: the nominal model's prediction of the next velocity reading,
+ * p = ad_v . x + bd_v clip(u, u_limit) (eq. 5), from the commanded u clipped as the DAC does. */
+static void dob_predict(const mjbAgent* a, double* aux, const double* x, double u) {
+  aux[2] = dot(a->dob_ad, x, a->n) + a->dob_bd * clip_symmetric(u, a->u_limit);
+  aux[3] = 1.0;
+}
+
 /* ThesisLaw.step and its subclasses SigmaModificationLaw, EModificationLaw,
  * FrictionCompensationLaw (mjbench/laws/thesis.py):
  *   u = DistributedAdaptiveAgent.control (eq. 2.17: -K1 x - K2 z - W^T sigma(x) when on)
- *       + extra_voltage (friction_comp: compensation_voltage = F_c_hat / b_u tanh(xdot / v_s); else 0.0),
+ *       + extra_voltage (friction_comp: compensation_voltage = F_c_hat / b_u tanh(xdot / v_s);
+ *         dob: dob_compensation, then dob_predict from the total u; else 0.0),
  * then DistributedAdaptiveAgent.advance: x_r, z_r (eq. 2.6-2.7, the exact step Phi, Gam), z
  * (eq. 2.19) and, when on, W (eq. 2.20 projection: advance_weights; the leaks: leak_weights).
  * recv: the in-neighbours' messages y_rj as delivered, y0k the leader's (if k_i = 1).
@@ -568,8 +601,11 @@ static double thesis_step(const mjbAgent* a, double* st, const double* x, const 
   if (a->law == L_FRICTION_COMP) {
     extra = a->fc_gain * tanh(x[a->vel_index] / a->fc_speed);
     st[a->off_aux] = extra; /* FrictionCompensationLaw._u_fc */
+  } else if (a->law == L_DOB) {
+    extra = dob_compensation(a, st + a->off_aux, x);
   }
   u = u + extra;
+  if (a->law == L_DOB) dob_predict(a, st + a->off_aux, x, u);
 
   /* mu = (sum_j a_ij y_rj + k_i y0) / (d_i + k_i) (DistributedAdaptiveAgent.mu) */
   double total = numpy_sum(a->in_w, a->nin) + (double)a->k_leader;

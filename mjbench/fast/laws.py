@@ -16,8 +16,9 @@ from __future__ import annotations
 from mjbench.control.agent_law import DistributedAdaptiveAgent
 
 # the kernel's law kinds (enum L_* in kernel.c), by the Python law's registry name
-LAW_KINDS = {"thesis": 0, "sigma_mod": 1, "e_mod": 2, "friction_comp": 3, "consensus": 4, "lqr_centralized": 5}
-THESIS_FAMILY = frozenset({0, 1, 2, 3})  # ThesisLaw and its subclasses: reference model, z, W_hat
+LAW_KINDS = {"thesis": 0, "sigma_mod": 1, "e_mod": 2, "friction_comp": 3, "consensus": 4, "lqr_centralized": 5,
+             "dob": 6}
+THESIS_FAMILY = frozenset({0, 1, 2, 3, 6})  # ThesisLaw and its subclasses: reference model, z, W_hat
 LEAKY = frozenset({1, 2})  # sigma_mod, e_mod: the leak instead of the projection
 
 
@@ -25,11 +26,12 @@ def kernel_law_classes() -> dict[type, int]:
     """{built-in Law class: kernel law kind}: exactly the classes the kernel implements."""
     from mjbench.laws.centralized import CentralizedLQRLaw
     from mjbench.laws.consensus import ConsensusLaw
+    from mjbench.laws.dob import DisturbanceObserverLaw
     from mjbench.laws.lqi import DistributedLQILaw
     from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
 
     classes = (ThesisLaw, SigmaModificationLaw, EModificationLaw, FrictionCompensationLaw, ConsensusLaw,
-               CentralizedLQRLaw)
+               CentralizedLQRLaw, DisturbanceObserverLaw)
     # the distributed LQI is the consensus law's step with its own gains (mjbench/laws/lqi.py)
     return {**{cls: LAW_KINDS[cls.name] for cls in classes}, DistributedLQILaw: LAW_KINDS["consensus"]}
 

@@ -16,7 +16,8 @@ State vector of one network (doubles; :class:`StateLayout`)::
                                                  and p[k-2], v[k-2] for the second-order filter)
     per agent: xr[n]  zr  z  W[s]  meas[n]  aux[naux]   controller states, latest measurement,
                                                  the law's other states (:func:`aux_size`):
-                                                 friction_comp [u_fc], consensus [out, r] (its
+                                                 friction_comp [u_fc], dob [d_hat, u_dob, p,
+                                                 has_p], consensus [out, r] (its
                                                  z in the z slot), lqr_centralized [out, z_all[N]];
                                                  out = the message it broadcast last
     rec_time rec_y0 rec_cmd rec_adapt msg[N] volt[N] ucmd[N] ref[N]   the latest tick (TickRecord;
@@ -58,6 +59,8 @@ class AgentStruct(ctypes.Structure):
         ("adapt_mode", _i), ("switch_time", _d), ("has_weights", _i), ("leak", _d),
         ("fc_gain", _d), ("fc_speed", _d), ("vel_index", _i), ("feedforward", _d),
         ("nrow", _i), ("row", _p), ("C_all", _p), ("off_aux", _i),
+        ("dob_ad", _p), ("dob_bd", _d), ("dob_alpha", _d), ("dob_beta", _d), ("dob_gain", _d), ("dob_max", _d),
+        ("u_limit", _d),
     ]
 
 
@@ -138,6 +141,8 @@ def aux_size(kind: int, n_agents: int) -> int:
     """Doubles of a law kind's other states (module docstring)."""
     if kind == LAW_KINDS["friction_comp"]:
         return 1
+    if kind == LAW_KINDS["dob"]:
+        return 4
     if kind == LAW_KINDS["consensus"]:
         return 2
     if kind == LAW_KINDS["lqr_centralized"]:
@@ -378,6 +383,11 @@ class NetworkParams:
             a.fc_gain = law.coulomb_guess_n * law._volts_per_newton
             a.fc_speed = law.smoothing_velocity_m_s
             a.vel_index = int(law._velocity_index)
+        if kind == LAW_KINDS["dob"]:  # DisturbanceObserverLaw.setup's own numbers
+            a.vel_index = int(law.velocity_index)
+            a.dob_ad = self._doubles(law.ad_v)
+            a.dob_bd, a.dob_alpha, a.dob_beta = law.bd_v, law.alpha, law.beta
+            a.dob_gain, a.dob_max, a.u_limit = law.compensation_gain, law.max_compensation_v, law.voltage_limit
 
     def _doubles(self, values) -> int:
         array = np.ascontiguousarray(np.array(values, dtype=np.float64).reshape(-1))
@@ -418,6 +428,8 @@ class NetworkParams:
                 state[lay.w : lay.w + lay.s] = agent.W_hat[:, 0]
                 if kind == LAW_KINDS["friction_comp"]:
                     state[lay.aux] = law._u_fc
+                elif kind == LAW_KINDS["dob"]:
+                    state[lay.aux : lay.aux + 4] = (law.d_hat, law.u_dob, law.prediction, float(law.has_prediction))
             elif kind == LAW_KINDS["consensus"]:
                 state[lay.z] = law.z
                 state[lay.aux] = float(law.initial_message())
