@@ -47,6 +47,10 @@ LAWS = {
                                "controller.law_settings={adaptive: true, coulomb_guess_n: 0.8, smoothing_velocity_m_s: 0.02}"],
     "consensus": ["controller.law=consensus"],
     "dob": ["controller.law=dob", "controller.law_settings={bandwidth_hz: 3.0, compensation_gain: 0.9, max_compensation_v: 0.6}"],
+    "super_twisting": ["controller.law=super_twisting",
+                       "controller.law_settings={force_rate_bound_n_per_s: 20.0, integral_margin: 1.5, proportional_margin: 1.2}"],
+    "super_twisting_plain": ["controller.law=super_twisting",
+                             "controller.law_settings={equivalent_control: false, reference_discretization: sampled_loop}"],
     "lqi": ["controller.law=lqi", "controller.law_settings={max_angle_rad: 0.03, max_voltage_v: 1.5}"],
     "lqr_centralized": ["controller.law=lqr_centralized",
                         "controller.law_settings={max_formation_m: 0.1, max_voltage_v: 0.7}"],
@@ -149,6 +153,9 @@ def test_each_law_kind_matches_the_python_law_bit_for_bit(case):
     elif case == "friction_comp":
         assert (norms == 0.0).all() and not got["leader"][:, 3].any()  # W_hat exists, never adapted
         assert np.abs(got_series.fields["agent1/u_friction_v"]).max() > 0.1
+    elif name == "super_twisting":
+        assert (norms == 0.0).all() and not got["leader"][:, 3].any()  # W_hat exists, never adapted
+        assert np.abs(got_series.fields["agent1/u_st_v"]).max() > 0.05 and np.abs(got_series.fields["agent1/v_v"]).max() > 0.0
     elif case == "dob":
         assert (norms == 0.0).all() and not got["leader"][:, 3].any()  # W_hat exists, never adapted
         u_dob = got_series.fields["agent1/u_dob_v"]
@@ -220,7 +227,7 @@ def test_faults_with_non_thesis_laws_match_the_reference_bit_for_bit(case):
     assert len(starts) == len(load_scenario(path, overrides).faults)
 
 
-@pytest.mark.parametrize("case", ["consensus", "lqr_centralized", "friction_comp", "dob"])
+@pytest.mark.parametrize("case", ["consensus", "lqr_centralized", "friction_comp", "dob", "super_twisting"])
 def test_state_restore_rewinds_the_law(case):
     """The law's states (consensus' z, r and message, the LQR's N integrators, the compensator's
     voltage) live in userdata: mj_setState of a saved state repeats the trajectory."""

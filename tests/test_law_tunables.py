@@ -46,6 +46,8 @@ EXPECTED = {  # the brief's table: name -> {setting: (low, high, log)}
     "consensus": {"position_gain_scale": (0.25, 4, True), "integral_gain_scale": (0.25, 4, True)},
     "dob": {"bandwidth_hz": (0.2, 5, True), "compensation_gain": (0, 1.5, False), "max_compensation_v": (0.5, 10, True),
             "reference_time_scale": (0.5, 2, True)},
+    "super_twisting": {"force_rate_bound_n_per_s": (1, 100, True), "integral_margin": (1.2, 10, True),
+                       "proportional_margin": (1, 5, True), "reference_time_scale": (0.5, 2, True)},
     "lqi": {key: (d / 4, d * 4, True) for key, d in (
         ("max_position_m", 0.03), ("max_angle_rad", 0.02), ("max_velocity_m_s", 0.3), ("max_angular_rate_rad_s", 1.0),
         ("max_integral_m_s", 0.03), ("max_voltage_v", 1.0))},

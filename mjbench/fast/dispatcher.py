@@ -103,6 +103,7 @@ class AgentStateView:
     * thesis, sigma_mod, e_mod, friction_comp: ``xr`` (n,), ``zr``, ``z`` (m s), ``W_hat``
       (s, 1) (V), ``y_ref`` = C x_r (m); friction_comp also ``u_friction_v`` (V);
     * dob: the same, and ``d_hat_v``, ``u_dob_v`` (V) (its fields: z, x_r, z_r and those two);
+    * super_twisting: the same, and ``s`` (V s), ``v_v``, ``u_st_v`` (V);
     * consensus: ``z`` (m s), ``r`` (m);
     * lqr_centralized: ``z`` (N,) (m s, this agent's copies of every integrator).
 
@@ -210,6 +211,21 @@ class AgentStateView:
         return self._aux("dob", 1, "u_dob_v")
 
     @property
+    def v_v(self) -> float:
+        """super_twisting: the integral term v after the latest tick (V)."""
+        return self._aux("super_twisting", 0, "v_v")
+
+    @property
+    def u_st_v(self) -> float:
+        """super_twisting: the super-twisting voltage of the latest tick (V)."""
+        return self._aux("super_twisting", 1, "u_st_v")
+
+    @property
+    def s(self) -> float:
+        """super_twisting: the sliding variable of the latest tick (V s)."""
+        return self._aux("super_twisting", 2, "s")
+
+    @property
     def W_hat(self) -> np.ndarray:
         self._thesis_only("W_hat")
         L = self._layout
@@ -249,6 +265,9 @@ class AgentStateView:
         if kind == LAW_KINDS["dob"]:
             return {"z": col(L.z), "x_r": cut(L.xr, L.xr + L.n), "z_r": col(L.zr), "d_hat_v": col(L.aux),
                     "u_dob_v": col(L.aux + 1)}
+        if kind == LAW_KINDS["super_twisting"]:
+            return {"z": col(L.z), "x_r": cut(L.xr, L.xr + L.n), "z_r": col(L.zr), "s": col(L.aux + 2),
+                    "v_v": col(L.aux), "u_st_v": col(L.aux + 1)}
         values = {"W_hat": cut(L.w, L.w + L.s), "W_hat_norm": weight_norm,
                   "W_max": np.full(span.shape[0], float(self._agent.W_max)), "z": col(L.z), "x_r": cut(L.xr, L.xr + L.n),
                   "z_r": col(L.zr)}
@@ -267,6 +286,8 @@ class AgentStateView:
             return {"z_all": self.z}
         if kind == LAW_KINDS["dob"]:  # DisturbanceObserverLaw.log
             return {"z": self.z, "x_r": self.xr, "z_r": self.zr, "d_hat_v": self.d_hat_v, "u_dob_v": self.u_dob_v}
+        if kind == LAW_KINDS["super_twisting"]:  # SuperTwistingLaw.log
+            return {"z": self.z, "x_r": self.xr, "z_r": self.zr, "s": self.s, "v_v": self.v_v, "u_st_v": self.u_st_v}
         W = self.W_hat  # ThesisLaw.log and its subclasses'
         values = {"W_hat": W[:, 0].copy(), "W_hat_norm": float(np.linalg.norm(W)), "W_max": self._agent.W_max,
                   "z": self.z, "x_r": self.xr, "z_r": self.zr}

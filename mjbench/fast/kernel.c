@@ -15,6 +15,7 @@
  *   L_CONSENSUS        mjbench/laws/consensus.py ConsensusLaw
  *   L_LQR_CENTRALIZED  mjbench/laws/centralized.py CentralizedLQRLaw (global information)
  *   L_DOB              mjbench/laws/dob.py DisturbanceObserverLaw (nominal law + disturbance observer)
+ *   L_SUPER_TWISTING   mjbench/laws/super_twisting.py SuperTwistingLaw (nominal law + super-twisting)
  * The faults act on the readings, the messages and the voltages, whatever the law.
  * Every floating-point operation is done in the order the reference does it (its products
  * in mjbench/control/ordered.py's one order, its sums as numpy's pairwise sum), so that the
@@ -55,12 +56,12 @@
 /* The law kinds (mjbench/fast/laws.py LAW_KINDS). */
 enum {
   L_THESIS = 0, L_SIGMA_MOD = 1, L_E_MOD = 2, L_FRICTION_COMP = 3, L_CONSENSUS = 4, L_LQR_CENTRALIZED = 5,
-  L_DOB = 6
+  L_DOB = 6, L_SUPER_TWISTING = 7
 };
 
 /* One agent. Its state (offsets into the state vector): xr[n] zr z W[s] meas[n] aux[...], where
  * aux is [u_fc] (friction_comp), [out, r] (consensus), [out, z_all[N]] (lqr_centralized),
- * [d_hat, u_dob, prediction, has_prediction] (dob), with
+ * [d_hat, u_dob, prediction, has_prediction] (dob), [v, u_st, s] (super_twisting), with
  * out the message it broadcast at the latest tick; consensus keeps its z in the z slot; the
  * thesis slots a law does not use stay zero. */
 typedef struct {
@@ -108,6 +109,11 @@ typedef struct {
   const double* dob_ad; /* (n) ad_v, the xdot row of the exact ZOH Ad */
   double dob_bd;        /* bd_v (m/s per V) */
   double dob_alpha, dob_beta, dob_gain, dob_max, u_limit;
+  /* super_twisting (SuperTwistingLaw): s = (xi~ P) . Bbar / st_b,
+   * u_st = -(k1 sqrt|s| sign s) + v [- st_r . xi~], v+ = v - T (k2 sign s) */
+  double st_k1, st_k2, st_b;
+  const double* st_r; /* (q) r = Bbar^T P A_f / b, the equivalent control's row */
+  int st_equivalent;  /* 1: u_st includes -r . xi~ */
 } mjbAgent;
 
 /* A fault (mjbench/adverse/faults.py FaultInjector, one entry of the scenario's faults).
@@ -575,11 +581,35 @@ static void dob_predict(const mjbAgent* a, double* aux, const double* x, double 
   aux[3] = 1.0;
 }
 
+/* SuperTwistingLaw.extra_voltage (mjbench/laws/super_twisting.py, eq. 2-3), on its aux [v, u_st, s]:
+ *   xi~ = [x - x_r; z - z_r],  s = dot(vecmat(xi~, P), Bbar) / b,
+ *   u_st = -(k1 sqrt|s| sign(s)) + v  (- dot(r, xi~) with the equivalent control),
+ *   v+ = v - T (k2 sign(s)), sign(0) = 0. Returns u_st. sqrt is libm's, as Python's math.sqrt. */
+static double sign_of(double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0); }
+
+static double super_twisting(const mjbAgent* a, double* aux, const double* x, const double* xr, double zr, double z,
+                             double dt) {
+  int n = a->n, q = a->q;
+  double xi[MJB_MAXQ], v[MJB_MAXQ];
+  for (int i = 0; i < n; i++) xi[i] = x[i] - xr[i];
+  xi[n] = z - zr;
+  vecmat(xi, a->P, q, v);
+  double s = dot(v, a->Bbar, q) / a->st_b;
+  double sg = sign_of(s);
+  double u = -(a->st_k1 * sqrt(fabs(s)) * sg) + aux[0];
+  if (a->st_equivalent) u = u - dot(a->st_r, xi, q);
+  aux[2] = s;
+  aux[1] = u;
+  aux[0] = aux[0] - dt * (a->st_k2 * sg);
+  return u;
+}
+
 /* ThesisLaw.step and its subclasses SigmaModificationLaw, EModificationLaw,
  * FrictionCompensationLaw (mjbench/laws/thesis.py):
  *   u = DistributedAdaptiveAgent.control (eq. 2.17: -K1 x - K2 z - W^T sigma(x) when on)
  *       + extra_voltage (friction_comp: compensation_voltage = F_c_hat / b_u tanh(xdot / v_s);
- *         dob: dob_compensation, then dob_predict from the total u; else 0.0),
+ *         dob: dob_compensation, then dob_predict from the total u; super_twisting:
+ *         super_twisting; else 0.0),
  * then DistributedAdaptiveAgent.advance: x_r, z_r (eq. 2.6-2.7, the exact step Phi, Gam), z
  * (eq. 2.19) and, when on, W (eq. 2.20 projection: advance_weights; the leaks: leak_weights).
  * recv: the in-neighbours' messages y_rj as delivered, y0k the leader's (if k_i = 1).
@@ -603,6 +633,8 @@ static double thesis_step(const mjbAgent* a, double* st, const double* x, const 
     st[a->off_aux] = extra; /* FrictionCompensationLaw._u_fc */
   } else if (a->law == L_DOB) {
     extra = dob_compensation(a, st + a->off_aux, x);
+  } else if (a->law == L_SUPER_TWISTING) {
+    extra = super_twisting(a, st + a->off_aux, x, xr, *zr, *z, dt);
   }
   u = u + extra;
   if (a->law == L_DOB) dob_predict(a, st + a->off_aux, x, u);

@@ -17,8 +17,8 @@ from mjbench.control.agent_law import DistributedAdaptiveAgent
 
 # the kernel's law kinds (enum L_* in kernel.c), by the Python law's registry name
 LAW_KINDS = {"thesis": 0, "sigma_mod": 1, "e_mod": 2, "friction_comp": 3, "consensus": 4, "lqr_centralized": 5,
-             "dob": 6}
-THESIS_FAMILY = frozenset({0, 1, 2, 3, 6})  # ThesisLaw and its subclasses: reference model, z, W_hat
+             "dob": 6, "super_twisting": 7}
+THESIS_FAMILY = frozenset({0, 1, 2, 3, 6, 7})  # ThesisLaw and its subclasses: reference model, z, W_hat
 LEAKY = frozenset({1, 2})  # sigma_mod, e_mod: the leak instead of the projection
 
 
@@ -28,10 +28,11 @@ def kernel_law_classes() -> dict[type, int]:
     from mjbench.laws.consensus import ConsensusLaw
     from mjbench.laws.dob import DisturbanceObserverLaw
     from mjbench.laws.lqi import DistributedLQILaw
+    from mjbench.laws.super_twisting import SuperTwistingLaw
     from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
 
     classes = (ThesisLaw, SigmaModificationLaw, EModificationLaw, FrictionCompensationLaw, ConsensusLaw,
-               CentralizedLQRLaw, DisturbanceObserverLaw)
+               CentralizedLQRLaw, DisturbanceObserverLaw, SuperTwistingLaw)
     # the distributed LQI is the consensus law's step with its own gains (mjbench/laws/lqi.py)
     return {**{cls: LAW_KINDS[cls.name] for cls in classes}, DistributedLQILaw: LAW_KINDS["consensus"]}
 

@@ -17,7 +17,8 @@ State vector of one network (doubles; :class:`StateLayout`)::
     per agent: xr[n]  zr  z  W[s]  meas[n]  aux[naux]   controller states, latest measurement,
                                                  the law's other states (:func:`aux_size`):
                                                  friction_comp [u_fc], dob [d_hat, u_dob, p,
-                                                 has_p], consensus [out, r] (its
+                                                 has_p], super_twisting [v, u_st, s],
+                                                 consensus [out, r] (its
                                                  z in the z slot), lqr_centralized [out, z_all[N]];
                                                  out = the message it broadcast last
     rec_time rec_y0 rec_cmd rec_adapt msg[N] volt[N] ucmd[N] ref[N]   the latest tick (TickRecord;
@@ -60,7 +61,7 @@ class AgentStruct(ctypes.Structure):
         ("fc_gain", _d), ("fc_speed", _d), ("vel_index", _i), ("feedforward", _d),
         ("nrow", _i), ("row", _p), ("C_all", _p), ("off_aux", _i),
         ("dob_ad", _p), ("dob_bd", _d), ("dob_alpha", _d), ("dob_beta", _d), ("dob_gain", _d), ("dob_max", _d),
-        ("u_limit", _d),
+        ("u_limit", _d), ("st_k1", _d), ("st_k2", _d), ("st_b", _d), ("st_r", _p), ("st_equivalent", _i),
     ]
 
 
@@ -143,6 +144,8 @@ def aux_size(kind: int, n_agents: int) -> int:
         return 1
     if kind == LAW_KINDS["dob"]:
         return 4
+    if kind == LAW_KINDS["super_twisting"]:
+        return 3
     if kind == LAW_KINDS["consensus"]:
         return 2
     if kind == LAW_KINDS["lqr_centralized"]:
@@ -388,6 +391,10 @@ class NetworkParams:
             a.dob_ad = self._doubles(law.ad_v)
             a.dob_bd, a.dob_alpha, a.dob_beta = law.bd_v, law.alpha, law.beta
             a.dob_gain, a.dob_max, a.u_limit = law.compensation_gain, law.max_compensation_v, law.voltage_limit
+        if kind == LAW_KINDS["super_twisting"]:  # SuperTwistingLaw.setup's own numbers
+            a.st_k1, a.st_k2, a.st_b = law.k1, law.k2, law.b
+            a.st_r = self._doubles(law.r)
+            a.st_equivalent = int(law.equivalent_control)
 
     def _doubles(self, values) -> int:
         array = np.ascontiguousarray(np.array(values, dtype=np.float64).reshape(-1))
@@ -430,6 +437,8 @@ class NetworkParams:
                     state[lay.aux] = law._u_fc
                 elif kind == LAW_KINDS["dob"]:
                     state[lay.aux : lay.aux + 4] = (law.d_hat, law.u_dob, law.prediction, float(law.has_prediction))
+                elif kind == LAW_KINDS["super_twisting"]:
+                    state[lay.aux : lay.aux + 3] = (law.v, law.u_st, law.s)
             elif kind == LAW_KINDS["consensus"]:
                 state[lay.z] = law.z
                 state[lay.aux] = float(law.initial_message())

@@ -41,10 +41,12 @@ def _builtins() -> dict[str, type]:
     from mjbench.laws.consensus import ConsensusLaw
     from mjbench.laws.dob import DisturbanceObserverLaw
     from mjbench.laws.lqi import DistributedLQILaw
+    from mjbench.laws.super_twisting import SuperTwistingLaw
     from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
 
     return {cls.name: cls for cls in (ThesisLaw, SigmaModificationLaw, EModificationLaw, FrictionCompensationLaw,
-                                       ConsensusLaw, CentralizedLQRLaw, DistributedLQILaw, DisturbanceObserverLaw)}
+                                       ConsensusLaw, CentralizedLQRLaw, DistributedLQILaw, DisturbanceObserverLaw,
+                                       SuperTwistingLaw)}
 
 
 def register_law(cls: type, *, source: str = "python") -> type:
