@@ -172,3 +172,24 @@ def test_without_a_disturbance_it_is_the_nominal_law_up_to_its_discrete_chatteri
     assert np.array_equal(u[:step], u_nominal[:step]) and not s[:step].any()
     assert np.abs(s).max() < 100.0 * T ** 2
     assert np.abs(u - u_nominal).max() < 0.1 and np.abs(u_nominal).max() > 0.1
+
+
+def test_every_draw_of_the_tunable_ranges_lies_inside_the_condition(contexts):
+    """The tunables' box (bound [1, 100] N/s, alpha [1.2, 10], beta [1, 5], log-uniform) sets up for every
+    agent, corners included: k2 = alpha L > L and k1 = beta k1_min(k2) meets k1^2 >= 4 L (k2 + L) / (k2 - L)
+    as the setup check computes it (beta = 1 once failed there by one ulp: 2 sqrt(x) squared < 4 x), and
+    with margin in exact arithmetic (k1^2 / bound = beta^2 to 1e-12)."""
+    ranges = {t.name: (t.low, t.high) for t in SuperTwistingLaw.tunables}
+    rng = np.random.default_rng(3)
+    names = ("force_rate_bound_n_per_s", "integral_margin", "proportional_margin")
+    draws = [dict(zip(names, corner)) for corner in np.array(np.meshgrid(*[ranges[n] for n in names])).T.reshape(-1, 3)]
+    draws += [{n: float(np.exp(rng.uniform(*np.log(ranges[n])))) for n in names} for _ in range(200)]
+    for name, context in contexts.items():
+        for settings in draws:
+            law = SuperTwistingLaw(**settings)
+            law.setup(context)  # no LawError
+            L = settings["force_rate_bound_n_per_s"] / context.force_per_volt_n
+            bound = 4.0 * L * (law.k2 + L) / (law.k2 - L)
+            assert law.k2 > L and law.k1 * law.k1 >= bound, (name, settings)
+            assert law.k2 / L == pytest.approx(settings["integral_margin"], rel=1e-14)
+            assert law.k1 ** 2 / bound == pytest.approx(settings["proportional_margin"] ** 2, rel=1e-12)

@@ -71,14 +71,28 @@ def sign(value: float) -> float:
     return 1.0 if value > 0.0 else (-1.0 if value < 0.0 else 0.0)
 
 
+def _k1_squared_bound(k2: float, L: float) -> float:
+    """4 L (k2 + L) / (k2 - L), the right-hand side of condition (5) (V s^-1), for k2 > L."""
+    return 4.0 * L * (k2 + L) / (k2 - L)
+
+
 def minimum_k1(k2: float, L: float) -> float:
-    """k1_min(k2) = 2 sqrt(L (k2 + L) / (k2 - L)) of condition (5), for k2 > L (V^(1/2) s^(-1/2))."""
-    return 2.0 * math.sqrt(L * (k2 + L) / (k2 - L))
+    """k1_min(k2) = 2 sqrt(L (k2 + L) / (k2 - L)) of condition (5), for k2 > L (V^(1/2) s^(-1/2)).
+
+    The smallest double whose square, as ``levant_condition_holds`` computes it, meets the bound:
+    sqrt of the bound, raised by an ulp while its square rounds below it (2 sqrt(x) squared can
+    round to just under 4 x). So beta k1_min with beta >= 1 always passes the check at setup
+    (rounding is monotone: fl(beta m) >= m, fl(k1 k1) >= fl(m m))."""
+    bound = _k1_squared_bound(k2, L)
+    m = math.sqrt(bound)
+    while m * m < bound:
+        m = math.nextafter(m, math.inf)
+    return m
 
 
 def levant_condition_holds(k1: float, k2: float, L: float) -> bool:
     """Condition (5): k2 > L and k1^2 >= 4 L (k2 + L) / (k2 - L)."""
-    return k2 > L and k1 * k1 >= 4.0 * L * (k2 + L) / (k2 - L)
+    return k2 > L and k1 * k1 >= _k1_squared_bound(k2, L)
 
 
 class SuperTwistingLaw(ThesisLaw):
