@@ -96,6 +96,43 @@ def test_a_law_is_handed_only_its_own_readings_its_in_neighbours_messages_and_th
         assert by_tick[later]["agent3"].neighbour_messages[0] == by_tick[earlier]["agent2"].measurement[0]
 
 
+@pytest.mark.parametrize("name", ["dob", "super_twisting"])
+def test_the_dob_and_super_twisting_laws_get_and_keep_only_what_the_spy_gets(name):
+    """The spy's checks on two built-ins: a subclass records what the real law is handed (it runs in
+    the Python dispatcher, the kernel matches classes by identity); the set-up law holds no MuJoCo
+    object, and its inputs are its own encoder counts, its in-neighbour's message, y0 only for agent 1."""
+    from mjbench.laws.registry import _builtins
+
+    seen = []
+    label = f"recording_{name}"
+
+    class Recording(_builtins()[name]):
+        name = label
+
+        def step(self, inputs):
+            seen.append((self.context.name, inputs, self))
+            return super().step(inputs)
+
+    scenario = load_scenario(PAPER, ["duration=1.0", "analysis.window_start_s=0.5", "leader.command.start_s=0.2",
+                                     "controller.implementation=reference"])
+    result = run_scenario(scenario, law=Recording)
+    assert result.ended["state"] == "completed", result.ended
+    forbidden = (mujoco.MjModel, mujoco.MjData)
+    resolution = scenario.sensors.cart_encoder_m_per_count
+    laws = {id(law): law for _, _, law in seen}
+    assert len(laws) == 3
+    for law in laws.values():
+        assert not any(issubclass(t, forbidden) for t in _reachable_types(law))
+    for agent, i, _ in seen[:600]:
+        assert i.all_measurements is None and not i.measurement.flags.writeable
+        counts = i.measurement[0] / resolution
+        assert abs(counts - round(counts)) < 1e-6
+        if agent == "agent1":
+            assert i.neighbour_messages == () and isinstance(i.leader_message, float)
+        else:
+            assert len(i.neighbour_messages) == 1 and i.leader_message is None
+
+
 def test_the_global_law_is_the_only_one_that_sees_every_agent():
     laws = make_laws(paper(), "lqr_centralized")
     assert all(law.context.all_agents == ("agent1", "agent2", "agent3") for law in laws.values())

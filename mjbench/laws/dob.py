@@ -57,7 +57,7 @@ Settings:
         filtered derivative of a quantized encoder, which adds ~2 zeta / w_c = 29 ms of lag; the
         bandwidth must stay well below it (the rule of thumb: 3-5 times lower), and the noise
         gain from the velocity reading to d_hat is g / b_v (about 5 V per m/s at 2 Hz). See
-        docs/laws/dob.md for the measured margins.
+        docs/laws/dob.md for the measured margins (tools/dob_margins.py).
     compensation_gain: c (-), default 1.0 (full cancellation).
     max_compensation_v: M (V), |u_dob| <= M, default 5.0: at most half the DAC range, leaving
         the other half to the nominal stabilizing law. A safety bound, not a friction guess.
