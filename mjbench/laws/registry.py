@@ -39,12 +39,15 @@ _entry_points_loaded = False
 def _builtins() -> dict[str, type]:
     from mjbench.laws.centralized import CentralizedLQRLaw
     from mjbench.laws.consensus import ConsensusLaw
+    from mjbench.laws.dob import DisturbanceObserverLaw
     from mjbench.laws.learned import LearnedPolicyLaw
     from mjbench.laws.lqi import DistributedLQILaw
+    from mjbench.laws.super_twisting import SuperTwistingLaw
     from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
 
     return {cls.name: cls for cls in (ThesisLaw, SigmaModificationLaw, EModificationLaw, FrictionCompensationLaw,
-                                       ConsensusLaw, CentralizedLQRLaw, DistributedLQILaw, LearnedPolicyLaw)}
+                                       ConsensusLaw, CentralizedLQRLaw, DistributedLQILaw, DisturbanceObserverLaw,
+                                       SuperTwistingLaw, LearnedPolicyLaw)}
 
 
 def register_law(cls: type, *, source: str = "python") -> type:
