@@ -202,7 +202,7 @@ MUTANTS: tuple[Mutant, ...] = (
         "consensus_integrator_sign_both",
         "consensus (and the LQI, which runs its step): z integrates r - y, in the reference and the kernel",
         (Edit("mjbench/laws/consensus.py", "self.z = self.z + c.period_s * (y - r)", "self.z = self.z + c.period_s * (r - y)"),
-         Edit("mjbench/fast/kernel.c", "*z = *z + dt * (y - r);", "*z = *z + dt * (r - y);")),
+         Edit("mjbench/fast/kernel.c", "a->K2 * (*z);\n  *z = *z + dt * (y - r);", "a->K2 * (*z);\n  *z = *z + dt * (r - y);")),
         ("tests/test_laws_math.py", "tests/test_laws_lqi.py"),
     ),
     Mutant(
@@ -210,8 +210,8 @@ MUTANTS: tuple[Mutant, ...] = (
         "consensus: the feedforward K1 C^T r dropped, in the reference and the kernel",
         (Edit("mjbench/laws/consensus.py", "u = -dot(self.K1, x) + self.feedforward * r - self.K2 * self.z",
               "u = -dot(self.K1, x) - self.K2 * self.z"),
-         Edit("mjbench/fast/kernel.c", "double u = -dot(a->K1, x, n) + a->feedforward * r - a->K2 * (*z);",
-              "double u = -dot(a->K1, x, n) - a->K2 * (*z);")),
+         Edit("mjbench/fast/kernel.c", "double u = -dot(a->K1, x, n) + a->feedforward * r - a->K2 * (*z);\n  *z = *z",
+              "double u = -dot(a->K1, x, n) - a->K2 * (*z);\n  *z = *z")),
         ("tests/test_laws_math.py", "tests/test_laws_lqi.py"),
     ),
     Mutant(
