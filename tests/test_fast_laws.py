@@ -1,7 +1,7 @@
 """The compiled kernel's law kinds (mjbench/fast/laws.py, kernel.c) against the Python laws.
 
 Every built-in law the kernel implements (thesis, sigma_mod, e_mod, friction_comp with and
-without adaptation, consensus, lqr_centralized), with non-default settings, gives the Python
+without adaptation, consensus, lqr_centralized, l1_adaptive), with non-default settings, gives the Python
 reference's trajectory bit for bit on this machine: voltages, outputs, reference outputs,
 messages, weight norms (NaN for laws without adaptive weights), the declared fields of every
 law (``AgentStateView.log()`` against ``law.log()``), the final controller states and the C
@@ -49,6 +49,8 @@ LAWS = {
     "lqi": ["controller.law=lqi", "controller.law_settings={max_angle_rad: 0.03, max_voltage_v: 1.5}"],
     "lqr_centralized": ["controller.law=lqr_centralized",
                         "controller.law_settings={max_formation_m: 0.1, max_voltage_v: 0.7}"],
+    "l1_adaptive": ["controller.law=l1_adaptive",
+                    "controller.law_settings={adaptation_gain: 30000.0, filter_bandwidth_hz: 40.0, theta_max_scale: 0.8}"],
 }
 ROWS = ("qpos", "qvel", "act", "ctrl", "commanded", "weight_norms", "references", "messages", "leader", "measurements")
 SERIES = ("time_s", "output_m", "reference_output_m", "leader_output_m", "command_m", "angle_rad", "voltage_v",

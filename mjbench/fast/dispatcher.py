@@ -50,7 +50,7 @@ import weakref
 import numpy as np
 
 from mjbench.fast.build import function_address, load_kernel
-from mjbench.fast.laws import LAW_KINDS, THESIS_FAMILY
+from mjbench.fast.laws import AGENT_STATES, L1, LAW_KINDS
 from mjbench.fast.layout import InstanceStruct, NetworkParams, log_columns, reference_agent
 from mjbench.sim.dispatcher import AdaptationSchedule, TickRecord
 from mjbench.sim.metrics import TimeSeries
@@ -132,7 +132,7 @@ class AgentStateView:
         raise AttributeError(name)
 
     def _thesis_only(self, name: str) -> None:
-        if self._kind not in THESIS_FAMILY:
+        if self._kind not in AGENT_STATES:
             raise AttributeError(f"law {self.law_name!r} has no {name}")
 
     @property
@@ -230,6 +230,10 @@ class AgentStateView:
             return {"z": col(L.z), "r_m": col(L.aux + 1)}
         if kind == LAW_KINDS["lqr_centralized"]:
             return {"z_all": cut(L.aux + 1, L.aux + L.naux)}
+        if kind == L1:
+            q = L.n + 1
+            return {"theta_hat": cut(L.w, L.w + L.s), "u_ad": col(L.aux + q + 1), "predictor_error": col(L.aux + q + 2),
+                    "z": col(L.z), "x_r": cut(L.xr, L.xr + L.n), "z_r": col(L.zr)}
         values = {"W_hat": cut(L.w, L.w + L.s), "W_hat_norm": weight_norm,
                   "W_max": np.full(span.shape[0], float(self._agent.W_max)), "z": col(L.z), "x_r": cut(L.xr, L.xr + L.n),
                   "z_r": col(L.zr)}
@@ -246,6 +250,11 @@ class AgentStateView:
             return {"z": self.z, "r_m": self.r}
         if kind == LAW_KINDS["lqr_centralized"]:  # CentralizedLQRLaw.log
             return {"z_all": self.z}
+        if kind == L1:  # L1AdaptiveLaw.log
+            L, s = self._layout, self._s()
+            q = L.n + 1
+            return {"theta_hat": s[L.w : L.w + L.s].copy(), "u_ad": float(s[L.aux + q + 1]),
+                    "predictor_error": float(s[L.aux + q + 2]), "z": self.z, "x_r": self.xr, "z_r": self.zr}
         W = self.W_hat  # ThesisLaw.log and its subclasses'
         values = {"W_hat": W[:, 0].copy(), "W_hat_norm": float(np.linalg.norm(W)), "W_max": self._agent.W_max,
                   "z": self.z, "x_r": self.xr, "z_r": self.zr}
@@ -316,7 +325,7 @@ class FastNetworkDispatcher(_CallbackProto):
 
             self.faults = FaultEventsSoFar(self.params.fault_tables.events, lambda: self.last_tick)
         self.state_size = self.params.layout.size
-        self._weight_slices = tuple((a.w, a.w + a.s) if kind in THESIS_FAMILY else None
+        self._weight_slices = tuple((a.w, a.w + a.s) if kind in AGENT_STATES else None
                                     for a, kind in zip(self.params.layout.agents, self.params.kinds))
         self._magic = self._lib.mjb_magic()
         self._instance = InstanceStruct()

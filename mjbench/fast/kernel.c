@@ -14,6 +14,8 @@
  *                      projection-based adaptation)
  *   L_CONSENSUS        mjbench/laws/consensus.py ConsensusLaw
  *   L_LQR_CENTRALIZED  mjbench/laws/centralized.py CentralizedLQRLaw (global information)
+ *   L_L1_ADAPTIVE      mjbench/laws/l1_adaptive.py L1AdaptiveLaw (state predictor, projection
+ *                      adaptation, low-pass filter)
  * The faults act on the readings, the messages and the voltages, whatever the law.
  * Every floating-point operation is done in the order the reference does it (its products
  * in mjbench/control/ordered.py's one order, its sums as numpy's pairwise sum), so that the
@@ -44,7 +46,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 10             /* bump when a struct below changes; the one home of the number
+#define MJB_ABI 11             /* bump when a struct below changes; the one home of the number
                                   (mjbench/fast/build.py reads it from here) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
@@ -53,11 +55,13 @@
 
 /* The law kinds (mjbench/fast/laws.py LAW_KINDS). */
 enum {
-  L_THESIS = 0, L_SIGMA_MOD = 1, L_E_MOD = 2, L_FRICTION_COMP = 3, L_CONSENSUS = 4, L_LQR_CENTRALIZED = 5
+  L_THESIS = 0, L_SIGMA_MOD = 1, L_E_MOD = 2, L_FRICTION_COMP = 3, L_CONSENSUS = 4, L_LQR_CENTRALIZED = 5,
+  L_L1_ADAPTIVE = 8
 };
 
 /* One agent. Its state (offsets into the state vector): xr[n] zr z W[s] meas[n] aux[...], where
- * aux is [u_fc] (friction_comp), [out, r] (consensus), [out, z_all[N]] (lqr_centralized), with
+ * aux is [u_fc] (friction_comp), [out, r] (consensus), [out, z_all[N]] (lqr_centralized),
+ * [xi_hat[q], eta, u_ad, error_norm, active] (l1_adaptive, whose theta_hat is in W), with
  * out the message it broadcast at the latest tick; consensus keeps its z in the z slot; the
  * thesis slots a law does not use stay zero. */
 typedef struct {
@@ -100,6 +104,12 @@ typedef struct {
   const double* row;  /* lqr_centralized: (nrow) this agent's row of the stacked gain K */
   const double* C_all;/* lqr_centralized: (n_total) every agent's C, concatenated in agent order */
   int off_aux;        /* the law's extra states (above) */
+  /* l1_adaptive: the predictor xi_hat+ = Phi_p xi_hat + Gam_p mu + Gb (u_ad + theta^T sigma) and the
+   * filter eta+ = lp_a eta + lp_b r (L1AdaptiveLaw.Phi_p, Gam_p, G_b, filter_a, filter_b) */
+  const double* Phi_p;/* (q x q) row-major */
+  const double* Gam_p;/* (q) */
+  const double* Gb;   /* (q) */
+  double lp_a, lp_b;
 } mjbAgent;
 
 /* A fault (mjbench/adverse/faults.py FaultInjector, one entry of the scenario's faults).
@@ -604,6 +614,70 @@ static double thesis_step(const mjbAgent* a, double* st, const double* x, const 
   return u;
 }
 
+/* L1AdaptiveLaw.step (mjbench/laws/l1_adaptive.py): aux = [xi_hat (q), eta, u_ad, error_norm, active].
+ *   xi = [x; z]; off, or the first period on: xi_hat = xi;  e = xi - xi_hat;  error_norm = |e|;
+ *   u = -K1 x - K2 z + u_ad,  u_ad = eta when on, else 0;
+ *   on: Y = Gamma sigma (e^T P Bbar), theta by advance_weights (the thesis' projection sub-steps),
+ *       f = theta+^T sigma, xi_hat+ = (Phi_p xi_hat + Gam_p mu) + Gb (u_ad + f), eta+ = lp_a eta + lp_b (-f);
+ *   then x_r, z_r, z as Table 2.1's agent (thesis_step with adaptation off).
+ * Returns u (V); the message and the reference are y_r = C x_r, as the thesis family's. */
+static double l1_step(const mjbAgent* a, double* st, const double* x, const double* recv, double y0k, int on,
+                      double dt) {
+  int n = a->n, q = a->q, s = a->s;
+  double* xr = st + a->off_xr;
+  double* zr = st + a->off_zr;
+  double* z = st + a->off_z;
+  double* W = st + a->off_w;
+  double* xh = st + a->off_aux;
+  double* eta = xh + q;
+  double* uad = xh + q + 1;
+  double* enorm = xh + q + 2;
+  double* active = xh + q + 3;
+
+  double total = numpy_sum(a->in_w, a->nin) + (double)a->k_leader;
+  double acc = 0.0;
+  for (int j = 0; j < a->nin; j++) acc = acc + a->in_w[j] * recv[j];
+  if (a->k_leader) acc = acc + y0k;
+  double mu = acc / total;
+
+  double sigma[MJB_MAXQ], xi[MJB_MAXQ], e[MJB_MAXQ];
+  sigma[0] = 1.0;
+  for (int i = 0; i < n; i++) sigma[i + 1] = x[i];
+  for (int i = 0; i < n; i++) xi[i] = x[i];
+  xi[n] = *z;
+  if (!(on && *active != 0.0)) memcpy(xh, xi, sizeof(double) * q);
+  *active = on ? 1.0 : 0.0;
+  for (int i = 0; i < q; i++) e[i] = xi[i] - xh[i];
+  *enorm = sqrt(dot(e, e, q));
+  double u_ad = on ? *eta : 0.0;
+  double u = -dot(a->K1, x, n) - a->K2 * (*z);
+  u = u + u_ad;
+  if (on) {
+    double v[MJB_MAXQ], Gs[MJB_MAXQ], Y[MJB_MAXQ], nxt[MJB_MAXQ];
+    vecmat(e, a->P, q, v);
+    double e_PB = dot(v, a->Bbar, q);
+    matvec(a->Gamma, s, sigma, s, Gs);
+    for (int i = 0; i < s; i++) Y[i] = Gs[i] * e_PB;
+    advance_weights(a, W, Y, dt);
+    double f = dot(W, sigma, s);
+    matvec(a->Phi_p, q, xh, q, nxt);
+    for (int i = 0; i < q; i++) xh[i] = (nxt[i] + a->Gam_p[i] * mu) + a->Gb[i] * (u_ad + f);
+    *eta = a->lp_a * (*eta) + a->lp_b * -f;
+  }
+  *uad = u_ad;
+
+  double y = dot(a->C, x, n);
+  double xi_r[MJB_MAXQ], nr[MJB_MAXQ];
+  for (int i = 0; i < n; i++) xi_r[i] = xr[i];
+  xi_r[n] = *zr;
+  matvec(a->Phi, q, xi_r, q, nr);
+  for (int i = 0; i < q; i++) nr[i] = nr[i] + a->Gam[i] * mu;
+  for (int i = 0; i < n; i++) xr[i] = nr[i];
+  *zr = nr[n];
+  *z = *z + dt * (y - mu);
+  return u;
+}
+
 /* ConsensusLaw.step (mjbench/laws/consensus.py):
  *   r = (sum_j a_ij y_j + k_i y0) / (d_i + k_i)   (neighbour_average: a Python loop, no fma)
  *   u = -K1 x + (K1 C^T) r - K2 z,  z+ = z + T (y - r),  y = C x,
@@ -742,6 +816,7 @@ static void network_tick(const mjbInstance* inst, double* st, const mjModel* m, 
     double u, reference = msg[k];
     if (a->law == L_CONSENSUS) u = consensus_step(a, st, x, recv, y0k, dt, &reference);
     else if (a->law == L_LQR_CENTRALIZED) u = lqr_step(net, a, st, k, y0k, dt, &reference);
+    else if (a->law == L_L1_ADAPTIVE) u = l1_step(a, st, x, recv, y0k, on, dt);
     else u = thesis_step(a, st, x, recv, y0k, on, dt);
     ucmd[k] = u;
     ref[k] = reference;

@@ -16,20 +16,26 @@ from __future__ import annotations
 from mjbench.control.agent_law import DistributedAdaptiveAgent
 
 # the kernel's law kinds (enum L_* in kernel.c), by the Python law's registry name
-LAW_KINDS = {"thesis": 0, "sigma_mod": 1, "e_mod": 2, "friction_comp": 3, "consensus": 4, "lqr_centralized": 5}
+LAW_KINDS = {"thesis": 0, "sigma_mod": 1, "e_mod": 2, "friction_comp": 3, "consensus": 4, "lqr_centralized": 5,
+             "l1_adaptive": 8}
 THESIS_FAMILY = frozenset({0, 1, 2, 3})  # ThesisLaw and its subclasses: reference model, z, W_hat
 LEAKY = frozenset({1, 2})  # sigma_mod, e_mod: the leak instead of the projection
+L1 = LAW_KINDS["l1_adaptive"]
+# the kinds whose states are a DistributedAdaptiveAgent's x_r, z_r, z, W_hat (law.agent): the thesis
+# family, and l1_adaptive (its theta_hat in the W_hat slot, its predictor and filter in aux)
+AGENT_STATES = THESIS_FAMILY | {L1}
 
 
 def kernel_law_classes() -> dict[type, int]:
     """{built-in Law class: kernel law kind}: exactly the classes the kernel implements."""
     from mjbench.laws.centralized import CentralizedLQRLaw
     from mjbench.laws.consensus import ConsensusLaw
+    from mjbench.laws.l1_adaptive import L1AdaptiveLaw
     from mjbench.laws.lqi import DistributedLQILaw
     from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
 
     classes = (ThesisLaw, SigmaModificationLaw, EModificationLaw, FrictionCompensationLaw, ConsensusLaw,
-               CentralizedLQRLaw)
+               CentralizedLQRLaw, L1AdaptiveLaw)
     # the distributed LQI is the consensus law's step with its own gains (mjbench/laws/lqi.py)
     return {**{cls: LAW_KINDS[cls.name] for cls in classes}, DistributedLQILaw: LAW_KINDS["consensus"]}
 
@@ -62,7 +68,7 @@ def _why_not(law) -> str:
     context = getattr(law, "context", None)
     if context is None:
         return f"law {_label(law)!r} is not set up (no context)"
-    if kind in THESIS_FAMILY:
+    if kind in AGENT_STATES:
         from mjbench.control.agent_law import bias_and_state
         from mjbench.laws.thesis import _LeakyAgent
 

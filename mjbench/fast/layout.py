@@ -17,7 +17,9 @@ State vector of one network (doubles; :class:`StateLayout`)::
     per agent: xr[n]  zr  z  W[s]  meas[n]  aux[naux]   controller states, latest measurement,
                                                  the law's other states (:func:`aux_size`):
                                                  friction_comp [u_fc], consensus [out, r] (its
-                                                 z in the z slot), lqr_centralized [out, z_all[N]];
+                                                 z in the z slot), lqr_centralized [out, z_all[N]],
+                                                 l1_adaptive [xi_hat[n+1], eta, u_ad, error_norm,
+                                                 active] (its theta_hat in W);
                                                  out = the message it broadcast last
     rec_time rec_y0 rec_cmd rec_adapt msg[N] volt[N] ucmd[N] ref[N]   the latest tick (TickRecord;
                                                  msg the messages delivered at it, volt applied =
@@ -34,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjbench.fast.build import ABI, FastPathUnavailable, load_kernel
-from mjbench.fast.laws import LAW_KINDS, LEAKY, THESIS_FAMILY, law_kind
+from mjbench.fast.laws import AGENT_STATES, L1, LAW_KINDS, LEAKY, THESIS_FAMILY, law_kind
 from mjbench.control.agent_law import DistributedAdaptiveAgent, bias_and_state
 from mjbench.platform.sensors import CartSensors, SecondOrderDerivativeFilter, quantize, velocity_filter
 from mjbench.sim.leader import Leader
@@ -58,6 +60,7 @@ class AgentStruct(ctypes.Structure):
         ("adapt_mode", _i), ("switch_time", _d), ("has_weights", _i), ("leak", _d),
         ("fc_gain", _d), ("fc_speed", _d), ("vel_index", _i), ("feedforward", _d),
         ("nrow", _i), ("row", _p), ("C_all", _p), ("off_aux", _i),
+        ("Phi_p", _p), ("Gam_p", _p), ("Gb", _p), ("lp_a", _d), ("lp_b", _d),
     ]
 
 
@@ -145,6 +148,11 @@ def aux_size(kind: int, n_agents: int) -> int:
     return 0
 
 
+def l1_aux_size(n: int) -> int:
+    """l1_adaptive's aux: xi_hat (n + 1), eta, u_ad, error_norm, active."""
+    return n + 5
+
+
 def state_layout(sizes: list[tuple], nchan: int) -> StateLayout:
     """Layout for agents of (n, s) or (n, s, naux) and ``nchan`` sensor channels."""
     offset = HEADER
@@ -185,7 +193,7 @@ def reference_agent(law) -> DistributedAdaptiveAgent | None:
     for consensus and lqr_centralized."""
     if isinstance(law, DistributedAdaptiveAgent):
         return law
-    return law.agent if law_kind(law) in THESIS_FAMILY else None
+    return law.agent if law_kind(law) in AGENT_STATES else None
 
 
 def law_schedule(law, adaptation):
@@ -194,7 +202,7 @@ def law_schedule(law, adaptation):
     law without adaptation (consensus, lqr_centralized, friction_comp with adaptive false) never."""
     if isinstance(law, DistributedAdaptiveAgent):
         return adaptation.mode, adaptation.switch_time_s
-    if law_kind(law) not in THESIS_FAMILY or not law.adaptive:
+    if law_kind(law) not in AGENT_STATES or not law.adaptive:
         return "off", 0.0
     schedule = law.context.adaptation
     return schedule.mode, schedule.switch_time_s
@@ -256,7 +264,8 @@ class NetworkParams:
             channels = 2 if cart.has_pendulum else 1
             if n != 2 * channels:
                 raise ValueError(f"agent {name!r}: {n} controller states but the cart has {channels} encoder(s)")
-            sizes.append((n, agent.n_basis if agent is not None else n + 1, aux_size(kind, len(names))))
+            naux = l1_aux_size(n) if kind == L1 else aux_size(kind, len(names))
+            sizes.append((n, agent.n_basis if agent is not None else n + 1, naux))
         self.layout = state_layout(sizes, nchan)
         index = {name: k for k, name in enumerate(names)}
         from dataclasses import replace
@@ -292,9 +301,15 @@ class NetworkParams:
             a.leader_link = self.fault_tables.leader_link[k]
             mode, switch = law_schedule(law, adaptation)
             a.adapt_mode, a.switch_time = ADAPTATION_MODES[mode], float(switch)
-            a.has_weights = int(kind in THESIS_FAMILY)  # the Python law has W_hat (ThesisLaw.W_hat)
+            a.has_weights = int(kind in AGENT_STATES)  # the Python law has W_hat (ThesisLaw.W_hat)
             if kind in THESIS_FAMILY:
                 self._thesis_family(a, law, kind, period)
+            elif kind == L1:
+                self._thesis_family(a, law, kind, period)  # its agent's K1, K2, C, Phi, Gam, P, Bbar, Gamma, projection
+                a.Phi_p = self._doubles(law.Phi_p)
+                a.Gam_p = self._doubles(law.Gam_p)
+                a.Gb = self._doubles(law.G_b)
+                a.lp_a, a.lp_b = float(law.filter_a), float(law.filter_b)
             elif kind == LAW_KINDS["consensus"]:
                 # ConsensusLaw.setup's own arrays: K1 (n,), K2, C (n,), feedforward = K1 C^T
                 a.K1 = self._doubles(law.K1)
@@ -418,6 +433,10 @@ class NetworkParams:
                 state[lay.w : lay.w + lay.s] = agent.W_hat[:, 0]
                 if kind == LAW_KINDS["friction_comp"]:
                     state[lay.aux] = law._u_fc
+                elif kind == L1:
+                    q = lay.n + 1
+                    state[lay.aux : lay.aux + q] = law.xi_hat
+                    state[lay.aux + q : lay.aux + q + 4] = (law.eta, law.u_ad, law.error_norm, float(law.active))
             elif kind == LAW_KINDS["consensus"]:
                 state[lay.z] = law.z
                 state[lay.aux] = float(law.initial_message())

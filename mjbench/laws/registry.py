@@ -39,11 +39,12 @@ _entry_points_loaded = False
 def _builtins() -> dict[str, type]:
     from mjbench.laws.centralized import CentralizedLQRLaw
     from mjbench.laws.consensus import ConsensusLaw
+    from mjbench.laws.l1_adaptive import L1AdaptiveLaw
     from mjbench.laws.lqi import DistributedLQILaw
     from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
 
     return {cls.name: cls for cls in (ThesisLaw, SigmaModificationLaw, EModificationLaw, FrictionCompensationLaw,
-                                       ConsensusLaw, CentralizedLQRLaw, DistributedLQILaw)}
+                                       ConsensusLaw, CentralizedLQRLaw, DistributedLQILaw, L1AdaptiveLaw)}
 
 
 def register_law(cls: type, *, source: str = "python") -> type:
