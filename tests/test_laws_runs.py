@@ -96,6 +96,68 @@ def test_a_law_is_handed_only_its_own_readings_its_in_neighbours_messages_and_th
         assert by_tick[later]["agent3"].neighbour_messages[0] == by_tick[earlier]["agent2"].measurement[0]
 
 
+def _local_builtins():
+    from mjbench.laws.registry import _builtins
+
+    return sorted(name for name, cls in _builtins().items() if cls.information != "global")
+
+
+def test_the_spy_covers_every_local_builtin_law():
+    assert "l1_adaptive" in _local_builtins() and "thesis" in _local_builtins()
+
+
+@pytest.mark.parametrize("name", ["l1_adaptive"])
+def test_a_builtin_law_under_the_spy_is_handed_and_keeps_only_its_own_readings_and_messages(name):
+    """The built-in law wrapped by a spy subclass: what setup and step are handed holds no MuJoCo
+    object and no other agent's reading; after the run, nothing the law keeps reaches MuJoCo (it
+    cannot have grabbed the true plant), and its messages are what it returned."""
+    from mjbench.laws.registry import _builtins
+
+    base = _builtins()[name]
+    seen = []
+
+    class SpyOnBuiltin(base):
+        def setup(self, context):
+            seen.append(("context", context, self))
+            super().setup(context)
+
+        def step(self, inputs):
+            command = super().step(inputs)
+            seen.append(("inputs", self.context.name, inputs, command))
+            return command
+
+    scenario = paper("controller.implementation=reference", "duration=1.5", "adaptation.switch_time_s=0.2")
+    run_scenario(scenario, law=SpyOnBuiltin)
+    forbidden = (mujoco.MjModel, mujoco.MjData)
+    contexts = [e[1] for e in seen if e[0] == "context"]
+    laws = [e[2] for e in seen if e[0] == "context"]
+    assert [c.name for c in contexts] == ["agent1", "agent2", "agent3"]
+    for c in contexts:
+        assert c.all_agents == () and c.all_models == ()
+        assert not any(issubclass(t, forbidden) for t in _reachable_types(c))
+    for law in laws:
+        assert not any(issubclass(t, forbidden) for t in _reachable_types(law))
+        if law.adaptive:  # the adaptive part ran (on from 0.2 s) and stayed within what it was handed
+            assert np.abs(law.W_hat).max() > 0.0
+    steps = [e for e in seen if e[0] == "inputs"]
+    resolution = scenario.sensors.cart_encoder_m_per_count
+    for _, agent, inputs, _ in steps[:600]:
+        assert inputs.all_measurements is None and not inputs.measurement.flags.writeable
+        assert abs(inputs.measurement[0] / resolution - round(inputs.measurement[0] / resolution)) < 1e-6
+        assert not any(issubclass(t, forbidden) for t in _reachable_types(inputs))
+        if agent == "agent1":
+            assert inputs.neighbour_messages == () and isinstance(inputs.leader_message, float)
+        else:
+            assert len(inputs.neighbour_messages) == 1 and inputs.leader_message is None
+    # agent2 hears agent1's message of the previous period (the law's own broadcast, y_r1)
+    by_tick = {}
+    for _, agent, inputs, command in steps:
+        by_tick.setdefault(inputs.time_s, {})[agent] = (inputs, command)
+    ticks = sorted(by_tick)
+    for earlier, later in zip(ticks[500:510], ticks[501:511]):
+        assert by_tick[later]["agent2"][0].neighbour_messages[0] == by_tick[earlier]["agent1"][1].message
+
+
 def test_the_global_law_is_the_only_one_that_sees_every_agent():
     laws = make_laws(paper(), "lqr_centralized")
     assert all(law.context.all_agents == ("agent1", "agent2", "agent3") for law in laws.values())
