@@ -50,6 +50,8 @@ EXPECTED = {  # the brief's table: name -> {setting: (low, high, log)}
     "lqr_centralized": {key: (d / 4, d * 4, True) for key, d in (
         ("max_position_m", 0.03), ("max_angle_rad", 0.02), ("max_velocity_m_s", 0.3), ("max_angular_rate_rad_s", 1.0),
         ("max_integral_m_s", 0.03), ("max_formation_m", 0.03), ("max_voltage_v", 1.0))},
+    "l1_adaptive": {"adaptation_gain": (1e3, 1e5, True), "filter_bandwidth_hz": (20, 100, True),
+                    "theta_max_scale": (0.5, 1.5, True)},
 }
 
 
@@ -357,3 +359,24 @@ def test_a_plugin_with_a_bad_declaration_gets_the_one_line_error(tmp_path):
     assert done.returncode == 2 and done.stdout == ""
     assert done.stderr.strip().splitlines() == [
         "mjbench laws: error: law 'leaky_plugin': tunable setting 'gain' has default 0.5 outside its range [1, 10]"]
+
+
+def test_every_draw_of_the_l1_laws_tunables_meets_its_l1_norm_condition_on_the_paper_scenario(contexts):
+    """lambda = ||G||_L1 sqrt(n) theta_max_scale w_max grows as the filter's bandwidth falls and
+    with the bound: the range's worst corner (lowest f_c, highest scale) is set up with the
+    condition enforced on every agent, and lambda falls along the f_c range at the highest scale
+    (so the corner is the worst); the corner with the scale at 2 would be refused (agent 3)."""
+    from mjbench.laws.l1_adaptive import L1AdaptiveLaw
+
+    declared = law_tunables(L1AdaptiveLaw)
+    f_low, f_high = declared["filter_bandwidth_hz"][0].low, declared["filter_bandwidth_hz"][0].high
+    k_high = declared["theta_max_scale"][0].high
+    corner = _set_up(L1AdaptiveLaw(filter_bandwidth_hz=f_low, theta_max_scale=k_high), contexts)
+    assert max(law.l1_condition for law in corner.values()) < 0.85
+    along = [_set_up(L1AdaptiveLaw(filter_bandwidth_hz=f, theta_max_scale=k_high), contexts)
+             for f in np.geomspace(f_low, f_high, 3)[1:]]
+    for name in corner:
+        lams = [corner[name].l1_condition] + [laws[name].l1_condition for laws in along]
+        assert all(a > b for a, b in zip(lams, lams[1:])), (name, lams)
+    with pytest.raises(LawError, match="L1-norm condition"):
+        _set_up(L1AdaptiveLaw(filter_bandwidth_hz=f_low, theta_max_scale=2.0), contexts)

@@ -80,7 +80,8 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "law_sign_kernel",
         "kernel: the weight update's sign flipped",
-        (Edit("mjbench/fast/kernel.c", "Y[i] = Gs[i] * e_PB;", "Y[i] = Gs[i] * -e_PB;"),),
+        (Edit("mjbench/fast/kernel.c", "Y[i] = Gs[i] * e_PB;\n  }\n  double y = dot(a->C, x, n);",
+              "Y[i] = Gs[i] * -e_PB;\n  }\n  double y = dot(a->C, x, n);"),),
         PROJ_TESTS,
     ),
     Mutant(
@@ -89,7 +90,8 @@ MUTANTS: tuple[Mutant, ...] = (
         (Edit("mjbench/control/agent_law.py",
               "return matvec(self.Gamma, self.sigma(x)).reshape(-1, 1) * e_PB",
               "return matvec(self.Gamma, self.sigma(x)).reshape(-1, 1) * -e_PB"),
-         Edit("mjbench/fast/kernel.c", "Y[i] = Gs[i] * e_PB;", "Y[i] = Gs[i] * -e_PB;")),
+         Edit("mjbench/fast/kernel.c", "Y[i] = Gs[i] * e_PB;\n  }\n  double y = dot(a->C, x, n);",
+              "Y[i] = Gs[i] * -e_PB;\n  }\n  double y = dot(a->C, x, n);")),
         PROJ_TESTS,
     ),
     Mutant(
@@ -188,6 +190,38 @@ MUTANTS: tuple[Mutant, ...] = (
         "distributed LQI: the integrator gain's sign flipped (the kernel reads the law's gains, so both)",
         (Edit("mjbench/laws/lqi.py", "self.K2 = float(K[-1])", "self.K2 = -float(K[-1])"),),
         ("tests/test_laws_lqi.py",),
+    ),
+    Mutant(
+        "l1_adaptation_sign_both",
+        "L1 adaptive: the adaptive law's sign flipped (Y = +Gamma sigma xi~^T P Bbar), in the reference and the kernel",
+        (Edit("mjbench/laws/l1_adaptive.py", "Y = matvec(agent.Gamma, sigma).reshape(-1, 1) * e_PB",
+              "Y = matvec(agent.Gamma, sigma).reshape(-1, 1) * -e_PB"),
+         Edit("mjbench/fast/kernel.c", "Y[i] = Gs[i] * e_PB;\n    advance_weights(a, W, Y, dt);\n    double f = dot(W, sigma, s);",
+              "Y[i] = Gs[i] * -e_PB;\n    advance_weights(a, W, Y, dt);\n    double f = dot(W, sigma, s);")),
+        ("tests/test_laws_l1_adaptive.py",),
+        select="lyapunov or cancelled",
+    ),
+    Mutant(
+        "l1_projection_off_both",
+        "L1 adaptive: theta_hat by plain Euler, theta += T Y (no Proj, no theta_max guard), in the reference and the kernel",
+        (Edit("mjbench/laws/l1_adaptive.py", "agent._advance_weights(self.context.period_s, Y)",
+              "agent.W_hat = agent.W_hat + self.context.period_s * Y"),
+         Edit("mjbench/fast/kernel.c", "    advance_weights(a, W, Y, dt);\n    double f = dot(W, sigma, s);",
+              "    for (int i = 0; i < s; i++) W[i] = W[i] + dt * Y[i];\n    double f = dot(W, sigma, s);")),
+        ("tests/test_laws_l1_adaptive.py::test_the_projection_keeps_theta_hat_within_its_bound",),
+    ),
+    Mutant(
+        "l1_filter_pole_doubled",
+        "L1 adaptive: the filter's coefficient a = exp(-2 omega_c T), not exp(-omega_c T) (the kernel reads it from the law)",
+        (Edit("mjbench/laws/l1_adaptive.py", "self.filter_a = math.exp(-omega_c * T)", "self.filter_a = math.exp(-2.0 * omega_c * T)"),),
+        ("tests/test_laws_l1_adaptive.py::test_u_ad_is_minus_theta_sigma_through_the_first_order_lag",),
+    ),
+    Mutant(
+        "l1_condition_unchecked",
+        "L1 adaptive: the L1-norm condition never refuses a setting",
+        (Edit("mjbench/laws/l1_adaptive.py", "if self.enforce_l1_condition and not self.l1_condition < 1.0:", "if False:"),),
+        ("tests/test_laws_l1_adaptive.py",),
+        select="l1_norm_condition and agent3",
     ),
     Mutant(
         "rank_ignores_failures",

@@ -59,9 +59,9 @@ allows: max_{||theta|| <= theta_max} ||theta_x||_1 = sqrt(n) theta_max (V per un
 infinity-norm). It is computed at setup from the agent's OWN nominal model (A_f, Bbar) and the
 settings; a setting that violates it is refused with a LawError naming lambda, ||G||_L1 and L
 (``enforce_l1_condition=False`` keeps the law and records lambda in ``l1_condition``). Paper
-scenario, theta_max = w_max = 2 V (L = 5.66 V for the pendulum carts, 2.83 V for the bare cart),
-10 Hz: lambda = 0.60, 0.10, 1.21 for agents 1-3 -- so agent 3 needs about 20 Hz; the default
-25 Hz gives lambda = 0.31, 0.06, 0.63.
+scenario, theta_max = w_max = 2 V (L = sqrt(4) 2 = 4 V for the pendulum carts, sqrt(2) 2 = 2.83 V
+for the bare cart), 10 Hz: lambda = 0.42, 0.10, 0.86 for agents 1-3; the default 25 Hz gives
+lambda = 0.23, 0.06, 0.46; the tunables' worst corner (20 Hz, theta_max_scale 1.5) 0.40, 0.11, 0.80.
 
 **Adaptation schedule** (context.adaptation.is_on(t), as the thesis law): while off, u_ad = 0,
 theta_hat and the filter are frozen and the predictor is not run: it is re-initialized to the
@@ -145,7 +145,9 @@ class L1AdaptiveLaw(Law):
     tunables = (
         Tunable("adaptation_gain", 1e3, 1e5, log=True, description="gamma of Gamma = gamma I (V/s per unit of sigma xi~'P Bbar)"),
         Tunable("filter_bandwidth_hz", 20.0, 100.0, log=True, description="f_c of the low-pass filter C(s) (Hz)"),
-        Tunable("theta_max_scale", 0.5, 2.0, log=True, description="the projection bound theta_max = k w_max (-)"),
+        # 1.5, not 2: at the range's corner (20 Hz, 1.5) lambda = 0.80 on the paper scenario's agent 3,
+        # so no draw is refused there (at 20 Hz and 2, lambda = 1.07 would be)
+        Tunable("theta_max_scale", 0.5, 1.5, log=True, description="the projection bound theta_max = k w_max (-)"),
     )
     adaptive = True
 
