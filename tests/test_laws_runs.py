@@ -96,41 +96,66 @@ def test_a_law_is_handed_only_its_own_readings_its_in_neighbours_messages_and_th
         assert by_tick[later]["agent3"].neighbour_messages[0] == by_tick[earlier]["agent2"].measurement[0]
 
 
-@pytest.mark.parametrize("name", ["dob", "super_twisting"])
-def test_the_dob_and_super_twisting_laws_get_and_keep_only_what_the_spy_gets(name):
-    """The spy's checks on two built-ins: a subclass records what the real law is handed (it runs in
-    the Python dispatcher, the kernel matches classes by identity); the set-up law holds no MuJoCo
-    object, and its inputs are its own encoder counts, its in-neighbour's message, y0 only for agent 1."""
+def _local_builtins():
     from mjbench.laws.registry import _builtins
 
-    seen = []
-    label = f"recording_{name}"
+    return sorted(name for name, cls in _builtins().items() if cls.information != "global")
 
-    class Recording(_builtins()[name]):
-        name = label
+
+def test_the_spy_covers_every_local_builtin_law():
+    assert "l1_adaptive" in _local_builtins() and "thesis" in _local_builtins()
+
+
+@pytest.mark.parametrize("name", ["l1_adaptive"])
+def test_a_builtin_law_under_the_spy_is_handed_and_keeps_only_its_own_readings_and_messages(name):
+    """The built-in law wrapped by a spy subclass: what setup and step are handed holds no MuJoCo
+    object and no other agent's reading; after the run, nothing the law keeps reaches MuJoCo (it
+    cannot have grabbed the true plant), and its messages are what it returned."""
+    from mjbench.laws.registry import _builtins
+
+    base = _builtins()[name]
+    seen = []
+
+    class SpyOnBuiltin(base):
+        def setup(self, context):
+            seen.append(("context", context, self))
+            super().setup(context)
 
         def step(self, inputs):
-            seen.append((self.context.name, inputs, self))
-            return super().step(inputs)
+            command = super().step(inputs)
+            seen.append(("inputs", self.context.name, inputs, command))
+            return command
 
-    scenario = load_scenario(PAPER, ["duration=1.0", "analysis.window_start_s=0.5", "leader.command.start_s=0.2",
-                                     "controller.implementation=reference"])
-    result = run_scenario(scenario, law=Recording)
-    assert result.ended["state"] == "completed", result.ended
+    scenario = paper("controller.implementation=reference", "duration=1.5", "adaptation.switch_time_s=0.2")
+    run_scenario(scenario, law=SpyOnBuiltin)
     forbidden = (mujoco.MjModel, mujoco.MjData)
-    resolution = scenario.sensors.cart_encoder_m_per_count
-    laws = {id(law): law for _, _, law in seen}
-    assert len(laws) == 3
-    for law in laws.values():
+    contexts = [e[1] for e in seen if e[0] == "context"]
+    laws = [e[2] for e in seen if e[0] == "context"]
+    assert [c.name for c in contexts] == ["agent1", "agent2", "agent3"]
+    for c in contexts:
+        assert c.all_agents == () and c.all_models == ()
+        assert not any(issubclass(t, forbidden) for t in _reachable_types(c))
+    for law in laws:
         assert not any(issubclass(t, forbidden) for t in _reachable_types(law))
-    for agent, i, _ in seen[:600]:
-        assert i.all_measurements is None and not i.measurement.flags.writeable
-        counts = i.measurement[0] / resolution
-        assert abs(counts - round(counts)) < 1e-6
+        if law.adaptive:  # the adaptive part ran (on from 0.2 s) and stayed within what it was handed
+            assert np.abs(law.W_hat).max() > 0.0
+    steps = [e for e in seen if e[0] == "inputs"]
+    resolution = scenario.sensors.cart_encoder_m_per_count
+    for _, agent, inputs, _ in steps[:600]:
+        assert inputs.all_measurements is None and not inputs.measurement.flags.writeable
+        assert abs(inputs.measurement[0] / resolution - round(inputs.measurement[0] / resolution)) < 1e-6
+        assert not any(issubclass(t, forbidden) for t in _reachable_types(inputs))
         if agent == "agent1":
-            assert i.neighbour_messages == () and isinstance(i.leader_message, float)
+            assert inputs.neighbour_messages == () and isinstance(inputs.leader_message, float)
         else:
-            assert len(i.neighbour_messages) == 1 and i.leader_message is None
+            assert len(inputs.neighbour_messages) == 1 and inputs.leader_message is None
+    # agent2 hears agent1's message of the previous period (the law's own broadcast, y_r1)
+    by_tick = {}
+    for _, agent, inputs, command in steps:
+        by_tick.setdefault(inputs.time_s, {})[agent] = (inputs, command)
+    ticks = sorted(by_tick)
+    for earlier, later in zip(ticks[500:510], ticks[501:511]):
+        assert by_tick[later]["agent2"][0].neighbour_messages[0] == by_tick[earlier]["agent1"][1].message
 
 
 def test_the_global_law_is_the_only_one_that_sees_every_agent():

@@ -41,13 +41,14 @@ def _builtins() -> dict[str, type]:
     from mjbench.laws.consensus import ConsensusLaw
     from mjbench.laws.dob import DisturbanceObserverLaw
     from mjbench.laws.learned import LearnedPolicyLaw
+    from mjbench.laws.l1_adaptive import L1AdaptiveLaw
     from mjbench.laws.lqi import DistributedLQILaw
     from mjbench.laws.super_twisting import SuperTwistingLaw
     from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
 
     return {cls.name: cls for cls in (ThesisLaw, SigmaModificationLaw, EModificationLaw, FrictionCompensationLaw,
                                        ConsensusLaw, CentralizedLQRLaw, DistributedLQILaw, DisturbanceObserverLaw,
-                                       SuperTwistingLaw, LearnedPolicyLaw)}
+                                       SuperTwistingLaw, L1AdaptiveLaw, LearnedPolicyLaw)}
 
 
 def register_law(cls: type, *, source: str = "python") -> type:
