@@ -103,10 +103,10 @@ def _local_builtins():
 
 
 def test_the_spy_covers_every_local_builtin_law():
-    assert "l1_adaptive" in _local_builtins() and "thesis" in _local_builtins()
+    assert {"thesis", "lqi", "dob", "super_twisting", "l1_adaptive", "learned"} <= set(_local_builtins())
 
 
-@pytest.mark.parametrize("name", ["l1_adaptive"])
+@pytest.mark.parametrize("name", _local_builtins())
 def test_a_builtin_law_under_the_spy_is_handed_and_keeps_only_its_own_readings_and_messages(name):
     """The built-in law wrapped by a spy subclass: what setup and step are handed holds no MuJoCo
     object and no other agent's reading; after the run, nothing the law keeps reaches MuJoCo (it
@@ -137,7 +137,8 @@ def test_a_builtin_law_under_the_spy_is_handed_and_keeps_only_its_own_readings_a
         assert not any(issubclass(t, forbidden) for t in _reachable_types(c))
     for law in laws:
         assert not any(issubclass(t, forbidden) for t in _reachable_types(law))
-        if law.adaptive:  # the adaptive part ran (on from 0.2 s) and stayed within what it was handed
+        # the adaptive part ran (on from 0.2 s) and stayed within what it was handed
+        if getattr(law, "adaptive", False) and hasattr(law, "W_hat"):
             assert np.abs(law.W_hat).max() > 0.0
     steps = [e for e in seen if e[0] == "inputs"]
     resolution = scenario.sensors.cart_encoder_m_per_count

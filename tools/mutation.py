@@ -281,6 +281,8 @@ MUTANTS: tuple[Mutant, ...] = (
         (Edit("mjbench/laws/super_twisting.py", "if k1 is None or not levant_condition_holds(k1, k2, L):",
               "if k1 is None:"),),
         ("tests/test_laws_super_twisting.py",),
+    ),
+    Mutant(
         "l1_adaptation_sign_both",
         "L1 adaptive: the adaptive law's sign flipped (Y = +Gamma sigma xi~^T P Bbar), in the reference and the kernel",
         (Edit("mjbench/laws/l1_adaptive.py", "Y = matvec(agent.Gamma, sigma).reshape(-1, 1) * e_PB",
