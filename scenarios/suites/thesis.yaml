@@ -14,7 +14,8 @@
 name: thesis
 description: >-
   Table 2.1 with adaptation off and on, sigma- and e-modification, friction compensation,
-  consensus, a distributed LQI and a centralized LQR, on the three-cart platform under friction and faults;
+  consensus, a distributed LQI, a disturbance observer, super-twisting sliding mode, L1 adaptive
+  control, a learned residual policy and a centralized LQR, on the three-cart platform under friction and faults;
   a train split for tuning and a held-out test split.
 duration: {train: 80.0, test: 150.0}
 seeds: {train: [0], test: [10, 11, 12, 13, 14]}
@@ -62,4 +63,8 @@ laws:
   - friction_comp
   - consensus
   - lqi
+  - dob
+  - super_twisting
+  - l1_adaptive
+  - learned
   - lqr_centralized

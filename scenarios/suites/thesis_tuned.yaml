@@ -1,6 +1,7 @@
 # The thesis suite with every built-in law twice: at its defaults and with the settings that
 # mjbench tune found on the train split, each with the same budget and seed:
-#   for LAW in adaptive_on sigma_mod e_mod friction_comp consensus lqi lqr_centralized; do
+#   for LAW in adaptive_on sigma_mod e_mod friction_comp consensus lqi dob super_twisting l1_adaptive learned \
+#            lqr_centralized; do
 #     mjbench tune suites/thesis --law $LAW --trials 40 --seed 0 --jobs 2 --out runs/tune/thesis/$LAW
 #     cp runs/tune/thesis/$LAW/tuned.yaml scenarios/suites/tuned/$LAW.yaml
 #   done
@@ -26,5 +27,13 @@ laws:
   - consensus@tuned/consensus.yaml
   - lqi
   - lqi@tuned/lqi.yaml
+  - dob
+  - dob@tuned/dob.yaml
+  - super_twisting
+  - super_twisting@tuned/super_twisting.yaml
+  - l1_adaptive
+  - l1_adaptive@tuned/l1_adaptive.yaml
+  - learned
+  - learned@tuned/learned.yaml
   - lqr_centralized
   - lqr_centralized@tuned/lqr_centralized.yaml
