@@ -419,6 +419,20 @@ def test_a_small_suite_writes_a_leaderboard_and_resumes(tmp_path):
     assert "| consensus |" in (out / "leaderboard.md").read_text()
     again = cli("suite", suite, "--out", out, cwd=tmp_path)
     assert again.returncode == 0 and "ran 0 runs" in again.stdout and "12 already recorded" in again.stdout
+    # tools/suite_breakdown.py (the README's per-scenario paragraph): its cells pool to the board's score
+    sys.path.insert(0, str(REPO / "tools"))
+    try:
+        from suite_breakdown import breakdown, markdown
+    finally:
+        sys.path.remove(str(REPO / "tools"))
+    entries, table = breakdown(str(suite), str(out))
+    assert entries == ["paper", "cut"] and set(table) == set(board["laws"])
+    for arm, cells in table.items():
+        scores = [score for entry in entries for score in cells[entry][0]]
+        assert len(scores) == 4
+        assert abs(sum(scores) / 4 - board["laws"][arm]["summary"]["score"]["mean"]) < 1e-12
+    assert table["adaptive_off"]["paper"][0] == [1.0, 1.0]
+    assert markdown(entries, table).count("\n") == 2 + len(table)
 
 
 def test_a_sweep_can_vary_the_law_and_its_arms_keep_that_law(tmp_path):
