@@ -29,6 +29,7 @@ LAYERS = (
     ("sweep",),
     ("suite", "calibrate", "network"),
     ("tune",),         # mjbench tune: Optuna studies of one law on a suite's train split
+    ("learn",),        # mjbench train: CMA-ES over the learned law's weights on a suite's train split
     ("pipeline_bench",),
     ("bench_cli",),
     ("bench",),
