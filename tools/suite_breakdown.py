@@ -40,7 +40,7 @@ def breakdown(suite: str, folder: str, split: str = "test") -> tuple[list[str], 
             raise SystemExit(f"{folder}: run {run.run_id} has no record; finish the suite first")
         summary = run_summary(record, by_key.get((run.scenario_name, plan.suite.baseline, run.seed)))
         entry = next(name for name in sorted(entries, key=len, reverse=True)
-                     if run.scenario_name == name or run.scenario_name.startswith(name + "_"))
+                     if run.scenario_name == name or run.scenario_name.startswith((name + ".", name + "_")))
         scores, failed = table.setdefault(run.arm, {}).setdefault(entry, ([], [0]))
         scores.append(run_score(summary))
         failed[0] += int(run_failed(summary))
