@@ -58,7 +58,7 @@ from mjbench.sweep.executors import RunTask
 POLICY_FILE = "policy.npz"
 STATE_FILE = "state.pkl"
 CANDIDATE_DIR = "candidates"
-DEFAULT_GENERATIONS = 15
+DEFAULT_GENERATIONS = 40
 DEFAULT_POPULATION = 10
 DEFAULT_SIGMA0 = 0.2
 INSTALL_HINT = 'pip install "mjbench[train]"'
