@@ -461,9 +461,10 @@ def test_the_shipped_suite_expands_to_every_law_scenario_and_seed():
 
     plan = load_suite_plan(REPO / "scenarios" / "suites" / "thesis.yaml", split="test")
     assert [a.label for a in plan.arms] == ["adaptive_off", "adaptive_on", "sigma_mod", "e_mod", "friction_comp",
-                                           "consensus", "lqi", "lqr_centralized"]
+                                           "consensus", "lqi", "dob", "super_twisting", "l1_adaptive", "learned",
+                                           "lqr_centralized"]
     assert len(plan.scenario_names) == 11 and plan.seeds == [10, 11, 12, 13, 14]
-    assert len(plan.runs) == 11 * 8 * 5 and all(plan.seeded.values())
+    assert len(plan.runs) == 11 * 12 * 5 and all(plan.seeded.values())
     faults = {r.scenario_name: {f.kind for f in r.scenario.faults} for r in plan.runs}
     assert sum(1 for kinds in faults.values() if kinds) >= 5 and {"sensor_noise"} in faults.values()
     assert {kind for kinds in faults.values() for kind in kinds} == {"sensor_noise", "actuator_deadzone", "link_cut",

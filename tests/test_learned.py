@@ -274,3 +274,12 @@ def test_train_without_cma_is_one_line_and_exit_2(tmp_path):
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and 'pip install "mjbench[train]"' in lines[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_the_light_defaults_module_repeats_the_law_s_defaults():
+    """mjbench/learn/defaults.py (for --help without numpy) agrees with the law and the trainer."""
+    from mjbench.laws import learned
+    from mjbench.learn import defaults, train
+
+    assert (defaults.DEFAULT_HIDDEN, defaults.DEFAULT_U_MAX_V) == (learned.DEFAULT_HIDDEN, learned.DEFAULT_U_MAX_V)
+    assert train.DEFAULT_GENERATIONS == defaults.DEFAULT_GENERATIONS == 40

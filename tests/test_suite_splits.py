@@ -125,7 +125,7 @@ def test_bad_suite_files_are_one_line_exit_2(tmp_path, capsys, body, message):
 def test_suite_split_chooses_the_scenarios_and_a_missing_split_is_refused(tmp_path, capsys):
     assert main(["suite", "suites/thesis", "--split", "train", "--dry-run"]) == 0
     printed = capsys.readouterr().out
-    assert "train split: 32 runs (4 scenarios x 8 laws, seeds [0]" in printed
+    assert "train split: 48 runs (4 scenarios x 12 laws, seeds [0]" in printed
     assert "tr_paper__adaptive_off__s0" in printed and "__s10" not in printed
     only_test = write(tmp_path / "t.yaml", "name: t\nscenarios:\n  - {name: p, scenario: paper}\nlaws: [adaptive_off]\n")
     assert main(["suite", str(only_test), "--split", "train", "--dry-run"]) == 2

@@ -9,8 +9,8 @@ from mjbench.errors import MjbenchInputError
 
 
 def register_train_command(subparsers) -> argparse.ArgumentParser:
-    from mjbench.learn.train import DEFAULT_GENERATIONS, DEFAULT_POPULATION, DEFAULT_SIGMA0
-    from mjbench.laws.learned import DEFAULT_HIDDEN, DEFAULT_U_MAX_V
+    from mjbench.learn.defaults import (DEFAULT_GENERATIONS, DEFAULT_HIDDEN, DEFAULT_POPULATION, DEFAULT_SIGMA0,
+                                        DEFAULT_U_MAX_V)
 
     parser = subparsers.add_parser(
         "train",

@@ -51,6 +51,7 @@ import numpy as np
 from mjbench.errors import MjbenchInputError
 from mjbench.io.atomic import write_text_atomic
 from mjbench.laws.arms import Arm, arm_scenario
+from mjbench.learn.defaults import DEFAULT_GENERATIONS, DEFAULT_POPULATION, DEFAULT_SIGMA0
 from mjbench.laws.learned import DEFAULT_HIDDEN, DEFAULT_U_MAX_V, n_parameters, networks_from_vector, save_weights
 from mjbench.suite.objective import FAILURE_PENALTY, OBJECTIVE_TEXT, run_score
 from mjbench.sweep.executors import RunTask
@@ -58,9 +59,6 @@ from mjbench.sweep.executors import RunTask
 POLICY_FILE = "policy.npz"
 STATE_FILE = "state.pkl"
 CANDIDATE_DIR = "candidates"
-DEFAULT_GENERATIONS = 40
-DEFAULT_POPULATION = 10
-DEFAULT_SIGMA0 = 0.2
 INSTALL_HINT = 'pip install "mjbench[train]"'
 
 
