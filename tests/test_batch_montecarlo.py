@@ -141,3 +141,18 @@ def test_monitored_batch_gives_the_runners_events_stops_and_metrics():
     assert batched[0].status == "completed" and batched[1].status == "stopped"
     assert 4.0 < batched[1].time_s < 6.0 and batched[2].time_s < batched[1].time_s and batched[3].steps == 10000
     assert kinds[3] <= {"adaptation_on"}  # the quiet run: no monitor event
+
+
+def test_a_mapping_of_overrides_is_written_so_that_it_parses_back_to_the_same_values():
+    """with_overrides({key: value}) uses the one serializer (scenario.loader.override_text, the
+    sweep's and the suite's): None stays None, the string "1e3" stays a string, floats exact."""
+    from mjbench.batch.variations import with_overrides
+    from mjbench.scenario.loader import override_text
+
+    scenario = load_scenario("scenarios/paper.yaml")
+    changed = with_overrides(scenario, {"description": "1e3", "analysis.window_end_s": None,
+                                        "duration": 10.1 + 10.2})
+    assert changed.description == "1e3" and changed.analysis.window_end_s is None
+    assert changed.duration == 10.1 + 10.2 != 20.3
+    for value in (None, "1e3", "null", 0.30000000000000004, [1, "2"], True, {"a": None}):
+        assert __import__("yaml").safe_load(override_text(value)) == value

@@ -11,7 +11,7 @@ from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from mjbench.scenario.loader import apply_overrides, validate_document
+from mjbench.scenario.loader import apply_overrides, override_text, validate_document
 from mjbench.scenario.schema import Scenario
 
 SEED_ANGLE_HALF_WIDTH_RAD = 0.01
@@ -22,22 +22,12 @@ def with_overrides(scenario: Scenario, overrides: Iterable[str] | Mapping[str, o
     """The scenario with ``key.path=value`` overrides applied (as ``--set``), revalidated.
 
     ``overrides`` is a list of ``"key.path=value"`` strings or a mapping ``{key.path: value}``
-    (values then written as YAML scalars/lists). Carts can be named: ``platform.carts.agent1.mass_kg``.
+    (values written by :func:`~mjbench.scenario.loader.override_text`, parsed back exactly). Carts can be named: ``platform.carts.agent1.mass_kg``.
     """
     if isinstance(overrides, Mapping):
-        overrides = [f"{key}={_yaml_value(value)}" for key, value in overrides.items()]
+        overrides = [f"{key}={override_text(value)}" for key, value in overrides.items()]
     document = apply_overrides(scenario.model_dump(mode="json"), list(overrides), source=source)
     return validate_document(document, source=source)
-
-
-def _yaml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_yaml_value(v) for v in value) + "]"
-    return str(value)
 
 
 def with_seed(scenario: Scenario, seed: int) -> Scenario:

@@ -155,6 +155,15 @@ def _is_union_tag(part: Any) -> bool:
     return isinstance(part, str) and (part.startswith("literal[") or part[:1].isupper())
 
 
+def override_text(value) -> str:
+    """A value as ``key=value`` override text that :func:`apply_overrides` parses back to the same
+    value: JSON, which is YAML (None -> null, the string "1e3" stays a string, floats exact).
+    The one serializer of sweeps, suites and Monte Carlo variations."""
+    import json
+
+    return json.dumps(value, allow_nan=False)
+
+
 def apply_overrides(document: dict, overrides: Iterable[str], *, source: str) -> dict:
     """Return a copy of ``document`` with each ``key.path=value`` applied (value parsed as YAML)."""
     result = copy.deepcopy(document)

@@ -29,6 +29,7 @@ from mjbench.errors import MjbenchInputError
 from mjbench.resources import resolve_input_path
 from mjbench.scenario.loader import (
     apply_overrides,
+    override_text,
     read_document,
     resolve_base,
     scenario_root,
@@ -263,8 +264,8 @@ def _unit_samples(method: str, n: int, d: int, seed: int) -> np.ndarray:
 
 
 def override_value(value) -> str:
-    """A value as override text: JSON is YAML, and the loader parses it back to the same value."""
-    return json.dumps(value, allow_nan=False)
+    """A value as override text (:func:`mjbench.scenario.loader.override_text`)."""
+    return override_text(value)
 
 
 def _describe(axes_values: dict) -> str:
