@@ -17,7 +17,8 @@ from mjbench.suite.plan import expand_variants, load_suite_plan, read_suite
 
 REPO = Path(__file__).resolve().parents[1]
 SUITES = REPO / "scenarios" / "suites"
-TUNED_LAWS = ("adaptive_on", "sigma_mod", "e_mod", "friction_comp", "consensus", "lqi", "lqr_centralized")
+TUNED_LAWS = ("adaptive_on", "sigma_mod", "e_mod", "friction_comp", "consensus", "lqi", "dob", "super_twisting",
+              "l1_adaptive", "learned", "lqr_centralized")
 
 
 def write(path: Path, text: str) -> Path:
@@ -130,3 +131,27 @@ def test_suite_split_chooses_the_scenarios_and_a_missing_split_is_refused(tmp_pa
     only_test = write(tmp_path / "t.yaml", "name: t\nscenarios:\n  - {name: p, scenario: paper}\nlaws: [adaptive_off]\n")
     assert main(["suite", str(only_test), "--split", "train", "--dry-run"]) == 2
     assert "has no train split" in capsys.readouterr().err
+
+
+def test_the_fault_table_s_draws_decide_which_scenarios_are_seeded(tmp_path, monkeypatch):
+    """A scenario runs once per seed when a fault of a kind that draws random numbers is in it
+    (the table's ``draws``, mjbench/adverse/kinds.py), or the start angles are jittered; else once.
+    A kind the table marks as drawing is seeded without any list elsewhere naming it."""
+    import dataclasses
+
+    from mjbench.adverse import kinds
+
+    suite = write(tmp_path / "s.yaml", f"""
+        name: s
+        seeds: [1, 2, 3]
+        scenarios:
+          - {{name: noise, scenario: {REPO / "scenarios" / "adverse" / "sensor_noise.yaml"}}}
+          - {{name: bias, scenario: {REPO / "scenarios" / "adverse" / "sensor_bias.yaml"}}}
+        laws: [adaptive_off]
+        """)
+    plan = load_suite_plan(suite)
+    assert plan.seeded == {"noise": True, "bias": False}
+    assert len(plan.runs) == 3 + 1
+    drawing_bias = dataclasses.replace(kinds.FAULT_KIND["sensor_bias"], draws="normal")
+    monkeypatch.setitem(kinds.FAULT_KIND, "sensor_bias", drawing_bias)
+    assert load_suite_plan(suite).seeded == {"noise": True, "bias": True}

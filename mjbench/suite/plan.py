@@ -7,13 +7,13 @@ from pathlib import Path
 
 import pydantic
 
+from mjbench.adverse.kinds import FAULT_KIND
 from mjbench.errors import MjbenchInputError
 from mjbench.laws.arms import Arm, arm_scenario, parse_arm
 from mjbench.scenario.seeding import with_seed  # noqa: F401 (also imported from here)
 from mjbench.suite.schema import Suite
 from mjbench.sweep.plan import override_value  # the sweep's override text: JSON, parsed back exactly
 
-RANDOM_FAULTS = ("sensor_noise", "sensor_dropout", "link_loss")
 
 
 @dataclass(frozen=True)
@@ -144,7 +144,7 @@ def load_suite_plan(path: str | Path, split: str = "test", arms: list[str] | Non
                 base = load_scenario(_scenario_path(path, entry.scenario), overrides)
             except MjbenchInputError as error:
                 raise MjbenchInputError(f"{path}: scenario {name!r}: {error}") from None
-            random_faults = any(f.kind in RANDOM_FAULTS for f in base.faults)
+            random_faults = any(FAULT_KIND[f.kind].draws is not None for f in base.faults)  # the table's rule
             jitter = suite.initial_angle_jitter_rad
             seeded[name] = bool(random_faults or jitter > 0.0)
             names.append(name)
