@@ -114,3 +114,19 @@ def test_a_kind_the_kernel_lacks_is_refused_with_a_clear_error(lib, monkeypatch)
         run_scenario(scenario, progress=False)
     monkeypatch.undo()
     assert run_scenario(scenario, progress=False).implementation == "fast"
+
+
+def _switch_cases(function: str) -> set[str]:
+    """The F_* case labels of one of kernel.c's switch predicates."""
+    text = KERNEL.read_text()
+    body = re.search(r"static int " + function + r"\(int kind\) \{(.*?)\n\}", text, re.S).group(1)
+    return set(re.findall(r"case (F_[A-Z_]+):", body))
+
+
+def test_the_kernel_picks_sensor_and_actuator_faults_by_the_table_s_targets():
+    """kernel.c's is_sensor_fault / is_actuator_fault name exactly the table's kinds of that target
+    (by id; a new kind numbered inside an old range is not taken for one of them)."""
+    for function, target in (("is_sensor_fault", "sensor"), ("is_actuator_fault", "actuator")):
+        assert _switch_cases(function) == {f"F_{k.name.upper()}" for k in FAULT_KINDS if k.target == target}
+    text = KERNEL.read_text()
+    assert re.search(r"kind\s*[<>]=?\s*F_", text) is None, "a fault kind compared by range"

@@ -446,6 +446,23 @@ static int fault_kind_known(int kind) {
 
 int mjb_fault_kind_known(int kind) { return fault_kind_known(kind); }
 
+/* The table's targets (mjbench/adverse/kinds.py FaultKind.target), by id, not by id ranges. */
+static int is_sensor_fault(int kind) {
+  switch (kind) {
+    case F_SENSOR_BIAS: case F_SENSOR_DRIFT: case F_SENSOR_NOISE: case F_SENSOR_STUCK: case F_SENSOR_DROPOUT:
+      return 1;
+  }
+  return 0;
+}
+
+static int is_actuator_fault(int kind) {
+  switch (kind) {
+    case F_ACTUATOR_BIAS: case F_ACTUATOR_GAIN: case F_ACTUATOR_SATURATION: case F_ACTUATOR_DEADZONE:
+      return 1;
+  }
+  return 0;
+}
+
 /* The index of the first of n faults whose kind this kernel does not implement, or -1: the
  * Python side (mjbench/fast/faults.py check_fault_kinds) refuses such a network, rather than
  * run a fault that would do nothing. */
@@ -471,7 +488,7 @@ static double next_draw(const mjbFault* f, double* st, double past_end) {
 static void corrupt_readings(const mjbNet* net, double* st, double t, double* r) {
   for (int k = 0; k < net->nfault; k++) {
     const mjbFault* f = net->faults + k;
-    if (f->kind > F_SENSOR_DROPOUT) continue;
+    if (!is_sensor_fault(f->kind)) continue;
     int i = f->target;
     double* fs = st + f->off; /* [used, held, has_held, last, has_last] */
     if (!fault_active(f, t)) {
@@ -504,7 +521,7 @@ static void corrupt_readings(const mjbNet* net, double* st, double t, double* r)
 static void actuate(const mjbNet* net, double t, double* u) {
   for (int k = 0; k < net->nfault; k++) {
     const mjbFault* f = net->faults + k;
-    if (f->kind < F_ACTUATOR_BIAS || f->kind > F_ACTUATOR_DEADZONE || !fault_active(f, t)) continue;
+    if (!is_actuator_fault(f->kind) || !fault_active(f, t)) continue;
     double v = u[f->target];
     switch (f->kind) {
       case F_ACTUATOR_BIAS: v = v + f->a; break;
