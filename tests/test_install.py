@@ -282,3 +282,13 @@ def test_no_test_uses_importorskip_on_the_fast_path():
     offenders = [p.name for p in (REPO / "tests").glob("test_*.py")
                  if p.name != "test_install.py" and 'importorskip("mjbench.fast' in p.read_text()]
     assert offenders == []
+
+
+def test_the_all_extra_is_every_user_extra():
+    """pip install 'mjbench[all]' gets what calibrate, envs, ray, tune, train and parquet each ask for."""
+    import tomllib
+
+    extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    users = {name: set(reqs) for name, reqs in extras.items() if name not in ("all", "test")}
+    assert set(users) == {"calibrate", "envs", "ray", "tune", "train", "parquet"}
+    assert set(extras["all"]) == set().union(*users.values())
