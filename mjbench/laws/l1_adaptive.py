@@ -119,10 +119,20 @@ def l1_norm_of_G(A_f, Bbar, omega_c: float, horizon_s: float | None = None, dt: 
     horizon = 20.0 / slowest if horizon_s is None else float(horizon_s)
     steps = int(math.ceil(horizon / dt))
     E = scipy.linalg.expm(A_G * dt)
-    g = np.empty((steps + 1, q + 1))
-    g[0] = B_G
-    for k in range(steps):
-        g[k + 1] = E @ g[k]
+    # g[k] = E^k B_G, k = 0..steps: the first CHUNK rows by recursion, then each next block of
+    # CHUNK rows as the first block times (E^CHUNK)^j (a few hundred matrix products instead of
+    # one Python step per row; the same samples to round-off)
+    chunk = 512
+    first = np.empty((chunk, q + 1))
+    first[0] = B_G
+    for k in range(1, chunk):
+        first[k] = E @ first[k - 1]
+    E_chunk = E @ np.linalg.matrix_power(E, chunk - 1)
+    blocks, power = [], np.eye(q + 1)
+    for _ in range(steps // chunk + 1):
+        blocks.append(first @ power.T)
+        power = E_chunk @ power
+    g = np.vstack(blocks)[: steps + 1]
     a = np.abs(g[:, :q])
     return float(np.max(dt * (a.sum(axis=0) - 0.5 * (a[0] + a[-1]))))
 
