@@ -72,14 +72,24 @@ class ConsensusLaw(Law):
         self.z = 0.0
         self.r = 0.0
 
-    def step(self, inputs: Inputs) -> Command:
-        x = inputs.measurement
+    def control(self, x, messages, leader) -> tuple[float, float, float]:
+        """(u (V), y (m), r (m)) from the readings x (n,), the in-neighbours' messages and y0 (None if
+        not heard), with z as it is: u = -K1 x + K1 C^T r - K2 z. Nothing advances (:meth:`advance`)."""
         c = self.context
-        r = neighbour_average(inputs.neighbour_messages, c.in_weights, inputs.leader_message, c.leader_gain)
+        r = neighbour_average(messages, c.in_weights, leader, c.leader_gain)
         y = dot(self.C, x)
         u = -dot(self.K1, x) + self.feedforward * r - self.K2 * self.z
+        return u, y, r
+
+    def advance(self, y: float, r: float) -> None:
+        """z+ = z + T (y - r) (forward Euler); keeps r."""
+        c = self.context
         self.z = self.z + c.period_s * (y - r)
         self.r = r
+
+    def step(self, inputs: Inputs) -> Command:
+        u, y, r = self.control(inputs.measurement, inputs.neighbour_messages, inputs.leader_message)
+        self.advance(y, r)
         return Command(u, y, r)
 
     def log(self) -> dict:

@@ -54,7 +54,7 @@ import numpy as np
 
 from mjbench.control.ordered import dot
 from mjbench.laws.api import AgentContext, Command, Inputs, Law, LogField, Tunable
-from mjbench.laws.consensus import neighbour_average
+from mjbench.laws.consensus import ConsensusLaw
 
 SHIPPED_WEIGHTS = Path(__file__).resolve().parent / "data" / "learned_policy.npz"
 DEFAULT_HIDDEN = 8
@@ -240,18 +240,22 @@ class ResidualPolicy:
         self.context = context
         self.network = network
         self.gain_v = float(gain_v)
-        self.K1 = np.asarray(context.K1, dtype=float).reshape(-1)
-        self.K2 = float(np.asarray(context.K2).reshape(()))
-        self.C = np.asarray(context.C, dtype=float).reshape(-1)
-        self.feedforward = float(self.K1 @ self.C)  # K1 C^T, as ConsensusLaw
+        self.consensus = ConsensusLaw()  # its K1, K2, C, feedforward = K1 C^T and z are this policy's
+        self.consensus.setup(context)
         self.cart = cart_type(context.state_names)
         self.sources = feature_sources(self.cart)
         self.scales = network.scales.tolist()
         self._split = (context.n_states, len(context.in_neighbours), context.hears_leader)
         self.reset()
 
+    K1 = property(lambda self: self.consensus.K1)
+    K2 = property(lambda self: self.consensus.K2)
+    C = property(lambda self: self.consensus.C)
+    feedforward = property(lambda self: self.consensus.feedforward)
+    z = property(lambda self: self.consensus.z)
+
     def reset(self) -> None:
-        self.z = 0.0
+        self.consensus.z = 0.0
         self.r = 0.0
         self.y = 0.0
         self.u_res = 0.0
@@ -267,14 +271,11 @@ class ResidualPolicy:
     def control(self, x, messages, leader) -> float:
         """u_i (V) from the readings x (n,), the in-neighbours' messages and y0 (None if not heard);
         advances z; keeps y (the message), r (the target) and u_res."""
-        c = self.context
-        r = neighbour_average(messages, c.in_weights, leader, c.leader_gain)
-        y = dot(self.C, x)
-        u = -dot(self.K1, x) + self.feedforward * r - self.K2 * self.z
-        f = self.features(x, y - r, self.z)
+        u, y, r = self.consensus.control(x, messages, leader)
+        f = self.features(x, y - r, self.consensus.z)
         u_res = self.gain_v * math.tanh(self.network.pre_activation(f))
         u = u + u_res
-        self.z = self.z + c.period_s * (y - r)
+        self.consensus.advance(y, r)
         self.r, self.y, self.u_res = r, y, u_res
         return u
 

@@ -404,19 +404,10 @@ def plot_learning_curve(state: dict, path: Path, title: str) -> Path:
     ax.axhline(state["consensus"][0], color="#55a868", ls="--", lw=1,
                label=f"consensus, theta = 0 ({state['consensus'][0]:.3f})")
     ax.axhline(1.0, color="0.5", ls=":", lw=1, label="baseline adaptive_off (1)")
-    if scores.max() > 5 * max(scores.min(), 1e-9) and scores.min() > 0:
-        ax.set_yscale("log")
-    from matplotlib.ticker import MaxNLocator
+    from mjbench.tune.outputs import finish_score_figure
 
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("generation")
-    ax.set_ylabel("objective (mean RMS ratio, failed run = 10)")
-    ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    from mjbench.io.figures import save_figure
-
-    return save_figure(fig, path, dpi=110)
+    return finish_score_figure(fig, ax, scores.reshape(-1).tolist(), xlabel="generation",
+                               ylabel="objective (mean RMS ratio, failed run = 10)", title=title, path=path)
 
 
 __all__ = ["TrainConfig", "prepare", "require_cma", "score_candidate", "train"]

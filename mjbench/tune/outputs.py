@@ -130,14 +130,20 @@ def plot_history(study, path: Path, title: str) -> Path:
     if defaults:
         ax.axhline(defaults[0].value, color="#55a868", ls="--", lw=1, label=f"defaults ({defaults[0].value:.3f})")
     ax.axhline(1.0, color="0.5", ls=":", lw=1, label="baseline (1)")
-    values = [v for _, v in complete + pruned]
-    if values and max(values) > 5 * max(min(values), 1e-9) and min(values) > 0:
+    return finish_score_figure(fig, ax, [v for _, v in complete + pruned], xlabel="trial",
+                               ylabel="score (mean RMS(y - y0) ratio, failure = penalty)", title=title, path=path)
+
+
+def finish_score_figure(fig, ax, values, *, xlabel: str, ylabel: str, title: str, path: Path) -> Path:
+    """The end of a score-per-iteration figure (a tune study's history, a training's learning
+    curve): a log y axis where the scores span more than 5x, integer x ticks, labels, legend, saved."""
+    if len(values) and max(values) > 5 * max(min(values), 1e-9) and min(values) > 0:
         ax.set_yscale("log")
     from matplotlib.ticker import MaxNLocator
 
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("trial")
-    ax.set_ylabel("score (mean RMS(y - y0) ratio, failure = penalty)")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=8)
     fig.tight_layout()
