@@ -248,6 +248,9 @@ class _EveryRow:
             })
             self.count = store.count
 
+    def event(self, event):
+        pass  # the events are not what this sink checks
+
     def finish(self, status):
         self.status = status
 

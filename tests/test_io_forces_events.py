@@ -12,7 +12,8 @@ import pytest
 from mcap.reader import make_reader
 
 from mjbench.io.forces import AppliedForces
-from mjbench.io.mcap_log import PENDULUM_LIMIT_DEG, McapSink
+from mjbench.adverse.monitors import Event
+from mjbench.io.mcap_log import PENDULUM_LIMIT_RAD, McapSink
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario_text
 from mjbench.sim.dispatcher import TickRecord
@@ -134,7 +135,10 @@ class FakeDispatcher:
                                  data.ctrl.copy(), on)
 
 
-def test_events_contacts_pendulum_limit_and_adaptation_once_each(tmp_path):
+def test_the_log_writes_the_events_it_is_given_and_detects_none(tmp_path):
+    """Issue 22: each event has one detector (the run's watch, mjbench/stepping/watch.py); the
+    log writes what it is given, once each, even where its rows show contacts, a pendulum past
+    its limit and the adaptation switching on."""
     text = """
 duration: 3.0
 analysis: {window_start_s: 0.0}
@@ -153,29 +157,25 @@ graph: {preset: none, edges: [[a, b]], leader_edges: [a]}
     path = tmp_path / "events.mcap"
     sink = McapSink(path)
     sink.start(RunContext(scenario, plant, names, {}, 10))
+    touched = past_limit = False
+    given = [Event(0.5, "adaptation_on", "", "from the schedule"), Event(2.9, "stop_contact", "b", "from the watch"),
+             Event(2.9, "voltage_saturation", "a", "from the watch")]
     for step in range(3000):
         t = step * model.opt.timestep
         data.ctrl[[a, b]] = (4.0, -4.0) if t < 1.0 else (-4.0, 4.0)  # together, then apart: b into the right stop
         if step % 10 == 0:
             mujoco.mj_forward(model, data)
+            touched |= data.ncon > 0
+            past_limit |= abs(data.qpos[plant.cart("a").hinge_qpos]) > PENDULUM_LIMIT_RAD
             dispatcher.tick(data, t, on=t >= 0.5)
             sink.record(dispatcher, data)
         mujoco.mj_step(model, data)
-    # an event the runner's monitor reports too is not logged twice
-    sink.event(SimpleNamespace(time_s=2.9, kind="stop_contact", agent="b", detail="from the runner"))
-    sink.event(SimpleNamespace(time_s=2.9, kind="voltage_saturation", agent="a", detail="from the runner"))
+    assert touched and past_limit  # the rows hold what the log used to detect
+    for event in given:
+        sink.event(event)
     sink.finish(RunStatus("completed", 3.0))
     with open(path, "rb") as stream:
         events = [json.loads(m.data) for _, _, m in make_reader(stream).iter_messages(topics=["/events"])]
-    kinds = [(e["kind"], e["agent"]) for e in events]
-    assert kinds.count(("adaptation_on", "")) == 1 and kinds.count(("cart_contact", "a+b")) == 1
-    assert kinds.count(("cart_contact_cleared", "a+b")) == 1 and kinds.count(("stop_contact", "b")) == 1
-    assert kinds.count(("pendulum_limit", "a")) == 1 and ("voltage_saturation", "a") in kinds
-    assert kinds[-1] == ("run_end", "")
-    at = {kind: e["time_s"] for e in events for kind in [(e["kind"], e["agent"])]}
-    assert at[("adaptation_on", "")] == pytest.approx(0.5)
-    assert at[("cart_contact", "a+b")] < 1.0 < at[("cart_contact_cleared", "a+b")] < at[("stop_contact", "b")]
-    right = next(e for e in events if e["kind"] == "stop_contact")
-    assert "right stop" in right["detail"]
-    limit = next(e for e in events if e["kind"] == "pendulum_limit")
-    assert f"> {PENDULUM_LIMIT_DEG:g} deg" in limit["detail"]
+    assert [(e["time_s"], e["kind"], e["agent"], e["detail"]) for e in events[:-1]] == [
+        (e.time_s, e.kind, e.agent, e.detail) for e in given]
+    assert (events[-1]["kind"], events[-1]["agent"]) == ("run_end", "")

@@ -23,7 +23,8 @@ LAYERS = (
     ("laws",),         # the law API, registry and built-in laws
     ("sim",),          # leader, reference dispatcher, recorder, metrics
     ("fast",),         # the compiled controller (a dispatcher of sim's protocol)
-    ("runner",),       # one run: plant, the chosen implementation (reference or fast), monitor, sink
+    ("stepping",),     # the one stepping core: protocols, the run's watch (monitor, stop rule, summary), RunCore
+    ("runner",),       # run_scenario (a RunCore to the end), run_many, compare
     ("io",),           # the run log, replay, figures, video, run folders, logged runs
     ("envs", "batch"),
     ("sweep",),

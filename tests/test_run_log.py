@@ -249,6 +249,11 @@ def test_the_chunk_writer_writes_what_mcap_readers_read_in_order():
     assert checked == len(expected)
 
 
+def _by_time(events: list[dict]) -> list[tuple]:
+    """(time, kind, agent, detail) of each event, in time order (ties by kind and agent)."""
+    return sorted((e["time_s"], e["kind"], e["agent"], e["detail"]) for e in events)
+
+
 BEFORE = json.loads((DATA / "before_issue11.json").read_text())
 # the reference runs were made with the velocity filter that was the default then (issue 12 made
 # Quanser's second-order 10 Hz filter the default): the comparison pins it
@@ -263,7 +268,11 @@ def test_a_run_gives_what_mjbench_gave_before_the_binary_log(name, tmp_path):
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     log = read_log(out / "run.mcap")
-    assert log.events == run["events"]
+    # the same events at the same times (issue 22: the log no longer detects events itself: it
+    # writes the run's own, so their order in the file and their ``source`` changed)
+    assert _by_time(log.events) == _by_time(run["events"])
+    metrics_events = json.loads((out / "metrics.json").read_text())["events"]
+    assert _by_time([e for e in log.events if e["kind"] != "run_end"]) == _by_time(metrics_events)
     assert sorted(p.name for p in (out / "figures").glob("*.png")) == run["figures"]
     # The numbers (metrics and per-signal digests, MuJoCo 4.0.1) are not compared any more: issue 13
     # fixed the order of the controllers' products (mjbench/control/ordered.py), which moved every

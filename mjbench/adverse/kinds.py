@@ -75,9 +75,9 @@ def fault_target(fault) -> str:
 # scenario's safety.failures picks among them, the figures mark them.
 FAILURE_KINDS = ("pendulum_limit", "stop_contact", "cart_contact", "voltage_saturation", "nonfinite", "mujoco_warning")
 
-# The failures with a start and an end (``<kind>_cleared``): the run log detects these itself
-# from its rows (with the monitor's rules, mjbench.adverse.monitors.ContactRule) and logs the
-# monitor's reports of them only where it has not.
+# The failures with a start and an end (``<kind>_cleared``), all found by the run monitor
+# (mjbench.adverse.monitors.RunMonitor, its contacts by ContactRule): what the leaderboard
+# counts as a failed run.
 ONSET_KINDS = ("pendulum_limit", "stop_contact", "cart_contact")
 
 # Quanser's own safety limit for the IP02 pendulums (docs/platform.md): the default of

@@ -284,8 +284,9 @@ class MonteCarlo:
         (``events`` and ``ended`` included; :func:`~mjbench.runner.summarize_run`).
         A run in which MuJoCo raised ends ``failed`` with MuJoCo's message.
         """
-        from mjbench.adverse.monitors import Event, RunMonitor
-        from mjbench.runner import RunStatus, stop_reason_of, summarize_run
+        from mjbench.adverse.monitors import Event
+        from mjbench.stepping.status import RunStatus
+        from mjbench.stepping.watch import RunWatch
 
         first = self.scenarios[0]
         for k, s in enumerate(self.scenarios):
@@ -293,8 +294,8 @@ class MonteCarlo:
                 raise MjbenchInputError(f"run {k} ({s.name}): safety.check_period_s = {s.safety.check_period_s}, but run 0 "
                                         f"has {first.safety.check_period_s}; a monitored batch checks them together")
         check_every = max(1, int(round(first.safety.check_period_s / first.physics.timestep_s)))
-        monitors = [RunMonitor(plant, names, s.safety, s.platform.motor.voltage_limit_v)
-                    for plant, names, s in zip(self.plants, self.names, self.scenarios)]
+        watches = [RunWatch(s, plant, names) for plant, names, s in zip(self.plants, self.names, self.scenarios)]
+        monitors = [watch.monitor for watch in watches]
         if len({(tuple(m.hinge_qpos), tuple(m.actuators)) for m in monitors}) != 1:
             raise MjbenchInputError("the runs place their pendulums or motors differently; a monitored batch needs one layout")
         hinges, actuators = monitors[0].hinge_qpos, monitors[0].actuators
@@ -306,8 +307,6 @@ class MonteCarlo:
         ncon, sim_time = b.bind("ncon"), b.bind("time")
         seen = np.zeros(b.warning.shape[:2], dtype=int)  # each monitor's warnings_seen
         tracking = np.zeros(self.nsim, dtype=bool)  # a monitor in the middle of an episode
-        events: list[list] = [[] for _ in range(self.nsim)]
-        stopped = [""] * self.nsim
         failed = [""] * self.nsim
         steps = np.zeros(self.nsim, dtype=int)
         alive = np.ones(self.nsim, dtype=bool)
@@ -342,17 +341,13 @@ class MonteCarlo:
                         look |= ~(np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1) & np.isfinite(act).all(axis=1))
                     for sim in np.nonzero(look & stepping)[0]:
                         monitor = monitors[sim]
-                        new = monitor.check(round(float(sim_time[sim]), 9), _SimView(b, int(sim), qpos, qvel, act, ctrl, ncon))
+                        watches[sim].check(round(float(sim_time[sim]), 9), _SimView(b, int(sim), qpos, qvel, act, ctrl, ncon))
                         if monitor.warnings_seen is not None:
                             seen[sim] = monitor.warnings_seen
                         tracking[sim] = bool(monitor.past_limit or monitor.contacts or monitor.saturated_since)
-                        if new:
-                            events[sim].extend(new)
-                            reason = stop_reason_of(new, self.scenarios[sim].safety)
-                            if reason:
-                                stopped[sim] = reason
-                                alive[sim] = False
-                                tracking[sim] = False
+                        if watches[sim].stop_reason:
+                            alive[sim] = False
+                            tracking[sim] = False
         finally:
             self.lib.mjb_set_batch(None, 0)
         userdata = b.bind("userdata")
@@ -360,15 +355,10 @@ class MonteCarlo:
         for k, (s, p) in enumerate(zip(self.scenarios, self.params)):
             tick, series = self._logged(k, userdata)
             reached = float(sim_time[k])
-            if failed[k]:
-                status = RunStatus("failed", reached, f"MuJoCo: {failed[k]}")
-            elif stopped[k]:
-                status = RunStatus("stopped", round(reached, 9), stopped[k])
-            else:
-                status = RunStatus("completed", round(reached, 9))
+            status = RunStatus("failed", reached, f"MuJoCo: {failed[k]}") if failed[k] else watches[k].status(reached)
             fault_events = [Event(e.time_s, e.kind, e.target, e.fault)
                             for t, e in p.fault_tables.events if t <= tick]  # as the runner adds them
-            metrics, ordered = summarize_run(s, series, events[k] + fault_events, status, reached)
+            metrics, ordered = watches[k].summary(series, status, reached, fault_events)
             results.append(BatchRunResult(s, series, metrics, status.state, reached, status.reason, ordered, int(steps[k])))
         return tuple(results)
 

@@ -10,9 +10,10 @@
 The environment is the runner's machinery stepped by hand, not a second simulator: the plant
 (:func:`mjbench.platform.builder.build_plant`), the sensors and the fault injector of the
 reference dispatcher (:class:`mjbench.sim.dispatcher.NetworkDispatcher`, whose control tick is
-split here in two: *observe* at t = kT, *act* with the policy's voltages), the leader, the run
-monitor (:class:`mjbench.adverse.monitors.RunMonitor`), the Python record store and the MCAP
-log (:class:`mjbench.io.mcap_log.McapSink`). Driving it with a law wrapped as a policy
+split here in two: *observe* at t = kT, *act* with the policy's voltages), the leader, and the
+runner's stepping core (:class:`mjbench.stepping.core.RunCore`: the Python record store, the
+run's watch with its monitor, events and stop rule, the MCAP log
+:class:`mjbench.io.mcap_log.McapSink`), advanced one control period per step. Driving it with a law wrapped as a policy
 (:class:`mjbench.envs.policy.LawPolicy`) gives the trajectory of ``mjbench run`` with
 ``controller.implementation: reference`` bit for bit (tests/test_envs_learning.py).
 
@@ -64,9 +65,14 @@ metrics object, up to the metrics' sampling (every ``outputs.record_period_s``, 
 every tick) and one tick at the ends. At a monitor failure every agent also gets
 ``-failure_penalty`` (default 1.0 m^2 s; without it a negative reward would pay for ending early).
 
-**Termination**: a run-monitor event of a kind in ``safety.failures`` (default pendulum past
-20 deg, non-finite state, MuJoCo warning), whatever ``safety.on_failure`` says, ends the episode
-for every agent (terminated); the scenario's ``duration`` (or ``duration_s``) truncates it.
+**Termination**: the runner's stop rule (:func:`mjbench.stepping.watch.stop_reason_of`, applied
+by the episode's watch every ``safety.check_period_s``) with the environment's ``on_failure``:
+``"stop"`` (the default, as learning environments do) ends the episode for every agent
+(terminated) at the first run-monitor event of a kind in ``safety.failures`` (default pendulum
+past 20 deg, non-finite state, MuJoCo warning); ``"continue"`` goes on past it (the failure
+penalty is charged at each failure event); None follows the scenario's ``safety.on_failure``
+(whose default is ``continue``). A non-finite state or voltage always ends it. The scenario's
+``duration`` (or ``duration_s``) truncates it.
 The last infos carry ``metrics``, the metrics object of ``mjbench run`` (the runner's own
 :func:`mjbench.runner.summarize_run` of the recorded series) and ``ended``.
 
@@ -103,20 +109,21 @@ except ImportError as error:  # pragma: no cover - the optional extra
         "(pettingzoo>=1.24, gymnasium>=1.0)"
     ) from error
 
-from mjbench.adverse.monitors import Event, RunMonitor
+from mjbench.adverse.monitors import Event
 from mjbench.control.from_scenario import communication_graph
 from mjbench.envs.episode_scenario import resolve_scenario
 from mjbench.laws.api import AdaptationSchedule, AgentContext, Inputs, Law
 from mjbench.laws.build import agent_contexts
 from mjbench.platform.builder import build_plant
-from mjbench.runner import RunContext, RunStatus, check_design, summarize_run
 from mjbench.scenario.schema import Scenario
 from mjbench.sim.dispatcher import NetworkDispatcher
-from mjbench.sim.recorder import Recorder
+from mjbench.stepping.core import RunCore, RunParts, check_design
+from mjbench.stepping.status import RunStatus
 from mjbench.scenario.seeding import with_seed  # noqa: F401 (also imported from here)
 
 MESSAGE_MODES = ("output", "action")
 REWARD_WINDOWS = ("analysis", "all")
+ON_FAILURE = ("stop", "continue", None)  # None: the scenario's safety.on_failure
 DEFAULT_FAILURE_PENALTY = 1.0
 ENV_NAME = "mjbench_carts_v0"
 
@@ -176,6 +183,8 @@ class SplitDispatcher(NetworkDispatcher):
         self._latest_values = (t, measurements, list(references), y0, applied, False, list(commanded), tuple(self.messages))
         self.messages = list(outgoing)
         self.leader.advance(t)
+        if self.on_tick is not None:  # the record store, as after a tick of the installed callback
+            self.on_tick(self)
         return applied
 
 
@@ -186,7 +195,11 @@ class CartsParallelEnv(ParallelEnv):
 
     def __init__(self, scenario: Scenario, *, global_state: bool = False, log=None, message: str = "output",
                  energy_weight: float = 0.0, failure_penalty: float = DEFAULT_FAILURE_PENALTY,
-                 reward_window: str = "analysis", initial_angle_jitter_rad: float = 0.0, pad: bool = False):
+                 reward_window: str = "analysis", initial_angle_jitter_rad: float = 0.0, pad: bool = False,
+                 on_failure: str | None = "stop"):
+        if on_failure not in ON_FAILURE:
+            raise ValueError(f"on_failure must be one of {ON_FAILURE}, got {on_failure!r}")
+        self.on_failure = on_failure
         if message not in MESSAGE_MODES:
             raise ValueError(f"message must be one of {MESSAGE_MODES}, got {message!r}")
         if reward_window not in REWARD_WINDOWS:
@@ -212,7 +225,6 @@ class CartsParallelEnv(ParallelEnv):
         self.period_s = scenario.control.period_s
         self.substeps = scenario.control_substeps
         self.n_ticks = int(round(scenario.duration / scenario.physics.timestep_s)) // self.substeps
-        self.check_every = max(1, int(round(scenario.safety.check_period_s / scenario.physics.timestep_s)))
         self.voltage_limit_v = float(scenario.platform.motor.voltage_limit_v)
         self._layouts = {name: self._layout(c) for name, c in self.contexts.items()}
         self._widths = (max(c.n_states for c in self.contexts.values()),
@@ -223,7 +235,8 @@ class CartsParallelEnv(ParallelEnv):
                                for name in self.possible_agents}
         self._next_seed = int(scenario.seed)
         self._episode = -1
-        self._sink = None
+        self._core = None  # the episode's RunCore (mjbench.stepping.core)
+        self._open = False  # its sinks not yet finished
         self._references: dict[str, float] = {}
         self._plant = None
         self._data = None
@@ -302,26 +315,21 @@ class CartsParallelEnv(ParallelEnv):
         self._plant, self._data, self._dispatcher = plant, data, dispatcher
         self._names = dispatcher.names
         self._slide = [plant.cart(name).slide_qpos for name in self._names]
-        self._monitor = RunMonitor(plant, dispatcher.names, scenario.safety, self.voltage_limit_v)
-        self._recorder = Recorder(plant, dispatcher.names, self.n_ticks, scenario.record_every, data,
-                                  full=self.log_dir is not None)
-        self._events: list[Event] = []
-        self._faults_forwarded = 0
-        self._steps_taken = 0
         self._tick = 0
         self._references = {}
         self._returns = {name: 0.0 for name in self._names}
         t0, t1 = scenario.analysis_window_s
         self._window = (t0, t1) if t1 > t0 else (0.0, t1)
-        self._sink = None
-        log_path = None
+        sinks, log_path = (), None
         if self.log_dir is not None:
             from mjbench.io.mcap_log import McapSink
 
             log_path = self.log_dir / f"episode_{self._episode:04d}.mcap"
-            self._sink = McapSink(log_path)
-            self._sink.start(RunContext(scenario, plant, dispatcher.names, self.design, scenario.record_every,
-                                        tuple(dispatcher.agents), ExternalPolicyLaw.name, self._env_settings()))
+            sinks = (McapSink(log_path),)
+        parts = RunParts(self.design, plant, dispatcher, ExternalPolicyLaw.name, self._env_settings())
+        self._core = RunCore(scenario, parts, data, sinks=sinks, safety=self._safety(scenario))
+        self._core.start()
+        self._open = True
         self.log_path = log_path
         self.agents = list(self.possible_agents)
         observations = self._observe()
@@ -355,34 +363,21 @@ class CartsParallelEnv(ParallelEnv):
             outgoing.append(float(action[1]) if width == 2 else float(inputs.measurement[0]))
         references = [self._references.get(name, math.nan) for name in self._names]
         self._references = {}
-        dispatcher, data = self._dispatcher, self._data
+        dispatcher, data, core = self._dispatcher, self._data, self._core
         t = self._tick * self.period_s
-        new_events: list[Event] = []
         bad = [k for k, u in enumerate(commanded) if not math.isfinite(u)]
         if bad:
             k = bad[0]
-            new_events.append(Event(round(t, 9), "nonfinite", self._names[k],
-                                    f"policy returned voltage {commanded[k]} for agent {self._names[k]!r} at t = {t:.3f} s"))
+            new_events = core.watch.add([Event(round(t, 9), "nonfinite", self._names[k],
+                                               f"policy returned voltage {commanded[k]} for agent {self._names[k]!r} at t = {t:.3f} s")])
             applied = [0.0] * len(commanded)
-            terminated = True
         else:
-            applied = dispatcher.act(data, commanded, outgoing, references)
-            self._recorder(dispatcher)
-            before = self._steps_taken
-            mujoco.mj_step(self._plant.model, data, self.substeps)
-            self._steps_taken += self.substeps
+            applied = dispatcher.act(data, commanded, outgoing, references)  # recorded by the core's store
+            new_events = core.advance(self.substeps)
             self._tick += 1
-            if self._steps_taken // self.check_every > before // self.check_every:
-                new_events += self._monitor.check(round(float(data.time), 9), data)
-            self._forward_fault_events()
-            failures = set(self.scenario.safety.failures) | {"nonfinite"}
-            terminated = any(e.kind in failures for e in new_events)
-        for event in new_events:
-            if self._sink is not None:
-                self._sink.event(event)
-        self._events.extend(new_events)
-        if self._sink is not None:
-            self._sink.advance(self._recorder)
+        failures = set(core.watch.safety.failures) | {"nonfinite"}
+        failed = [e for e in new_events if e.kind in failures]
+        terminated = bool(core.watch.stop_reason)
         truncated = not terminated and self._tick >= self.n_ticks
         observations = self._observe()
         t_next = self._tick * self.period_s
@@ -395,7 +390,7 @@ class CartsParallelEnv(ParallelEnv):
             if counted:
                 error = float(qpos[slide]) - y0
                 r = -self.period_s * (error * error + self.energy_weight * u * u)
-            if terminated:
+            if failed:
                 r -= self.failure_penalty
             rewards[name] = r
             self._returns[name] += r
@@ -403,14 +398,8 @@ class CartsParallelEnv(ParallelEnv):
         for name in self._names:
             infos[name]["events"] = [e.to_dict() for e in new_events]
         if terminated or truncated:
-            if terminated:
-                failed = next(e for e in new_events if e.kind in set(self.scenario.safety.failures) | {"nonfinite"})
-                reason = f"{failed.kind} {failed.agent} at t = {failed.time_s:.3f} s ({failed.detail})".replace("  ", " ")
-                status = RunStatus("stopped", round(float(data.time), 9), reason)
-            else:
-                status = RunStatus("completed", round(float(data.time), 9))
+            status = core.watch.status(float(data.time))
             metrics = self._episode_metrics(status)
-            self._finish_log(status)
             for name in self._names:
                 infos[name]["metrics"] = metrics
                 infos[name]["ended"] = dict(metrics["ended"])
@@ -460,46 +449,44 @@ class CartsParallelEnv(ParallelEnv):
             info["global_state"] = self.state()
         return info
 
-    def _forward_fault_events(self) -> None:
-        faults = self._dispatcher.faults
-        if faults is None or len(faults.events) <= self._faults_forwarded:
-            return
-        fresh = faults.events[self._faults_forwarded:]
-        self._faults_forwarded = len(faults.events)
-        for e in fresh:
-            event = Event(e.time_s, e.kind, e.target, e.fault)
-            if self._sink is not None:
-                self._sink.event(event)
+    def _safety(self, scenario: Scenario):
+        """The safety settings the episode's watch applies: the scenario's, with the
+        environment's ``on_failure`` unless that is None."""
+        if self.on_failure is None:
+            return scenario.safety
+        return scenario.safety.model_copy(update={"on_failure": self.on_failure})
 
     def _episode_metrics(self, status: RunStatus) -> dict:
-        events = list(self._events)
-        faults = self._dispatcher.faults
-        if faults is not None:
-            events.extend(Event(e.time_s, e.kind, e.target, e.fault) for e in faults.events)
-        series = self._recorder.series()
-        if not len(series.time_s):
+        """The episode's metrics object (the runner's summary); finishes its log."""
+        core = self._core
+        if not core.store.count:
+            events = core.watch.events + [Event(e.time_s, e.kind, e.target, e.fault)
+                                          for e in (core.dispatcher.faults.events if core.dispatcher.faults else ())]
+            self._finish_log(status)
             return {"window_s": list(self._window), "agents": {}, "events": [e.to_dict() for e in events],
                     "ended": {"state": status.state, "time_s": status.time_s, "reason": status.reason},
                     "learning_env": self._env_settings()}
-        metrics, _ = summarize_run(self.episode_scenario, series, events, status, float(self._data.time))
+        _, metrics, _, scheduled = core.summary(status)
+        self._finish_log(status, scheduled)
         metrics["learning_env"] = self._env_settings()
         return metrics
 
-    def _finish_log(self, status: RunStatus) -> None:
-        sink, self._sink = self._sink, None
-        if sink is not None:
-            sink.finish(status)
+    def _finish_log(self, status: RunStatus, scheduled=()) -> None:
+        """Close the episode's sinks once (at its end, the next ``reset`` or ``close``)."""
+        if self._core is not None and self._open:
+            self._open = False
+            self._core.close(status, scheduled)
 
     def series(self):
         """The recorded signals of the current (or last) episode (:class:`mjbench.sim.metrics.TimeSeries`),
         sampled every ``outputs.record_period_s`` as ``mjbench run`` records them."""
-        return self._recorder.series()
+        return self._core.series()
 
 
 def parallel_env(scenario="paper", *, global_state: bool = False, log=None, message: str = "output",
                  energy_weight: float = 0.0, failure_penalty: float = DEFAULT_FAILURE_PENALTY,
                  reward_window: str = "analysis", initial_angle_jitter_rad: float = 0.0, pad: bool = False,
-                 duration_s: float | None = None, overrides=()) -> CartsParallelEnv:
+                 duration_s: float | None = None, overrides=(), on_failure: str | None = "stop") -> CartsParallelEnv:
     """A PettingZoo ParallelEnv of the scenario's true plant, one agent per cart (module docstring).
 
     Args:
@@ -516,11 +503,13 @@ def parallel_env(scenario="paper", *, global_state: bool = False, log=None, mess
         pad: one observation shape for every agent (padding and a presence mask).
         duration_s: episode length (s), default the scenario's ``duration``.
         overrides: ``key=value`` strings applied to a scenario file or name (as ``--set``).
+        on_failure: ``"stop"`` (end the episode at a failure), ``"continue"``, or None (the
+            scenario's ``safety.on_failure``); see the module docstring's Termination.
     """
     resolved = resolve_scenario(scenario, overrides, duration_s)
     return CartsParallelEnv(resolved, global_state=global_state, log=log, message=message, energy_weight=energy_weight,
                             failure_penalty=failure_penalty, reward_window=reward_window,
-                            initial_angle_jitter_rad=initial_angle_jitter_rad, pad=pad)
+                            initial_angle_jitter_rad=initial_angle_jitter_rad, pad=pad, on_failure=on_failure)
 
 
 __all__ = ["parallel_env", "CartsParallelEnv", "ExternalPolicyLaw", "SplitDispatcher", "with_seed"]

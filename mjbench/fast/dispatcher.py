@@ -395,6 +395,7 @@ class FastNetworkDispatcher(_CallbackProto):
         self._on_tick = None
         self._hook = None
         self.hook_error: BaseException | None = None
+        self.interrupted = False  # a Ctrl-C reached the on_tick hook (see ``on_tick``)
         self.agents = [AgentStateView(self, k) for k in range(len(self.names))]
         self.law_name = self.agents[0].law_name if self.agents else ""
         self._bind(None)
@@ -573,11 +574,36 @@ class FastNetworkDispatcher(_CallbackProto):
             raise RuntimeError("no log attached: call attach_log(n_rows, every) before stepping")
         return series_from_log(self._log[: self._logged_rows()], self.names, self.law_name)
 
+    def record_store(self, n_ticks: int, every: int, data, *, full: bool):
+        """The kernel's own log as this run's record store, every ``every`` ticks (rows for
+        ``n_ticks`` ticks): :class:`KernelRecords` with ``full`` (what the run log writes), else
+        the recorder's signals only (``count``, ``series()``). ``data``: unused (the kernel
+        writes the rows from the MjData it is called with)."""
+        self.attach_log(n_ticks // every + 1, every, full=full)
+        return self.records() if full else KernelSeries(self)
+
     def records(self) -> "KernelRecords":
         """The full log as a record store (:mod:`mjbench.sim.recorder`); needs ``attach_log(..., full=True)``."""
         if self._log is None or getattr(self, "_span", None) is None:
             raise RuntimeError("no full log attached: call attach_log(n_rows, every, full=True) before stepping")
         return KernelRecords(self)
+
+
+class KernelSeries:
+    """The kernel's log of the recorder's signals as a record store without blocks (a run with no sinks)."""
+
+    def __init__(self, dispatcher: FastNetworkDispatcher):
+        self._dispatcher = dispatcher
+
+    @property
+    def count(self) -> int:
+        return self._dispatcher._logged_rows()
+
+    def series(self) -> TimeSeries:
+        return self._dispatcher.log_series()
+
+    def block(self, start: int, stop: int) -> RecordBlock:
+        raise RuntimeError("this record store keeps the signals only: ask record_store(..., full=True) for blocks")
 
 
 class KernelRecords:

@@ -22,8 +22,10 @@ instant itself, for a plant stepped by hand). Layout of ``run.mcap`` (docs/evide
 
 * the occasional ones are JSON with JSON schemas (Foxglove's own schemas where there is one):
 
-  ``/events``       adaptation switched on/off, stop and cart contacts (first contact and
-                    its end), a pendulum past PENDULUM_LIMIT_DEG and back, how the run ended
+  ``/events``       every event of the run as its watch, fault injector and schedule found
+                    it (:mod:`mjbench.stepping.watch`; the same list as metrics.json's
+                    ``events``): contacts and a pendulum past its limit (start and end),
+                    saturation, faults, adaptation switched on, and how the run ended
   ``/log``          the same events as ``foxglove.Log`` (Foxglove's Log panel)
   ``/scene``        ``foxglove.SceneUpdate``: the carts, rods, stops and the leader's targets
                     (Foxglove's 3-D panel), every SCENE_PERIOD_S
@@ -56,8 +58,8 @@ from pathlib import Path
 import numpy as np
 
 from mjbench import __version__
-from mjbench.adverse.kinds import ONSET_KINDS, PENDULUM_LIMIT_DEG, PENDULUM_LIMIT_RAD
-from mjbench.adverse.monitors import ContactRule, Onsets
+from mjbench.adverse.kinds import PENDULUM_LIMIT_DEG, PENDULUM_LIMIT_RAD
+from mjbench.adverse.monitors import ContactRule
 from mjbench.io.cdr import Field, MessageLayout, msg_field_name
 from mjbench.io.mcap_writer import BlockWriter, FixedRows
 
@@ -562,8 +564,9 @@ class McapSink:
         path: the MCAP file to write (its folder is created at ``start``).
         flush_period_s: close a chunk and flush at least this often (simulation seconds).
         scene_period_s: period of the ``/scene`` messages (0 or None: no scene).
-        pendulum_limit_rad: |theta| beyond which a ``pendulum_limit`` event is logged (default:
-            the scenario's ``safety.pendulum_limit_rad`` if it has one, else PENDULUM_LIMIT_DEG).
+        pendulum_limit_rad: the pendulum limit written in the log's metadata, which the plots and
+            the layout draw (default: the scenario's ``safety.pendulum_limit_rad`` if it has one,
+            else PENDULUM_LIMIT_DEG); the ``pendulum_limit`` events are the run monitor's.
     """
 
     def __init__(
@@ -603,13 +606,9 @@ class McapSink:
             safety = getattr(scenario, "safety", None)
             self.pendulum_limit_rad = float(getattr(safety, "pendulum_limit_rad", PENDULUM_LIMIT_RAD))
         carts = [plant.cart(name) for name in names]
-        self._hinges = np.array([-1 if c.hinge_qpos is None else c.hinge_qpos for c in carts])
-        self._contact_rule = ContactRule(plant, names)  # the run monitor's rule
-        self._stop_geoms = self._contact_rule.stop_geoms
+        self._stop_geoms = ContactRule(plant, names).stop_geoms  # the run monitor's end stops
         self._forces = AppliedForces(plant, scenario, names)
         self._scene = _SceneBuilder(plant, names) if self.scene_period_s else None
-        self._onsets = Onsets()  # contacts and pendulums past the limit, as logged
-        self._adaptation_on: bool | None = None
         period = scenario.control.period_s * context.record_every
         self.record_period_s = period
         self._record_every = context.record_every
@@ -708,20 +707,16 @@ class McapSink:
         self.advance(self._own)
 
     def event(self, event) -> None:
-        """An event found by the runner (``mjbench.adverse.monitors.Event``-like): log it once,
-        after every record before it."""
+        """An event of the run (``mjbench.adverse.monitors.Event``: found by the run's watch, the
+        fault injector or the schedule; :mod:`mjbench.stepping.watch`): logged as given, after
+        every record before it. The log detects no events itself."""
         if self._writer is None or self._finished:
             return
         if self._store is not None:
             self.advance(self._store, force=True)
-        kind, agent = str(event.kind), str(getattr(event, "agent", ""))
+        kind, agent = str(event.kind), str(event.agent)
         with _signals_held():
-            base = kind[: -len("_cleared")] if kind.endswith("_cleared") else kind
-            if base in ONSET_KINDS:  # the log detects these itself from its rows: once only
-                key = (base, agent)
-                if not (self._onsets.end(key) if kind.endswith("_cleared") else self._onsets.start(key, float(event.time_s))):
-                    return
-            self._pending += self._event(float(event.time_s), kind, agent, str(getattr(event, "detail", "")), "runner")
+            self._pending += self._event(float(event.time_s), kind, agent, str(event.detail), "runner")
 
     def finish(self, status) -> None:
         if self._writer is None or self._finished:
@@ -759,7 +754,7 @@ class McapSink:
             return
         time_s = block.time_s
         ns = to_ns_many(time_s)
-        friction, cable, contacts, scenes = self._replay_rows(block, ns)
+        friction, cable, scenes = self._replay_rows(block, ns)
         y0 = block.leader_output_m
         payloads, channels = [], []
         for k, name in enumerate(self.names):
@@ -783,67 +778,29 @@ class McapSink:
         channels.append(self._channels[TOPIC_STATE])
         extras = [(-1, c, t, data) for c, t, data in self._pending]
         self._pending = []
-        on = block.adaptation_on
-        hinge = self._hinges
-        angles = np.where(hinge >= 0, block.qpos[:, np.maximum(hinge, 0)], 0.0) if hinge.size else np.zeros((T, 0))
-        over = np.abs(angles) > self.pendulum_limit_rad
-        # the event check runs only on rows where something may have changed
-        previous = np.concatenate(([on[0] if self._adaptation_on is None else self._adaptation_on], on[:-1]))
-        busy = ((on != previous) | over.any(axis=1)).tolist() if T else []
-        if self._adaptation_on is None:
-            busy[0] = True
-        for r in range(T):
-            if busy[r] or contacts[r] or self._onsets:
-                t = float(time_s[r])
-                for channel, log_time, data in self._detect_events(t, bool(on[r]), angles[r], over[r], contacts[r]):
-                    extras.append((r, channel, log_time, data))
-            if scenes[r] is not None:
-                extras.append((r, self._channels[TOPIC_SCENE], int(ns[r]), scenes[r]))
+        for r, scene in enumerate(scenes):
+            if scene is not None:
+                extras.append((r, self._channels[TOPIC_SCENE], int(ns[r]), scene))
         self._writer.write_chunk(FixedRows(channels, payloads, ns), extras)
         self.records += T
         self.last_time_s = float(time_s[-1])
 
     def _replay_rows(self, block, ns):
-        """Per row: the friction and cable forces (T, N), the contacts {(kind, agent): detail} and
-        the scene message (or None), from the rest of that step's mj_forward (:mod:`mjbench.io.forces`)."""
+        """Per row: the friction and cable forces (T, N) and the scene message (or None), from the
+        rest of that step's mj_forward (:mod:`mjbench.io.forces`)."""
         T = len(block)
         first = self.records
         scene_rows = [r for r in range(T) if (first + r) % self._scene_every == 0] if self._scene is not None else []
         want = np.zeros(T, dtype=bool)
         want[scene_rows] = True
         replayed = self._forces.replay_rows(block.physics_state, want)
-        classify = self._contact_rule.classify
-        contacts = [classify(replayed.pairs[r].tolist()) if replayed.ncon[r] else {} for r in range(T)]
         scenes = [None] * T
         if scene_rows:
             stamps, floats = self._scene.values_matrix(ns[scene_rows], replayed.xpos[scene_rows],
                                                        replayed.xquat[scene_rows], block.leader_output_m[scene_rows])
             for r, message in zip(scene_rows, self._scene.encode_matrix(stamps, floats)):
                 scenes[r] = message
-        return replayed.friction, replayed.cable, contacts, scenes
-
-    def _detect_events(self, t: float, adaptation_on: bool, angles, over, contacts) -> list:
-        out = []
-        if adaptation_on != self._adaptation_on:
-            if self._adaptation_on is not None or adaptation_on:
-                kind = "adaptation_on" if adaptation_on else "adaptation_off"
-                detail = "adaptive augmentation switched on" if adaptation_on else "adaptive augmentation switched off"
-                out += self._event(t, kind, "", detail, "mcap_sink")
-            self._adaptation_on = adaptation_on
-        now: dict[tuple[str, str], str] = {}
-        if over.any():
-            for k in np.flatnonzero(over).tolist():
-                if self._hinges[k] >= 0:
-                    now[("pendulum_limit", self.names[k])] = (
-                        f"|theta| = {math.degrees(abs(float(angles[k]))):.1f} deg > {math.degrees(self.pendulum_limit_rad):g} deg"
-                    )
-        now.update(contacts)  # other kinds than the pendulum's: no key in common
-        started, ended = self._onsets.update(t, now)
-        for key in started:
-            out += self._event(t, key[0], key[1], now[key], "mcap_sink")
-        for key, since in ended:
-            out += self._event(t, f"{key[0]}_cleared", key[1], f"since t = {since:.3f} s", "mcap_sink")
-        return out
+        return replayed.friction, replayed.cable, scenes
 
     def _event(self, t: float, kind: str, agent: str, detail: str, source: str) -> list:
         """The ``/events`` and ``/log`` messages of an event: [(channel, log_time, bytes)]."""

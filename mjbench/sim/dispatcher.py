@@ -118,6 +118,18 @@ class NetworkDispatcher:
         self._ctrl = (None, None)
         self._actuator_indices = [int(i) for i in self.actuators]
 
+    interrupted = False  # the Python callback raises KeyboardInterrupt itself (a flag only the compiled one needs)
+
+    def record_store(self, n_ticks: int, every: int, data, *, full: bool):
+        """The Python record store of this run (:class:`~mjbench.sim.recorder.Recorder`), kept
+        every ``every`` ticks from ``data``, installed as this dispatcher's ``on_tick``;
+        ``full``: also what the run log writes."""
+        from mjbench.sim.recorder import Recorder
+
+        recorder = Recorder(self.plant, self.names, n_ticks, every, data, full=full)
+        self.on_tick = recorder
+        return recorder
+
     def weight_norms(self) -> np.ndarray:
         """||What_i|| (Frobenius) of every agent whose law has adaptive weights, NaN otherwise, shape (N,)."""
         out = np.full(len(self.laws), np.nan)
