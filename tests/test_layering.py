@@ -2,7 +2,12 @@
 its own package and the packages of lower layers only, and no set of modules imports each
 other in a circle. Imports are read with ast from every file under mjbench/ (inside functions
 too: a deferred import is still a dependency); imports under ``if TYPE_CHECKING:`` are for
-annotations only and do not count."""
+annotations only and do not count.
+
+A package ``__init__``'s lazy-export table (``lazy_exports(__name__, {name: "module:attribute"})``,
+mjbench/_exports.py) is a deferred import of each module it names: it may name any module of
+mjbench, whatever its layer (``mjbench.compare`` is the runner's layer's), and is read from the
+file as a dict literal. Everything else in an ``__init__`` follows the layers like any module."""
 
 import ast
 import re
@@ -12,7 +17,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1] / "mjbench"
 
 # Low to high. A package (or top-level module) may import those of earlier layers; two of
-# the same layer do not import each other. "mjbench" is the package's own __init__ (the version).
+# the same layer do not import each other. "mjbench" is the package's own __init__ (the version,
+# the top-level names) and its private helper modules (mjbench/_exports.py: the lazy-export idiom).
 LAYERS = (
     ("mjbench", "errors"),
     ("resources",),
@@ -39,8 +45,8 @@ LAYERS = (
 # The upward imports left, each a deliberate deferred import, by (importer, imported) and the
 # modules doing it. Remove an entry when its import goes; a new upward import fails the test.
 ALLOWED_UPWARD = {
-    # mjbench.laws.run / compare (the Python API, resolved lazily by mjbench.laws.__getattr__)
-    # run the simulator and write the log
+    # mjbench.laws.run / compare (the Python API, also mjbench.run / compare through the lazy-export
+    # tables) run the simulator and write the log
     ("laws", "runner"): {"mjbench.laws.python_api"},
     ("laws", "io"): {"mjbench.laws.python_api"},
     # the `mjbench bench` handler of the light parser imports the benchmark when it runs
@@ -83,9 +89,23 @@ def _imports(path: Path):
 
 
 def _unit(module: str) -> str:
-    """The layer unit of a module: its top-level package or top-level module."""
+    """The layer unit of a module: its top-level package or top-level module (a private top-level
+    module, ``mjbench._exports``, is the package's own: "mjbench")."""
     parts = module.split(".")
-    return parts[1] if len(parts) > 1 else "mjbench"
+    return parts[1] if len(parts) > 1 and not parts[1].startswith("_") else "mjbench"
+
+
+def _lazy_exports(path: Path):
+    """(line, public name, "module:attribute") of each entry of the lazy-export tables in a file;
+    a table that is not a dict literal of strings fails (the layering must be readable here)."""
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "lazy_exports":
+            table = node.args[1] if len(node.args) > 1 else None
+            assert isinstance(table, ast.Dict) and all(
+                isinstance(part, ast.Constant) and isinstance(part.value, str) for part in table.keys + table.values
+            ), f"{path}:{node.lineno}: the lazy-export table must be a dict literal of strings"
+            for key, value in zip(table.keys, table.values):
+                yield value.lineno, key.value, value.value
 
 
 def _edges():
@@ -123,6 +143,25 @@ def test_imports_go_down_the_layers():
     stale = {pair: modules - upward.get(pair, set()) for pair, modules in ALLOWED_UPWARD.items()}
     stale = {pair: modules for pair, modules in stale.items() if modules}
     assert not stale, f"ALLOWED_UPWARD lists imports that are gone (remove them): {stale}"
+
+
+def test_lazy_exports_are_in_package_inits_and_name_modules_of_mjbench():
+    """The rule for the deferred imports of the lazy-export tables: only a package's __init__ has
+    one, each entry names an existing module of mjbench (any layer), and no allowance of
+    ALLOWED_UPWARD is for an __init__ (nothing else in an __init__ imports upward)."""
+    modules = _modules()
+    tables = 0
+    for module, path in modules.items():
+        for line, name, target in _lazy_exports(path):
+            tables += 1
+            where = f"{path.relative_to(ROOT.parent)}:{line}"
+            assert path.name == "__init__.py", f"{where}: lazy exports belong in a package __init__"
+            target_module, _, attribute = target.partition(":")
+            assert target_module in modules, f"{where}: {name} -> {target}: no such mjbench module"
+            assert attribute.isidentifier(), f"{where}: {name} -> {target}: not 'module.path:attribute'"
+    assert tables > 0
+    inits = {m for m, p in modules.items() if p.name == "__init__.py"}
+    assert not inits & set().union(*ALLOWED_UPWARD.values()), "an __init__ imports upward outside its lazy exports"
 
 
 def test_no_module_imports_itself_in_a_circle():

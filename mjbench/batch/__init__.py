@@ -2,12 +2,19 @@
 
 * :class:`~mjbench.batch.montecarlo.MonteCarlo` / :func:`~mjbench.batch.montecarlo.run_batch`
 * :mod:`mjbench.batch.variations`: overrides, seeds, random draws and grids of a scenario.
+
+The names load on first use.
 """
 
-from mjbench.batch.montecarlo import BatchResult, BatchRunResult, MonteCarlo, run_batch
-from mjbench.batch.variations import grid, random_variations, with_overrides, with_seed
+from mjbench._exports import lazy_exports
 
-__all__ = [
-    "BatchResult", "BatchRunResult", "MonteCarlo", "run_batch",
-    "grid", "random_variations", "with_overrides", "with_seed",
-]
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "BatchResult": "mjbench.batch.montecarlo:BatchResult",
+    "BatchRunResult": "mjbench.batch.montecarlo:BatchRunResult",
+    "MonteCarlo": "mjbench.batch.montecarlo:MonteCarlo",
+    "run_batch": "mjbench.batch.montecarlo:run_batch",
+    "grid": "mjbench.batch.variations:grid",
+    "random_variations": "mjbench.batch.variations:random_variations",
+    "with_overrides": "mjbench.batch.variations:with_overrides",
+    "with_seed": "mjbench.batch.variations:with_seed",
+})

@@ -12,44 +12,24 @@ With the ``envs`` extra (``pip install "mjbench[envs]"``; docs/learning.md):
     env = envs.GymnasiumEnv("paper")        # a gymnasium.Env wrapping the dm_control one
     envs.run_episode(env, envs.LawPolicy(env, "thesis"))   # a law of the law API as a policy
 
-These load lazily, so the base package needs neither PettingZoo nor Gymnasium.
+Every name loads on first use, so the base package needs neither PettingZoo nor Gymnasium (and
+``import mjbench.envs`` no dm_control); without the extra, asking for one of these says what to install.
 """
 
-from mjbench.envs.dm_env_platform import (
-    INITIAL_KEYFRAME,
-    NoPendulumError,
-    PlatformPhysics,
-    TrackingTask,
-    UnknownCartError,
-    check_control_timestep,
-    episode_steps,
-    load,
-)
+from mjbench._exports import lazy_exports
 
-__all__ = [
-    "PlatformPhysics",
-    "TrackingTask",
-    "load",
-    "episode_steps",
-    "check_control_timestep",
-    "UnknownCartError",
-    "NoPendulumError",
-    "INITIAL_KEYFRAME",
-]
-
-
-def __getattr__(name):
-    """The learning environments (extra ``envs``), imported on first use."""
-    if name in ("parallel_env", "CartsParallelEnv"):
-        from mjbench.envs import parallel
-
-        return getattr(parallel, name)
-    if name == "GymnasiumEnv":
-        from mjbench.envs.gymnasium_env import GymnasiumEnv
-
-        return GymnasiumEnv
-    if name in ("LawPolicy", "run_episode"):
-        from mjbench.envs import policy
-
-        return getattr(policy, name)
-    raise AttributeError(f"module 'mjbench.envs' has no attribute {name!r}")
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "PlatformPhysics": "mjbench.envs.dm_env_platform:PlatformPhysics",
+    "TrackingTask": "mjbench.envs.dm_env_platform:TrackingTask",
+    "load": "mjbench.envs.dm_env_platform:load",
+    "episode_steps": "mjbench.envs.dm_env_platform:episode_steps",
+    "check_control_timestep": "mjbench.envs.dm_env_platform:check_control_timestep",
+    "UnknownCartError": "mjbench.envs.dm_env_platform:UnknownCartError",
+    "NoPendulumError": "mjbench.envs.dm_env_platform:NoPendulumError",
+    "INITIAL_KEYFRAME": "mjbench.envs.dm_env_platform:INITIAL_KEYFRAME",
+    "parallel_env": "mjbench.envs.parallel:parallel_env",
+    "CartsParallelEnv": "mjbench.envs.parallel:CartsParallelEnv",
+    "GymnasiumEnv": "mjbench.envs.gymnasium_env:GymnasiumEnv",
+    "LawPolicy": "mjbench.envs.policy:LawPolicy",
+    "run_episode": "mjbench.envs.policy:run_episode",
+}, extras={"envs": ("parallel_env", "CartsParallelEnv", "GymnasiumEnv")})

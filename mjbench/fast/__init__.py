@@ -10,17 +10,14 @@
 
 Importing :mod:`mjbench.fast.dispatcher` builds the kernel (or loads the cached build) and
 raises :class:`FastPathUnavailable` (an ImportError) where no C compiler is available.
-See docs/performance.md for the design and the measured costs.
+See docs/performance.md for the design and the measured costs. The names load on first use.
 """
 
-from mjbench.fast.build import FastPathUnavailable, load_kernel
+from mjbench._exports import lazy_exports
 
-__all__ = ["FastPathUnavailable", "load_kernel", "FastNetworkDispatcher", "plant_with_userdata"]
-
-
-def __getattr__(name):
-    if name in ("FastNetworkDispatcher", "plant_with_userdata"):
-        from mjbench.fast import dispatcher
-
-        return getattr(dispatcher, name)
-    raise AttributeError(name)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "FastPathUnavailable": "mjbench.fast.build:FastPathUnavailable",
+    "load_kernel": "mjbench.fast.build:load_kernel",
+    "FastNetworkDispatcher": "mjbench.fast.dispatcher:FastNetworkDispatcher",
+    "plant_with_userdata": "mjbench.fast.dispatcher:plant_with_userdata",
+})

@@ -20,34 +20,26 @@ Write a law (docs/laws.md)::
             return Command(voltage_v, message, reference_m)
 
 Then ``mjbench run SCENARIO --plugin my_law.py --set controller.law=my_law``, or from Python
-``mjbench.laws.run(scenario, law=MyLaw)``.
+``mjbench.laws.run(scenario, law=MyLaw)`` (also ``mjbench.run``). The names load on first use.
 """
 
-from mjbench.laws.api import AgentContext, Command, Inputs, Law, LawError, LogField, Tunable
-from mjbench.laws.registry import ENTRY_POINT_GROUP, available_laws, get_law, load_plugin, register_law
+from mjbench._exports import lazy_exports
 
-
-def __getattr__(name):  # the run helpers import the simulator: only when asked for
-    if name in ("run", "compare"):
-        from mjbench.laws import python_api
-
-        return getattr(python_api, name)
-    raise AttributeError(name)
-
-
-__all__ = [
-    "AgentContext",
-    "Command",
-    "ENTRY_POINT_GROUP",
-    "Inputs",
-    "Law",
-    "LawError",
-    "LogField",
-    "available_laws",
-    "compare",
-    "get_law",
-    "load_plugin",
-    "register_law",
-    "run",
-    "Tunable",
-]
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "AgentContext": "mjbench.laws.api:AgentContext",
+    "Command": "mjbench.laws.api:Command",
+    "Inputs": "mjbench.laws.api:Inputs",
+    "Law": "mjbench.laws.api:Law",
+    "LawError": "mjbench.laws.api:LawError",
+    "LogField": "mjbench.laws.api:LogField",
+    "Tunable": "mjbench.laws.api:Tunable",
+    "ENTRY_POINT_GROUP": "mjbench.laws.registry:ENTRY_POINT_GROUP",
+    "available_laws": "mjbench.laws.registry:available_laws",
+    "get_law": "mjbench.laws.registry:get_law",
+    "load_plugin": "mjbench.laws.registry:load_plugin",
+    "register_law": "mjbench.laws.registry:register_law",
+    "make_laws": "mjbench.laws.build:make_laws",
+    # the run helpers import the simulator: only when asked for
+    "run": "mjbench.laws.python_api:run",
+    "compare": "mjbench.laws.python_api:compare",
+})

@@ -7,7 +7,16 @@ run.json, figures/). ``compare`` gives the arms of ``mjbench compare``.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
+from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from mjbench.laws.api import Law
+    from mjbench.laws.arms import Arm
+    from mjbench.runner import RunResult
+    from mjbench.scenario.schema import Scenario
 
 
 def _scenario(scenario, overrides):
@@ -21,7 +30,9 @@ def _scenario(scenario, overrides):
     return load_scenario(Path(scenario), list(overrides))
 
 
-def run(scenario, *, law=None, out=None, overrides=(), figures: bool = True, progress: bool | None = False):
+def run(scenario: Scenario | str | PathLike, *, law: str | type[Law] | Law | None = None,
+        out: str | PathLike | None = None, overrides: Iterable[str] = (), figures: bool = True,
+        progress: bool | None = False) -> RunResult:
     """Run one scenario (a Scenario or a YAML path, with ``--set`` style ``overrides``).
 
     Args:
@@ -49,7 +60,9 @@ def run(scenario, *, law=None, out=None, overrides=(), figures: bool = True, pro
     return result
 
 
-def compare(scenario, *, arms=None, out=None, overrides=(), jobs: int = 2, figures: bool = True):
+def compare(scenario: Scenario | str | PathLike, *, arms: str | Sequence[Arm] | None = None,
+            out: str | PathLike | None = None, overrides: Iterable[str] = (), jobs: int = 2,
+            figures: bool = True) -> dict[str, RunResult]:
     """The arms of ``mjbench compare`` (an ``--arms`` string or a list of
     :class:`~mjbench.laws.arms.Arm`; default adaptive_off, adaptive_on) -> {label: RunResult};
     with ``out`` also comparison.json and the folders and figures of the CLI."""

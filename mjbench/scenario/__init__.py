@@ -1,6 +1,9 @@
 """Scenario files: strict, validated, frozen configuration loaded from YAML."""
 
-from mjbench.scenario.loader import load_scenario, load_scenario_text
-from mjbench.scenario.schema import Scenario
+from mjbench._exports import lazy_exports
 
-__all__ = ["Scenario", "load_scenario", "load_scenario_text"]
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "Scenario": "mjbench.scenario.schema:Scenario",
+    "load_scenario": "mjbench.scenario.loader:load_scenario",
+    "load_scenario_text": "mjbench.scenario.loader:load_scenario_text",
+})

@@ -3,37 +3,16 @@ an append-only store that makes a sweep resumable, and a summary with 95 % inter
 
 See docs/sweeps.md. ``load_plan(path)`` expands a sweep file; ``run_sweep(plan, out)`` runs it.
 
-The names below are imported on first use (PEP 562), so that ``import mjbench.sweep.cli``
+The names below are imported on first use, so that ``import mjbench.sweep.cli``
 (the ``mjbench sweep`` parser) does not load MuJoCo, scipy and pydantic.
 """
 
-from __future__ import annotations
+from mjbench._exports import lazy_exports
 
-import importlib
-from typing import TYPE_CHECKING
-
-__all__ = ["RunSpec", "SweepPlan", "SweepResult", "load_plan", "run_sweep"]
-
-_WHERE = {
-    "RunSpec": "mjbench.sweep.plan",
-    "SweepPlan": "mjbench.sweep.plan",
-    "load_plan": "mjbench.sweep.plan",
-    "SweepResult": "mjbench.sweep.run",
-    "run_sweep": "mjbench.sweep.run",
-}
-
-if TYPE_CHECKING:
-    from mjbench.sweep.plan import RunSpec, SweepPlan, load_plan
-    from mjbench.sweep.run import SweepResult, run_sweep
-
-
-def __getattr__(name: str):
-    if name in _WHERE:
-        value = getattr(importlib.import_module(_WHERE[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "RunSpec": "mjbench.sweep.plan:RunSpec",
+    "SweepPlan": "mjbench.sweep.plan:SweepPlan",
+    "load_plan": "mjbench.sweep.plan:load_plan",
+    "SweepResult": "mjbench.sweep.run:SweepResult",
+    "run_sweep": "mjbench.sweep.run:run_sweep",
+})
