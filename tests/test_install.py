@@ -1,8 +1,10 @@
 """Installing and running mjbench anywhere (issue 13).
 
 * the built-in scenarios, sweeps and suites are found by name from any folder, and a wheel
-  carries them and the MJCF parts: a wheel is built, installed in a fresh virtual environment
-  and ``mjbench run paper`` runs from a temporary folder, reading the wheel's own files;
+  carries them and the MJCF parts: a wheel is built (once per session), installed in a fresh
+  virtual environment made by the running interpreter and in one made by the base interpreter
+  (from a venv and from a system interpreter, issue 22), and ``mjbench run paper`` runs from a
+  temporary folder, reading the wheel's own files;
 * ``mjbench scenarios`` lists every shipped file with its description;
 * an empty scenario file is refused (exit 2), not run with every default;
 * without a C compiler the ``auto`` controller falls back to the reference one, and
@@ -13,9 +15,9 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
-import venv
 from pathlib import Path
 
 import pytest
@@ -27,9 +29,13 @@ from mjbench.resources import builtin_scenarios, models_dir, resolve_input_path,
 REPO = Path(__file__).resolve().parents[1]
 
 
+def _clean_environment() -> dict:
+    """os.environ without PYTHONPATH: an interpreter sees only its own environment's packages."""
+    return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+
+
 def _mjbench(args, cwd, env=None, python=sys.executable, timeout=300):
-    environment = dict(os.environ, **(env or {}))
-    environment.pop("PYTHONPATH", None)
+    environment = dict(_clean_environment(), **(env or {}))
     return subprocess.run([python, "-m", "mjbench.cli", *args], cwd=cwd, env=environment, capture_output=True,
                           text=True, timeout=timeout)
 
@@ -187,43 +193,112 @@ def test_without_a_compiler_the_fast_tests_skip_and_say_why(tmp_path):
 
 
 # --- a wheel, installed elsewhere ----------------------------------------------------------------
+#
+# Installed from a virtual environment (the usual case) and from a system interpreter: the
+# wheel's environment is made by the running interpreter ("running": a venv made with
+# --system-site-packages sees the *base* interpreter's packages, so a .pth adds the running
+# environment's site folders) and by the base interpreter itself ("base": it sees the base's
+# packages, the system-interpreter case). The wheel is built once per test session.
 
-@pytest.fixture(scope="module")
-def installed_wheel(tmp_path_factory):
-    """A wheel of this checkout, installed (without its dependencies, which this environment has)
-    into a fresh virtual environment that sees this environment's packages."""
-    where = tmp_path_factory.mktemp("wheel")
-    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(where / "dist"), str(REPO)],
-                           capture_output=True, text=True, timeout=600)
-    assert build.returncode == 0, build.stderr[-3000:]
-    wheel = next((where / "dist").glob("mjbench-*.whl"))
-    venv.EnvBuilder(system_site_packages=True, with_pip=False).create(where / "venv")
-    python = where / "venv" / "bin" / "python"
-    if sys.prefix != sys.base_prefix:
-        # run from a virtual environment: system_site_packages sees the base interpreter's packages,
-        # not this environment's, so a .pth file adds this one's site folders after the new one's own
-        # (its .pth files, the editable install of mjbench among them, are not read from there)
-        import sysconfig
+_ABOUT = ("import json, sys, sysconfig; paths = sysconfig.get_paths(); print(json.dumps({'venv': sys.prefix != sys.base_prefix, "
+          "'site': list(dict.fromkeys((paths['purelib'], paths['platlib'])))}))")
+_FOUND = "import json, mujoco, numpy; print(json.dumps({'mujoco': mujoco.__file__, 'numpy': numpy.__file__}))"
 
-        inner = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                               capture_output=True, text=True, check=True).stdout.strip()
-        outer = dict.fromkeys((sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]))
-        (Path(inner) / "_outer_environment.pth").write_text("\n".join(outer) + "\n")
+
+def _json_of(python, code: str) -> dict:
+    result = subprocess.run([str(python), "-c", code], capture_output=True, text=True, timeout=120,
+                            env=_clean_environment())
+    assert result.returncode == 0, f"{python}: {result.stderr[-2000:]}"
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="session")
+def built_wheel(tmp_path_factory) -> Path:
+    """The wheel of this checkout, built once per test session (once for all xdist workers)."""
+    import fcntl
+
+    shared = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        shared = shared.parent  # the workers' common folder of this session
+    dist = shared / "mjbench-wheel"
+    with open(shared / "mjbench-wheel.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not list(dist.glob("mjbench-*.whl")):
+            build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(dist), str(REPO)],
+                                   capture_output=True, text=True, timeout=600, env=_clean_environment())
+            assert build.returncode == 0, build.stderr[-3000:]
+    return next(dist.glob("mjbench-*.whl"))
+
+
+def _outer_interpreter(way: str) -> str:
+    """The interpreter that makes the wheel's environment, or a skip saying why this way cannot
+    be tried on this machine."""
+    if way == "running":
+        return sys.executable
+    if sys.prefix == sys.base_prefix:
+        pytest.skip("pytest runs from the base interpreter itself (no virtual environment): "
+                    "the 'running' way is that case")
+    base = getattr(sys, "_base_executable", "")
+    if not base or not Path(base).is_file():
+        pytest.skip(f"no separate base interpreter to try (sys._base_executable = {base!r})")
+    import tomllib
+
+    requirements = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["dependencies"]
+    names = [re.match(r"[A-Za-z0-9_.-]+", r).group(0) for r in requirements]
+    probe = subprocess.run([base, "-c", "import importlib.metadata as m, sys\nimport mujoco, numpy\n"
+                            "missing = []\nfor name in sys.argv[1:]:\n    try:\n        m.version(name)\n"
+                            "    except m.PackageNotFoundError:\n        missing.append(name)\nprint(' '.join(missing))",
+                            *names], capture_output=True, text=True, timeout=120, env=_clean_environment())
+    if probe.returncode != 0 or probe.stdout.strip():
+        why = probe.stdout.strip() or probe.stderr.strip().splitlines()[-1]
+        pytest.skip(f"the base interpreter {base} lacks what the wheel needs: {why}")
+    return base
+
+
+def _environment_for_the_wheel(outer: str, folder: Path) -> Path:
+    """A fresh virtual environment made by ``outer`` that sees ``outer``'s packages; its python."""
+    made = subprocess.run([outer, "-m", "venv", "--system-site-packages", "--without-pip", str(folder)],
+                          capture_output=True, text=True, timeout=300, env=_clean_environment())
+    assert made.returncode == 0, made.stderr[-3000:]
+    python = folder / "bin" / "python"
+    about = _json_of(outer, _ABOUT)
+    if about["venv"]:
+        # outer is a virtual environment: --system-site-packages sees the base interpreter's
+        # packages, not outer's, so a .pth file adds outer's site folders after the new one's
+        # own (outer's .pth files, the editable install of mjbench among them, are not read there)
+        inner = _json_of(python, _ABOUT)["site"][0]
+        (Path(inner) / "_outer_environment.pth").write_text("\n".join(about["site"]) + "\n")
+    return python
+
+
+@pytest.fixture(scope="module", params=["running", "base"], ids=["from-the-running-interpreter", "from-the-base-interpreter"])
+def installed_wheel(request, built_wheel, tmp_path_factory):
+    """The wheel installed (without its dependencies, which the outer interpreter has) into a
+    fresh virtual environment made by the running or the base interpreter; (python, folder, outer)."""
+    outer = _outer_interpreter(request.param)
+    where = tmp_path_factory.mktemp(f"wheel-{request.param}")
+    python = _environment_for_the_wheel(outer, where / "venv")
+    # without PYTHONPATH: pip must see the new environment's packages only (with the checkout on
+    # PYTHONPATH it took mjbench for installed and the checkout's copy ran)
     install = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps",
-                              "--no-index", str(wheel)], capture_output=True, text=True, timeout=300)
+                              "--no-index", str(built_wheel)], capture_output=True, text=True, timeout=300,
+                             env=_clean_environment())
     if install.returncode != 0 and "no such option: --python" in install.stderr:  # pip < 22.3
         pytest.skip("this pip cannot install into another environment (pip >= 22.3 needed)")
     assert install.returncode == 0, install.stderr[-3000:]
-    return python, where
+    return python, where, outer
 
 
 def test_the_wheel_runs_a_built_in_scenario_from_a_temporary_folder(installed_wheel, tmp_path):
-    python, _ = installed_wheel
-    where = subprocess.run([str(python), "-c", "import mjbench, mjbench.resources as r; print(mjbench.__file__); "
-                            "print(r.models_dir()); print(r.scenarios_dir())"], cwd=tmp_path, capture_output=True, text=True)
-    package, models, scenarios = where.stdout.split()
+    python, where, outer = installed_wheel
+    assert _json_of(python, _FOUND) == _json_of(outer, _FOUND), "the wheel's environment must see the outer packages"
+    found = subprocess.run([str(python), "-c", "import mjbench, mjbench.resources as r; print(mjbench.__file__); "
+                            "print(r.models_dir()); print(r.scenarios_dir())"], cwd=tmp_path, capture_output=True, text=True,
+                           env=_clean_environment())
+    assert found.returncode == 0, found.stderr[-3000:]
+    package, models, scenarios = found.stdout.split()
     site = Path(package).parent
-    assert REPO not in Path(package).parents, "the wheel's copy must run, not the checkout"
+    assert (where / "venv") in Path(package).parents, f"the wheel's copy must run, not {package}"
     assert Path(models) == site / "_data" / "models" and Path(scenarios) == site / "_data" / "scenarios"
     result = _mjbench(["run", "paper", "--set", "duration=11", "--out", "out"], cwd=tmp_path, python=str(python))
     assert result.returncode == 0, result.stderr[-3000:]
@@ -232,17 +307,17 @@ def test_the_wheel_runs_a_built_in_scenario_from_a_temporary_folder(installed_wh
     assert listing.returncode == 0 and "adverse/link_cut" in listing.stdout and "suites/thesis" in listing.stdout
 
 
-def test_the_wheel_carries_every_model_and_scenario(installed_wheel):
-    _, where = installed_wheel
+def test_the_wheel_carries_every_model_and_scenario(built_wheel):
     import zipfile
 
-    names = set(zipfile.ZipFile(next((where / "dist").glob("mjbench-*.whl"))).namelist())
+    names = set(zipfile.ZipFile(built_wheel).namelist())
     for folder in ("models", "scenarios"):
         for path in (REPO / folder).rglob("*"):
             if path.is_file() and "__pycache__" not in path.parts:
                 assert f"mjbench/_data/{path.relative_to(REPO).as_posix()}" in names
     assert "mjbench/fast/kernel.c" in names
     assert "mjbench/laws/data/learned_policy.npz" in names  # the learned law's shipped weights
+    assert "mjbench/_exports.py" in names  # the lazy-export idiom every package __init__ uses
 
 
 def test_a_resolved_copy_stands_alone_and_is_the_same_scenario(tmp_path, capsys):
