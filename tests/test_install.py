@@ -289,8 +289,13 @@ def installed_wheel(request, built_wheel, tmp_path_factory):
     return python, where, outer
 
 
-def test_the_wheel_runs_a_built_in_scenario_from_a_temporary_folder(installed_wheel, tmp_path):
+def test_the_wheel_runs_a_built_in_scenario_from_a_temporary_folder(installed_wheel, tmp_path, request):
     python, where, outer = installed_wheel
+    outer_is_a_venv = _json_of(outer, _ABOUT)["venv"]
+    if request.node.callspec.params["installed_wheel"] == "base":
+        assert not outer_is_a_venv, f"the base way's environment must be made outside any venv, not by {outer}"
+    added = Path(_json_of(python, _ABOUT)["site"][0]) / "_outer_environment.pth"
+    assert added.is_file() == outer_is_a_venv
     assert _json_of(python, _FOUND) == _json_of(outer, _FOUND), "the wheel's environment must see the outer packages"
     found = subprocess.run([str(python), "-c", "import mjbench, mjbench.resources as r; print(mjbench.__file__); "
                             "print(r.models_dir()); print(r.scenarios_dir())"], cwd=tmp_path, capture_output=True, text=True,
