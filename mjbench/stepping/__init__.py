@@ -15,3 +15,14 @@
   :func:`mjbench.runner.run_scenario` drives it to the end; the PettingZoo environment
   (:mod:`mjbench.envs.parallel`) drives it one control period at a time.
 """
+
+from mjbench._exports import lazy_exports
+
+__getattr__, __dir__, __all__ = lazy_exports(__name__, {
+    "Sink": "mjbench.stepping.protocols:Sink",
+    "Dispatcher": "mjbench.stepping.protocols:Dispatcher",
+    "RecordStore": "mjbench.stepping.protocols:RecordStore",
+    "RunContext": "mjbench.stepping.status:RunContext",
+    "RunStatus": "mjbench.stepping.status:RunStatus",
+    "RunInterrupted": "mjbench.stepping.status:RunInterrupted",
+})
