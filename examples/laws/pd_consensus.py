@@ -14,6 +14,13 @@ up), so the "PD" is the position and velocity part of that state feedback; ``int
 the integral gain in [-40, 0] V/(m s), linear (negative like Table 2.4's K2 of the pendulum
 carts; 0, the default, is the pure PD).
 
+It is written in the fast form (docs/laws.md, "Writing a fast law"): ``vectorized = True``, so
+``step`` gets the readings of R runs at once, ``inputs.measurement`` (R, n),
+``inputs.neighbour_messages`` (R, n_in), ``inputs.leader_message`` (R,) or None, and returns
+(R,) arrays; suites, sweeps and ``mjbench tune`` step its runs in lockstep at near-compiled
+speed, and ``mjbench run`` calls it with R = 1. Only elementwise numpy and sums over the last
+axis: row r of the outputs depends on row r of the inputs alone (the row rule).
+
 Run it:
 
     mjbench run scenarios/paper.yaml --plugin examples/laws/pd_consensus.py --set controller.law=pd_consensus
@@ -23,6 +30,8 @@ Run it:
 
 import math
 
+import numpy as np
+
 from mjbench.laws import Command, Law, LogField, Tunable
 
 
@@ -31,6 +40,7 @@ class PDConsensus(Law):
     summary = "example: decentralized PD towards the neighbours' average position (examples/laws/pd_consensus.py)"
     fields = (LogField("r_m", "m", "consensus target r_i"), LogField("z", "m s", "integral of y_i - r_i"))
     tunables = (Tunable("integral_gain", -40.0, 0.0, description="gain ki of the consensus integrator (V per m s)"),)
+    vectorized = True  # step() serves R runs at once
 
     def __init__(self, integral_gain: float = 0.0):
         if not math.isfinite(integral_gain):
@@ -39,23 +49,23 @@ class PDConsensus(Law):
 
     def setup(self, context):
         self.context = context
-        self.k = [float(v) for v in context.K1[0]]      # V per state unit
-        self.c = [float(v) for v in context.C[0]]       # picks the cart position
-        self.weights = list(context.in_weights)
-        self.total = sum(self.weights) + context.leader_gain
+        self.k = np.asarray(context.K1, dtype=float).reshape(-1)  # (n,) V per state unit
+        self.c = np.asarray(context.C, dtype=float).reshape(-1)   # (n,) picks the cart position
+        self.weights = np.asarray(context.in_weights, dtype=float)  # (n_in,) a_ij
+        self.total = float(np.sum(self.weights)) + context.leader_gain
         self.dt = context.period_s
-        self.r = 0.0
+        self.r = 0.0  # become (R,) arrays at the first step
         self.z = 0.0
 
     def step(self, inputs):
-        acc = sum(a * m for a, m in zip(self.weights, inputs.neighbour_messages))
+        acc = np.sum(self.weights * inputs.neighbour_messages, axis=-1)  # (R,)
         if inputs.leader_message is not None:
-            acc += inputs.leader_message
+            acc = acc + inputs.leader_message
         r = acc / self.total
-        x = inputs.measurement
-        y = sum(c * v for c, v in zip(self.c, x))
-        u = -sum(k * (v - c * r) for k, c, v in zip(self.k, self.c, x)) - self.integral_gain * self.z
-        self.z += self.dt * (y - r)
+        x = inputs.measurement  # (R, n)
+        y = np.sum(self.c * x, axis=-1)
+        u = -np.sum(self.k * (x - self.c * r[:, None]), axis=-1) - self.integral_gain * self.z
+        self.z = self.z + self.dt * (y - r)
         self.r = r
         return Command(u, y, r)
 

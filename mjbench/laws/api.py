@@ -33,6 +33,30 @@ its ``inputs.all_measurements`` holds every agent's readings and it always hears
 
 Messages are scalars (m), like the thesis' y_rj: the link faults (delay, loss, cut, false
 reference) act on them.
+
+**A vectorized law** (docs/laws.md, "Writing a fast law") sets the class attribute
+``vectorized = True`` and serves many runs at once: mjbench steps R runs in lockstep
+(:mod:`mjbench.batch.lockstep`: suites, sweeps, tuning) and calls one instance per agent once
+per control period for all of them, with arrays whose leading axis is the run:
+
+* ``setup(context)`` as above (the R runs of a group give the agent the same context);
+* ``step(inputs)``: ``inputs.time_s`` a float (the runs share their clock),
+  ``inputs.measurement`` (R, n) (read-only), ``inputs.neighbour_messages`` (R, n_in) (columns in
+  ``context.in_neighbours`` order), ``inputs.leader_message`` (R,) or None; it returns
+  ``Command(voltage (R,), message (R,), reference (R,) or None)`` (a scalar broadcasts);
+* its state attributes start as scalars in ``setup`` and become (R,) arrays by broadcasting
+  the first time ``step`` assigns them (``self.z = self.z + T * (y - r)``); ``log()`` returns
+  per field an (R,) (or (R, k)) array, or a scalar that broadcasts;
+* ``initial_message()`` a float, the same for every run.
+
+**The row rule**: row r of every output may depend only on row r of the inputs (and the
+law's own row-r state): elementwise numpy (``+ - * /``, ``np.where``, ``np.clip``, ``np.tanh``)
+and sums over the last axis (``np.sum(w * m, axis=-1)``) keep it, and give the same bits for
+any R. ``@``, ``np.dot``, ``np.einsum`` and ``np.linalg`` on the stacked arrays call BLAS,
+whose rounding may depend on R: they break the equality with the run alone (tested); write a
+small product as a sum over the last axis instead. Run alone (``mjbench run``, compare, the
+logs), a vectorized law is called with R = 1 (:mod:`mjbench.laws.vectorized`), so it is the
+same law with the same arithmetic on every path.
 """
 
 from __future__ import annotations
@@ -159,6 +183,9 @@ class Inputs(NamedTuple):
         neighbour_messages: the latest message of each in-neighbour (context.in_neighbours order).
         leader_message: y0 (m) if it hears the leader, else None.
         all_measurements: only for ``information = "global"`` laws: every agent's readings.
+
+    A vectorized law (:attr:`Law.vectorized`) gets ``measurement`` (R, n),
+    ``neighbour_messages`` an (R, n_in) array and ``leader_message`` (R,) or None, for its R runs.
     """
 
     time_s: float
@@ -170,7 +197,8 @@ class Inputs(NamedTuple):
 
 class Command(NamedTuple):
     """What a law returns each period: the voltage (V), the message it broadcasts (m), and
-    optionally the reference output it tracks (m)."""
+    optionally the reference output it tracks (m); for a vectorized law each an (R,) array
+    (or a scalar, the same for every run)."""
 
     voltage_v: float
     message: float
@@ -235,6 +263,8 @@ class Law:
             ``"global"`` (centralized: every agent's readings; breaks the distributed rule).
         tunables: the :class:`Tunable` settings ``mjbench tune`` may search (empty: the law
             cannot be tuned); each names a keyword of ``__init__`` whose default lies in its range.
+        vectorized: ``step`` takes and returns arrays with a leading run axis (the module
+            docstring): suites, sweeps and tuning then step its runs in lockstep.
     """
 
     name: ClassVar[str] = ""
@@ -242,6 +272,7 @@ class Law:
     fields: ClassVar[tuple[LogField, ...]] = ()
     information: ClassVar[str] = "local"
     tunables: ClassVar[tuple[Tunable, ...]] = ()
+    vectorized: ClassVar[bool] = False
 
     context: AgentContext
 

@@ -273,7 +273,12 @@ _new_tuple = tuple.__new__
 
 
 def _as_law(agent, graph: CommunicationGraph, name: str, period_s: float, adaptation: AdaptationSchedule):
-    """A law object: a Law as it is, a bare DistributedAdaptiveAgent wrapped as the thesis law."""
+    """A law object: a Law as it is, a vectorized law for one run (R = 1,
+    :mod:`mjbench.laws.vectorized`), a bare DistributedAdaptiveAgent wrapped as the thesis law."""
+    if getattr(type(agent), "vectorized", False):
+        from mjbench.laws.vectorized import one_run
+
+        return one_run(agent)
     if isinstance(agent, DistributedAdaptiveAgent):
         from mjbench.laws.thesis import ThesisLaw
 
