@@ -138,3 +138,185 @@ class WrongShape(Law):
 def test_a_vectorized_law_returning_the_wrong_shape_is_a_law_error_naming_it():
     with pytest.raises(LawError, match=r"wrong_shape.*agent1.*voltage_v.*shape"):
         run_scenario(paper("duration=0.1", "analysis.window_start_s=0"), law=WrongShape)
+
+
+# --- lockstep: R runs, one call of the law per agent per tick --------------------------------
+
+LAW = ["controller.law=pd_consensus", "controller.law_settings.integral_gain=-5"]
+
+
+def group():
+    """Four runs that share a lockstep group: other seeds and friction, a link delay, a sensor
+    fault, an actuator fault (the faults' times moved into the 3 s run)."""
+    example_law()
+    adverse = REPO / "scenarios" / "adverse"
+    return [
+        paper(*LAW, "seed=3", "uncertainty.friction.coulomb_n=0.6", "uncertainty.friction.static_n=0.9"),
+        load_scenario(adverse / "link_delay.yaml", SHORT + LAW + ["seed=4", "faults.0.start_s=0.8", "faults.0.end_s=2.5",
+                                                                   "faults.0.delay_s=0.05"]),
+        load_scenario(adverse / "sensor_noise.yaml", SHORT + LAW + ["seed=5", "faults.0.start_s=0.5",
+                                                                     "faults.0.std=0.002"]),
+        load_scenario(adverse / "actuator_deadzone.yaml", SHORT + LAW + ["seed=6", "faults.0.start_s=1.0",
+                                                                          "uncertainty.friction.coulomb_n=1.4"]),
+    ]
+
+
+@pytest.fixture(scope="module")
+def alone_and_lockstep():
+    from mjbench.batch.lockstep import Lockstep
+
+    scenarios = group()
+    return scenarios, [run_scenario(s) for s in scenarios], Lockstep(scenarios).run()
+
+
+def test_runs_in_lockstep_are_each_run_alone_bit_for_bit(alone_and_lockstep):
+    """Seeds, friction, a link delay, a sensor fault and an actuator fault stepped together give
+    every run's series, law fields, metrics, events and end of run_scenario alone, bit for bit,
+    and the outcome record a sweep's worker process writes."""
+    from mjbench.sweep.outcome import finished_outcome
+
+    scenarios, alone, together = alone_and_lockstep
+    for s, a, b in zip(scenarios, alone, together):
+        assert b.status == "completed" and b.steps == a.steps == 3000
+        assert_same_series(a.series, b.series)
+        assert a.metrics == b.metrics  # the metrics object: agents, events, ended, law
+        assert [e.to_dict() for e in a.events] == [e.to_dict() for e in b.events]
+        assert finished_outcome(a.metrics, a.ended, a.steps) == finished_outcome(b.metrics, b.metrics["ended"], b.steps)
+    assert [[(e.kind, e.time_s, e.agent) for e in b.events] for b in together] == [
+        [], [("fault_start", 0.8, "agent1->agent2"), ("fault_end", 2.5, "agent1->agent2")],
+        [("fault_start", 0.5, "agent3/angle")], [("fault_start", 1.0, "agent3")]]
+    # the runs differ from one another (the test would pass trivially if lockstep mixed them up identically)
+    for b, c in zip(together, together[1:]):
+        assert not np.array_equal(b.series.voltage_v, c.series.voltage_v)
+
+
+def test_a_run_that_stops_is_dropped_while_the_others_go_on():
+    """One run's monitor stops it early (on_failure: stop, a tight pendulum limit); it ends as it
+    ends alone, and the others run to the end, as they do alone."""
+    from mjbench.batch.lockstep import Lockstep
+
+    scenarios = group()[:3]
+    scenarios[1] = scenarios[1].model_copy(update={"safety": scenarios[1].safety.model_copy(
+        update={"on_failure": "stop", "pendulum_limit_rad": 0.004})})
+    together = Lockstep(scenarios).run()
+    for s, b in zip(scenarios, together):
+        a = run_scenario(s)
+        assert_same_series(a.series, b.series)
+        assert a.metrics == b.metrics and a.steps == b.steps
+    assert together[1].status == "stopped" and 0.0 < together[1].time_s < 2.9
+    assert together[1].steps < 3000 and together[0].steps == together[2].steps == 3000
+    assert "pendulum_limit" in together[1].reason
+
+
+class LockstepSpy(Law):
+    """Records what it is handed for R runs; broadcasts its own cart reading plus its agent number
+    (so every agent's messages differ), pushes its cart with 1 V and a small PD."""
+
+    name = "lockstep_spy"
+    vectorized = True
+    seen: list = []
+
+    def setup(self, context):
+        self.context = context
+
+    def step(self, inputs):
+        LockstepSpy.seen.append((self.context, inputs))
+        x = inputs.measurement
+        return Command(1.0 - 2.0 * x[:, 0] - 0.5 * x[:, x.shape[1] // 2], x[:, 0] + (self.context.index + 1))
+
+
+def _spied(scenarios, together: bool):
+    from mjbench.batch.lockstep import Lockstep
+
+    LockstepSpy.seen = []
+    if together:
+        Lockstep(scenarios, law=LockstepSpy).run()
+    else:
+        for s in scenarios:
+            run_scenario(s, law=LockstepSpy)
+    return list(LockstepSpy.seen)
+
+
+def test_in_lockstep_a_law_is_handed_per_agent_its_own_readings_and_its_in_neighbours_messages_only():
+    """The spy in lockstep: per agent, readings (R, n) read-only whose row r is run r's own
+    readings of that agent (what the spy is handed alone, bit for bit), messages (R, n_in) from
+    its in-neighbours only (the previous period's broadcasts), y0 only where it hears the leader."""
+    scenarios = [s.model_copy(update={"duration": 0.3, "analysis": s.analysis.model_copy(update={"window_start_s": 0.0})})
+                 for s in group()[:3]]
+    R = len(scenarios)
+    together = _spied(scenarios, True)
+    alone = _spied(scenarios, False)
+    ticks = 300
+    assert len(together) == 3 * ticks and len(alone) == R * 3 * ticks
+    for index, (context, inputs) in enumerate(together):
+        n, nin = context.n_states, len(context.in_neighbours)
+        assert inputs.measurement.shape == (R, n) and not inputs.measurement.flags.writeable
+        assert inputs.neighbour_messages.shape == (R, nin)
+        assert (inputs.leader_message is None) == (not context.hears_leader)
+        tick, agent = divmod(index, 3)
+        for r in range(R):
+            own_context, own = alone[r * 3 * ticks + index]
+            assert own_context.name == context.name and own.time_s == inputs.time_s
+            assert np.array_equal(own.measurement[0], inputs.measurement[r])
+            assert np.array_equal(own.neighbour_messages[0], inputs.neighbour_messages[r])
+            if context.hears_leader:
+                assert own.leader_message[0] == inputs.leader_message[r]
+    by_tick = [{c.name: i for c, i in together[k * 3 : k * 3 + 3]} for k in range(ticks)]
+    for earlier, later in zip(by_tick[:-1], by_tick[1:]):  # agent1 -> agent2 -> agent3, one period later
+        assert np.array_equal(later["agent2"].neighbour_messages[:, 0], earlier["agent1"].measurement[:, 0] + 1)
+        assert np.array_equal(later["agent3"].neighbour_messages[:, 0], earlier["agent2"].measurement[:, 0] + 2)
+    assert np.abs(by_tick[-1]["agent3"].measurement[:, 0]).min() > 1e-3  # the carts moved
+    assert not np.array_equal(*by_tick[-1]["agent2"].measurement[:2])  # runs 0 and 1 differ (their friction)
+
+
+def test_the_vectorized_example_in_lockstep_is_the_plain_per_agent_law(alone_and_lockstep):
+    """The example in lockstep against the plain per-agent version of the same law (Python floats),
+    each run alone: the same trajectories bit for bit."""
+    scenarios, _, together = alone_and_lockstep
+    s = scenarios[0]
+    plain = run_scenario(s, law=PlainPD(-5.0))
+    assert_same_series(plain.series, together[0].series,
+                       fields={f"agent{i}/{f}": f"agent{i}/{f}" for i in (1, 2, 3) for f in ("r_m", "z")})
+    assert plain.metrics["agents"] == together[0].metrics["agents"]
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 5, 8, 9, 17, 130])
+def test_the_row_rule_s_operations_give_every_row_the_bits_it_gets_alone(n):
+    """What docs/laws.md allows a vectorized law (elementwise numpy, np.tanh/np.exp/np.sqrt, sums
+    over the last axis, on contiguous rows or on a column slice) gives row r of R rows exactly
+    what it gives that row alone (R = 1), for R up to 33: so a law that keeps the row rule is
+    bit for bit the same in lockstep and alone."""
+    rng = np.random.default_rng(n)
+    k = rng.standard_normal(n)
+    X = rng.standard_normal((33, n + 3)) * 10.0 ** rng.integers(-3, 3, (33, n + 3))
+
+    def law(x):
+        e = np.tanh(x * k) + np.exp(-np.abs(x)) * np.sqrt(np.abs(x))
+        return (k * x).sum(axis=-1) - np.sum(e * x, axis=-1) / (1.0 + np.abs(x[:, 0]))
+
+    for R in (1, 2, 3, 7, 8, 16, 33):
+        for x in (np.ascontiguousarray(X[:R, :n]), X[:R, 1 : n + 1]):
+            together = law(x)
+            for r in range(R):
+                assert together[r] == law(x[r : r + 1])[0]
+
+
+def test_lockstep_refuses_a_law_that_is_not_vectorized_and_runs_that_cannot_share_a_group():
+    from mjbench.batch.lockstep import Lockstep
+    from mjbench.errors import MjbenchInputError
+
+    scenarios = group()[:2]
+    with pytest.raises(MjbenchInputError, match=r"law 'consensus' is not vectorized"):
+        Lockstep(scenarios, law="consensus")
+    with pytest.raises(MjbenchInputError, match=r"law 'pd_plain' is not vectorized"):
+        Lockstep(scenarios, law=PlainPD)
+    other_clock = [scenarios[0], scenarios[1].model_copy(update={"control": scenarios[1].control.model_copy(
+        update={"period_s": 0.002})})]
+    with pytest.raises(MjbenchInputError, match=r"run 1 .*control.period_s = 0.002"):
+        Lockstep(other_clock)
+    ring = load_scenario(PAPER, SHORT + LAW + ["graph.preset=ring"])
+    with pytest.raises(MjbenchInputError, match=r"run 1 .*agent 'agent1'.*in_neighbours"):
+        Lockstep([scenarios[0], ring])
+    settings = load_scenario(PAPER, SHORT + ["controller.law=pd_consensus", "controller.law_settings.integral_gain=-6"])
+    with pytest.raises(MjbenchInputError, match=r"run 1 .*one law with one set of settings"):
+        Lockstep([scenarios[0], settings])

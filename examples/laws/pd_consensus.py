@@ -58,13 +58,13 @@ class PDConsensus(Law):
         self.z = 0.0
 
     def step(self, inputs):
-        acc = np.sum(self.weights * inputs.neighbour_messages, axis=-1)  # (R,)
+        acc = (self.weights * inputs.neighbour_messages).sum(axis=-1)  # (R,)
         if inputs.leader_message is not None:
             acc = acc + inputs.leader_message
         r = acc / self.total
         x = inputs.measurement  # (R, n)
-        y = np.sum(self.c * x, axis=-1)
-        u = -np.sum(self.k * (x - self.c * r[:, None]), axis=-1) - self.integral_gain * self.z
+        y = (self.c * x).sum(axis=-1)
+        u = -(self.k * (x - self.c * r[:, None])).sum(axis=-1) - self.integral_gain * self.z
         self.z = self.z + self.dt * (y - r)
         self.r = r
         return Command(u, y, r)

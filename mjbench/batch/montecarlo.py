@@ -86,6 +86,36 @@ class BatchResult:
         return len(self.runs) * self.steps / self.wall_time_s if self.wall_time_s > 0 else float("inf")
 
 
+def check_shared_clock(scenarios, *, monitored: bool = False) -> None:
+    """Refuse runs that cannot be stepped together: they must agree on duration, physics
+    timestep, control and record periods (and, ``monitored``, the monitor's check period).
+
+    Raises:
+        MjbenchInputError: naming the first run and the key that differs from run 0's.
+    """
+    first = scenarios[0]
+    keys = [("duration", lambda s: s.duration), ("physics.timestep_s", lambda s: s.physics.timestep_s),
+            ("control.period_s", lambda s: s.control.period_s),
+            ("outputs.record_period_s", lambda s: s.outputs.record_period_s)]
+    if monitored:
+        keys.append(("safety.check_period_s", lambda s: s.safety.check_period_s))
+    for k, s in enumerate(scenarios):
+        for what, value in keys:
+            if value(s) != value(first):
+                raise MjbenchInputError(f"run {k} ({s.name}): {what} = {value(s)}, but run 0 has {value(first)}; "
+                                        "a batch steps them together")
+
+
+def check_equal_sizes(plants) -> None:
+    """Refuse compiled plants of different sizes (a batch steps equal sizes only)."""
+    sizes = {(p.model.nq, p.model.nv, p.model.nu, p.model.na, p.model.nbody, p.model.ngeom) for p in plants}
+    if len(sizes) > 1:
+        raise MjbenchInputError(
+            "the runs compile to plants of different sizes (carts, pendulums, or friction/cable switched "
+            "on in some runs and off in others); a batch needs equal sizes: split the runs"
+        )
+
+
 def _plant_key(scenario: Scenario) -> str:
     """What the compiled plant depends on (runs with equal keys share one model)."""
     doc = scenario.model_dump(mode="json")
@@ -118,15 +148,7 @@ class MonteCarlo:
         if not scenarios:
             raise MjbenchInputError("a Monte Carlo batch needs at least one scenario")
         first = scenarios[0]
-        for k, s in enumerate(scenarios):
-            for what, a, b in (
-                ("duration", s.duration, first.duration),
-                ("physics.timestep_s", s.physics.timestep_s, first.physics.timestep_s),
-                ("control.period_s", s.control.period_s, first.control.period_s),
-                ("outputs.record_period_s", s.outputs.record_period_s, first.outputs.record_period_s),
-            ):
-                if a != b:
-                    raise MjbenchInputError(f"run {k} ({s.name}): {what} = {a}, but run 0 has {b}; a batch steps them together")
+        check_shared_clock(scenarios)
         if check_design:
             from mjbench.runner import check_design as _check
 
@@ -167,12 +189,7 @@ class MonteCarlo:
         for key, plant in plants.items():
             compiled[key] = plant_with_userdata(plant, self.state_size)
         self.plants = [compiled[_plant_key(s)] for s in scenarios]
-        sizes = {(p.model.nq, p.model.nv, p.model.nu, p.model.na, p.model.nbody, p.model.ngeom) for p in self.plants}
-        if len(sizes) > 1:
-            raise MjbenchInputError(
-                "the runs compile to plants of different sizes (carts, pendulums, or friction/cable switched "
-                "on in some runs and off in others); a batch needs equal sizes: split the runs"
-            )
+        check_equal_sizes(self.plants)
         self.nsim = len(scenarios)
         self.nthread = int(nthread) if nthread else (os.cpu_count() or 1)
         self.n_steps = int(round(first.duration / first.physics.timestep_s))
@@ -284,14 +301,11 @@ class MonteCarlo:
         (``events`` and ``ended`` included; :func:`~mjbench.runner.summarize_run`).
         A run in which MuJoCo raised ends ``failed`` with MuJoCo's message.
         """
-        from mjbench.adverse.monitors import Event, RunMonitor
-        from mjbench.runner import RunStatus, stop_reason_of, summarize_run
+        from mjbench.adverse.monitors import RunMonitor
+        from mjbench.runner import stop_reason_of
 
         first = self.scenarios[0]
-        for k, s in enumerate(self.scenarios):
-            if s.safety.check_period_s != first.safety.check_period_s:
-                raise MjbenchInputError(f"run {k} ({s.name}): safety.check_period_s = {s.safety.check_period_s}, but run 0 "
-                                        f"has {first.safety.check_period_s}; a monitored batch checks them together")
+        check_shared_clock(self.scenarios, monitored=True)
         check_every = max(1, int(round(first.safety.check_period_s / first.physics.timestep_s)))
         monitors = [RunMonitor(plant, names, s.safety, s.platform.motor.voltage_limit_v)
                     for plant, names, s in zip(self.plants, self.names, self.scenarios)]
@@ -359,18 +373,29 @@ class MonteCarlo:
         results = []
         for k, (s, p) in enumerate(zip(self.scenarios, self.params)):
             tick, series = self._logged(k, userdata)
-            reached = float(sim_time[k])
-            if failed[k]:
-                status = RunStatus("failed", reached, f"MuJoCo: {failed[k]}")
-            elif stopped[k]:
-                status = RunStatus("stopped", round(reached, 9), stopped[k])
-            else:
-                status = RunStatus("completed", round(reached, 9))
-            fault_events = [Event(e.time_s, e.kind, e.target, e.fault)
-                            for t, e in p.fault_tables.events if t <= tick]  # as the runner adds them
-            metrics, ordered = summarize_run(s, series, events[k] + fault_events, status, reached)
-            results.append(BatchRunResult(s, series, metrics, status.state, reached, status.reason, ordered, int(steps[k])))
+            results.append(monitored_result(s, p, series, events[k], tick, float(sim_time[k]), int(steps[k]),
+                                            failed=failed[k], stopped=stopped[k]))
         return tuple(results)
+
+
+def monitored_result(scenario: Scenario, params: NetworkParams, series: TimeSeries, events: list, tick: int,
+                     reached_s: float, steps: int, *, failed: str = "", stopped: str = "") -> BatchRunResult:
+    """One run's result as the runner ends it: its status (``failed`` with MuJoCo's message
+    ``failed``, ``stopped`` with the monitor's reason ``stopped``, else ``completed``), the monitor's
+    ``events`` and the fault events up to its last ``tick`` (as the runner adds them), and the
+    runner's metrics object (:func:`~mjbench.runner.summarize_run`)."""
+    from mjbench.adverse.monitors import Event
+    from mjbench.runner import RunStatus, summarize_run
+
+    if failed:
+        status = RunStatus("failed", reached_s, f"MuJoCo: {failed}")
+    elif stopped:
+        status = RunStatus("stopped", round(reached_s, 9), stopped)
+    else:
+        status = RunStatus("completed", round(reached_s, 9))
+    fault_events = [Event(e.time_s, e.kind, e.target, e.fault) for t, e in params.fault_tables.events if t <= tick]
+    metrics, ordered = summarize_run(scenario, series, list(events) + fault_events, status, reached_s)
+    return BatchRunResult(scenario, series, metrics, status.state, reached_s, status.reason, ordered, steps)
 
 
 class _SimView:

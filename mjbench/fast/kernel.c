@@ -19,6 +19,9 @@
  *   L_L1_ADAPTIVE      mjbench/laws/l1_adaptive.py L1AdaptiveLaw (state predictor, projection
  *                      adaptation, low-pass filter)
  *   L_LEARNED          mjbench/laws/learned.py LearnedPolicyLaw (consensus + a residual MLP)
+ *   L_EXTERNAL         a vectorized Python law (mjbench/laws/api.py), called from Python for many
+ *                      runs at once between the two phases of each tick, mjb_lockstep_sense and
+ *                      mjb_lockstep_finish (mjbench/batch/lockstep.py); it only ever runs there
  * The faults act on the readings, the messages and the voltages, whatever the law.
  * Every floating-point operation is done in the order the reference does it (its products
  * in mjbench/control/ordered.py's one order, its sums as numpy's pairwise sum), so that the
@@ -49,7 +52,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 13             /* bump when a struct below changes; the one home of the number
+#define MJB_ABI 14             /* bump when a struct below changes; the one home of the number
                                   (mjbench/fast/build.py reads it from here) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
@@ -59,13 +62,13 @@
 /* The law kinds (mjbench/fast/laws.py LAW_KINDS). */
 enum {
   L_THESIS = 0, L_SIGMA_MOD = 1, L_E_MOD = 2, L_FRICTION_COMP = 3, L_CONSENSUS = 4, L_LQR_CENTRALIZED = 5,
-  L_DOB = 6, L_SUPER_TWISTING = 7, L_L1_ADAPTIVE = 8, L_LEARNED = 9
+  L_DOB = 6, L_SUPER_TWISTING = 7, L_L1_ADAPTIVE = 8, L_LEARNED = 9, L_EXTERNAL = 10
 };
 
 /* One agent. Its state (offsets into the state vector): xr[n] zr z W[s] meas[n] aux[...], where
  * aux is [u_fc] (friction_comp), [out, r] (consensus), [out, z_all[N]] (lqr_centralized),
  * [d_hat, u_dob, prediction, has_prediction] (dob), [v, u_st, s] (super_twisting),
- * [out, r, u_res] (learned),
+ * [out, r, u_res] (learned), [out] (external),
  * [xi_hat[q], eta, u_ad, error_norm, active] (l1_adaptive, whose theta_hat is in W), with
  * out the message it broadcast at the latest tick; consensus keeps its z in the z slot; the
  * thesis slots a law does not use stay zero. */
@@ -868,16 +871,17 @@ static double lqr_step(const mjbNet* net, const mjbAgent* a, double* st, int ind
   return u;
 }
 
-/* One control period starting at t: NetworkDispatcher.tick. */
-static void network_tick(const mjbInstance* inst, double* st, const mjModel* m, mjData* d, long long tick, double t) {
-  const mjbNet* net = inst->net;
+/* Steps 1-2 of a tick at t (NetworkDispatcher.read_and_send and .deliver): every agent's readings
+ * (after the sensor faults) into its meas slot, the messages broadcast at the previous tick into
+ * the record, and what each agent receives through the link faults: recv, agent k's in-neighbours'
+ * messages from offset nin_0 + ... + nin_{k-1}, and y0k[k], y0 as delivered if k_i = 1 (else 0).
+ * (Each delivery only touches its own link's state, so delivering to every agent before any law
+ * steps gives what delivering agent by agent does.) */
+static void tick_sense(const mjbNet* net, double* st, const mjData* d, double t, double* recv, double* y0k) {
   int N = net->nagent;
   double* prev = st + net->off_prev;
   double* vel = st + net->off_vel;
   double* msg = st + net->off_rec_msg;
-  double* volt = st + net->off_rec_volt;
-  double* ucmd = st + net->off_rec_ucmd;
-  double* ref = st + net->off_rec_ref;
 
   /* 1. sensors: quantized encoders, the sensor faults, Tustin derivative filter (CartSensors.measure) */
   int nchan = net->nchan;
@@ -922,40 +926,42 @@ static void network_tick(const mjbInstance* inst, double* st, const mjModel* m, 
    * the others' stored out) and the leader's y0, all at t */
   for (int k = 0; k < N; k++) {
     const mjbAgent* a = net->agents + k;
-    if (a->law == L_CONSENSUS || a->law == L_LQR_CENTRALIZED || a->law == L_LEARNED) msg[k] = st[a->off_aux];
+    if (a->law == L_CONSENSUS || a->law == L_LQR_CENTRALIZED || a->law == L_LEARNED || a->law == L_EXTERNAL)
+      msg[k] = st[a->off_aux];
     else msg[k] = dot(a->C, st + a->off_xr, a->n);
   }
   double y0 = st[net->off_y0];
   double sent[N > 0 ? N : 1];
   if (net->nfault) send_messages(net, st, t, msg, y0, sent);
   else for (int k = 0; k < N; k++) sent[k] = msg[k];
-  int any_on = 0;
-  double dt = net->period;
 
-  /* 3-4. each agent: its in-neighbours' messages (and y0 if k_i = 1) through the link faults,
-   * then its law's step: u, and its states over the period */
+  /* 3. what each agent receives: its in-neighbours' messages (and y0 if k_i = 1) through the link faults */
+  int off = 0;
   for (int k = 0; k < N; k++) {
     const mjbAgent* a = net->agents + k;
-    const double* x = st + a->off_meas;
-    double recv[a->nin > 0 ? a->nin : 1];
     for (int j = 0; j < a->nin; j++) {
       double m_j = sent[a->in_idx[j]];
       if (net->nfault && a->in_link[j] >= 0) m_j = deliver(net, st, t, a->in_link[j], m_j);
-      recv[j] = m_j;
+      recv[off + j] = m_j;
     }
-    double y0k = 0.0;
-    if (a->k_leader) y0k = (net->nfault && a->leader_link >= 0) ? deliver(net, st, t, a->leader_link, y0) : y0;
-    int on = adaptation_on(a, t);
-    any_on = any_on || on;
-    double u, reference = msg[k];
-    if (a->law == L_CONSENSUS) u = consensus_step(a, st, x, recv, y0k, dt, &reference);
-    else if (a->law == L_LQR_CENTRALIZED) u = lqr_step(net, a, st, k, y0k, dt, &reference);
-    else if (a->law == L_LEARNED) u = learned_step(a, st, x, recv, y0k, dt, &reference);
-    else if (a->law == L_L1_ADAPTIVE) u = l1_step(a, st, x, recv, y0k, on, dt);
-    else u = thesis_step(a, st, x, recv, y0k, on, dt);
-    ucmd[k] = u;
-    ref[k] = reference;
+    y0k[k] = 0.0;
+    if (a->k_leader) y0k[k] = (net->nfault && a->leader_link >= 0) ? deliver(net, st, t, a->leader_link, y0) : y0;
+    off += a->nin;
   }
+}
+
+/* Step 5 of the tick recorded in st (its t = tick T), from the commanded voltages ucmd and the
+ * references ref in the state: the actuator faults, the clip to the DAC range, the voltages held in
+ * d->ctrl, the latest record, the leader's advance from t to t + T and the log row. */
+static void tick_finish(const mjbInstance* inst, double* st, const mjModel* m, mjData* d, int any_on) {
+  const mjbNet* net = inst->net;
+  int N = net->nagent;
+  long long tick = (long long)st[net->off_tick];
+  double t = (double)tick * net->period;
+  double y0 = st[net->off_y0];
+  double* volt = st + net->off_rec_volt;
+  double* ucmd = st + net->off_rec_ucmd;
+  double* ref = st + net->off_rec_ref;
 
   /* the actuator faults, then the clip to the DAC range (np.clip keeps NaN), and hold */
   double applied[N > 0 ? N : 1];
@@ -1018,6 +1024,122 @@ static void network_tick(const mjbInstance* inst, double* st, const mjModel* m, 
   }
 }
 
+static int total_in(const mjbNet* net) {
+  int total = 0;
+  for (int k = 0; k < net->nagent; k++) total += net->agents[k].nin;
+  return total;
+}
+
+/* One control period starting at t: NetworkDispatcher.tick (tick_sense, each agent's law, tick_finish). */
+static void network_tick(const mjbInstance* inst, double* st, const mjModel* m, mjData* d) {
+  const mjbNet* net = inst->net;
+  int N = net->nagent;
+  double t = st[net->off_tick] * net->period;
+  double* msg = st + net->off_rec_msg;
+  double* ucmd = st + net->off_rec_ucmd;
+  double* ref = st + net->off_rec_ref;
+  int nrecv = total_in(net);
+  double recv_all[nrecv > 0 ? nrecv : 1];
+  double y0k_all[N > 0 ? N : 1];
+  tick_sense(net, st, d, t, recv_all, y0k_all);
+  int any_on = 0;
+  double dt = net->period;
+
+  /* 4. each agent's law's step: u, and its states over the period */
+  int off = 0;
+  for (int k = 0; k < N; k++) {
+    const mjbAgent* a = net->agents + k;
+    const double* x = st + a->off_meas;
+    const double* recv = recv_all + off;
+    double y0k = y0k_all[k];
+    off += a->nin;
+    int on = adaptation_on(a, t);
+    any_on = any_on || on;
+    double u, reference = msg[k];
+    if (a->law == L_CONSENSUS) u = consensus_step(a, st, x, recv, y0k, dt, &reference);
+    else if (a->law == L_LQR_CENTRALIZED) u = lqr_step(net, a, st, k, y0k, dt, &reference);
+    else if (a->law == L_LEARNED) u = learned_step(a, st, x, recv, y0k, dt, &reference);
+    else if (a->law == L_L1_ADAPTIVE) u = l1_step(a, st, x, recv, y0k, on, dt);
+    else if (a->law == L_EXTERNAL) u = NAN; /* stepped from Python between mjb_lockstep_sense and _finish */
+    else u = thesis_step(a, st, x, recv, y0k, on, dt);
+    ucmd[k] = u;
+    ref[k] = reference;
+  }
+  tick_finish(inst, st, m, d, any_on);
+}
+
+/* ---------------------------------------------------------------- lockstep */
+
+/* R runs of one network shape (the same agents, sizes and links; their own parameters, faults and
+ * states) whose agents are L_EXTERNAL, stepped in lockstep by mjbench/batch/lockstep.py: each tick,
+ * mjb_lockstep_sense for all runs, the Python laws once per agent for all runs, mjb_lockstep_finish
+ * for all runs, then every run's physics steps (no mjcb_control: computing the tick before mj_step
+ * is what the callback does inside it, after the position and velocity stages, which change
+ * neither qpos, qvel nor time). Run r: instance insts[r], state states + r * stride, model
+ * models[r], data datas[r]; runs with alive[r] == 0 are left alone. The arrays exchanged with
+ * Python are agent-major, each agent's block (R x width) contiguous, run r in row r. */
+
+/* Phase 1: the tick that contains d->time starts (the state's last tick set to it), then
+ * tick_sense. Out: meas, agent k's block R x n_k at R * (n_0 + ... + n_{k-1}); recv, R x nin_k at
+ * R * (nin_0 + ... + nin_{k-1}); leader (N x R), y0 as delivered, NaN where k_i = 0. Returns the
+ * tick, or -1 if no run is alive, -2 if the runs are not at the same tick (or a run's model is
+ * not the one its parameters were built for). */
+long long mjb_lockstep_sense(int R, const mjbInstance* insts, double* states, long long stride,
+                             const mjModel* const* models, mjData* const* datas, const unsigned char* alive,
+                             double* meas, double* recv, double* leader) {
+  long long common = -1;
+  for (int r = 0; r < R; r++) {
+    if (!alive[r]) continue;
+    const mjbNet* net = insts[r].net;
+    const mjModel* m = models[r];
+    mjData* d = datas[r];
+    double* st = states + (size_t)r * (size_t)stride;
+    if (m->nq != net->nq || m->nv != net->nv || m->nu != net->nu) return -2;
+    long long tick = (long long)floor(d->time / net->period + 1e-6);
+    if (common < 0) common = tick;
+    else if (tick != common) return -2;
+    st[net->off_tick] = (double)tick;
+    int N = net->nagent;
+    int nrecv = total_in(net);
+    double recv_r[nrecv > 0 ? nrecv : 1];
+    double y0k[N > 0 ? N : 1];
+    tick_sense(net, st, d, (double)tick * net->period, recv_r, y0k);
+    long long moff = 0, roff = 0;
+    for (int k = 0; k < N; k++) {
+      const mjbAgent* a = net->agents + k;
+      memcpy(meas + moff * R + (size_t)r * a->n, st + a->off_meas, (size_t)a->n * sizeof(double));
+      if (a->nin) memcpy(recv + roff * R + (size_t)r * a->nin, recv_r + roff, (size_t)a->nin * sizeof(double));
+      leader[(size_t)k * R + r] = a->k_leader ? y0k[k] : NAN;
+      moff += a->n;
+      roff += a->nin;
+    }
+  }
+  return common;
+}
+
+/* Phase 2, after the laws: volt, msg, ref (N x R) the voltages the laws ask for, the messages they
+ * broadcast and their references (NaN: none); any_on the adaptation flag of the record. Each run:
+ * the L_EXTERNAL agents keep their message (the next tick's), the commands go to the record, then
+ * tick_finish (actuator faults, clip, ctrl, leader, log row). */
+void mjb_lockstep_finish(int R, const mjbInstance* insts, double* states, long long stride,
+                         const mjModel* const* models, mjData* const* datas, const unsigned char* alive,
+                         const double* volt, const double* msg, const double* ref, int any_on) {
+  for (int r = 0; r < R; r++) {
+    if (!alive[r]) continue;
+    const mjbNet* net = insts[r].net;
+    double* st = states + (size_t)r * (size_t)stride;
+    double* ucmd = st + net->off_rec_ucmd;
+    double* rec_ref = st + net->off_rec_ref;
+    for (int k = 0; k < net->nagent; k++) {
+      const mjbAgent* a = net->agents + k;
+      ucmd[k] = volt[(size_t)k * R + r];
+      rec_ref[k] = ref[(size_t)k * R + r];
+      if (a->law == L_EXTERNAL) st[a->off_aux] = msg[(size_t)k * R + r];
+    }
+    tick_finish(insts + r, st, models[r], datas[r], any_on);
+  }
+}
+
 /* ---------------------------------------------------------------- the callbacks */
 
 /* Tick if a new control period has begun; return 1 if it did. */
@@ -1028,7 +1150,7 @@ static int tick_if_due(const mjbInstance* inst, double* st, const mjModel* m, mj
   long long tick = (long long)floor(d->time / net->period + 1e-6);
   if ((double)tick <= st[net->off_tick]) return 0; /* same period: keep the held voltages */
   st[net->off_tick] = (double)tick;
-  network_tick(inst, st, m, d, tick, (double)tick * net->period);
+  network_tick(inst, st, m, d);
   *tick_out = tick;
   return 1;
 }

@@ -17,7 +17,10 @@ from mjbench.control.agent_law import DistributedAdaptiveAgent
 
 # the kernel's law kinds (enum L_* in kernel.c), by the Python law's registry name
 LAW_KINDS = {"thesis": 0, "sigma_mod": 1, "e_mod": 2, "friction_comp": 3, "consensus": 4, "lqr_centralized": 5,
-             "dob": 6, "super_twisting": 7, "l1_adaptive": 8, "learned": 9}
+             "dob": 6, "super_twisting": 7, "l1_adaptive": 8, "learned": 9, "external": 10}
+# L_EXTERNAL: an agent whose (vectorized) law runs in Python between the kernel's two lockstep
+# phases (mjbench/batch/lockstep.py); no Law class is that kind, so no single run is compiled as it
+EXTERNAL = LAW_KINDS["external"]
 THESIS_FAMILY = frozenset({0, 1, 2, 3, 6, 7})  # ThesisLaw and its subclasses: reference model, z, W_hat
 LEAKY = frozenset({1, 2})  # sigma_mod, e_mod: the leak instead of the projection
 L1 = LAW_KINDS["l1_adaptive"]
@@ -44,6 +47,19 @@ def kernel_law_classes() -> dict[type, int]:
     return {**{cls: LAW_KINDS[cls.name] for cls in classes}, DistributedLQILaw: LAW_KINDS["consensus"]}
 
 
+class ExternalAgent:
+    """The kernel's stand-in for an agent whose law is stepped from Python (L_EXTERNAL): its
+    context (sizes, in-neighbours, leader link) and the message it broadcasts before its first
+    tick (m). Only :mod:`mjbench.batch.lockstep` builds networks of these."""
+
+    def __init__(self, context, initial_message: float):
+        self.context = context
+        self.message = float(initial_message)
+
+    def initial_message(self) -> float:
+        return self.message
+
+
 def law_kind(law) -> int:
     """The kernel law kind of a law object (or of a bare DistributedAdaptiveAgent: the thesis law).
 
@@ -52,6 +68,8 @@ def law_kind(law) -> int:
     """
     if type(law) is DistributedAdaptiveAgent:
         return LAW_KINDS["thesis"]
+    if type(law) is ExternalAgent:
+        return EXTERNAL
     kind = kernel_law_classes().get(type(law))
     if kind is None:
         raise ValueError(f"the compiled kernel does not implement law {_label(law)!r}")

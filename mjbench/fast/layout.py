@@ -22,7 +22,8 @@ State vector of one network (doubles; :class:`StateLayout`)::
                                                  z in the z slot), lqr_centralized [out, z_all[N]],
                                                  l1_adaptive [xi_hat[n+1], eta, u_ad, error_norm,
                                                  active] (its theta_hat in W),
-                                                 learned [out, r, u_res] (z in the z slot);
+                                                 learned [out, r, u_res] (z in the z slot),
+                                                 external [out] (a Python law in lockstep);
                                                  out = the message it broadcast last
     rec_time rec_y0 rec_cmd rec_adapt msg[N] volt[N] ucmd[N] ref[N]   the latest tick (TickRecord;
                                                  msg the messages delivered at it, volt applied =
@@ -39,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjbench.fast.build import ABI, FastPathUnavailable, load_kernel
-from mjbench.fast.laws import AGENT_STATES, L1, LAW_KINDS, LEAKY, THESIS_FAMILY, law_kind
+from mjbench.fast.laws import AGENT_STATES, EXTERNAL, L1, LAW_KINDS, LEAKY, THESIS_FAMILY, law_kind
 from mjbench.control.agent_law import DistributedAdaptiveAgent, bias_and_state
 from mjbench.platform.sensors import CartSensors, SecondOrderDerivativeFilter, quantize, velocity_filter
 from mjbench.sim.leader import Leader
@@ -158,6 +159,8 @@ def aux_size(kind: int, n_agents: int) -> int:
         return 3
     if kind == LAW_KINDS["lqr_centralized"]:
         return 1 + n_agents
+    if kind == EXTERNAL:
+        return 1
     return 0
 
 
@@ -341,6 +344,8 @@ class NetworkParams:
                     a.w2 = self._doubles(net.w2)
                     a.b2 = float(net.b2)
                     a.res_gain = float(policy.gain_v)
+            elif kind == EXTERNAL:
+                pass  # stepped from Python (mjbench/batch/lockstep.py): only its sizes and links
             else:  # CentralizedLQRLaw.setup: its row of K and every agent's C
                 sizes_n = [lay_j.n for lay_j in self.layout.agents]
                 if [c.size for c in law.C] != sizes_n or law.row.size != sum(sizes_n) + len(names):
@@ -484,7 +489,8 @@ class NetworkParams:
                 state[lay.aux] = float(law.initial_message())
                 state[lay.aux + 1] = law.r
                 state[lay.aux + 2] = law.policy.u_res
-            else:  # lqr_centralized
+            else:  # lqr_centralized (its z_all too) or external: the message it starts with
                 state[lay.aux] = float(law.initial_message())
-                state[lay.aux + 1 : lay.aux + lay.naux] = law.z
+                if kind != EXTERNAL:
+                    state[lay.aux + 1 : lay.aux + lay.naux] = law.z
         return state

@@ -11,6 +11,7 @@ law runs a vectorized one unchanged, with the very arithmetic the lockstep path
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import numpy as np
@@ -40,6 +41,31 @@ def row_of(value, what: str, shape: tuple = ()):
         raise LawError(f"{what}: expected an array of shape (R{''.join(f', {k}' for k in shape)}) with R = 1, "
                        f"got {np.shape(value)} ({error})") from None
     return float(row) if not shape else row.copy()
+
+
+def context_key(context) -> tuple:
+    """A hashable key of an :class:`~mjbench.laws.api.AgentContext`, equal for equal contexts
+    (arrays by shape and bytes): runs whose agents have equal keys can share one vectorized law
+    instance per agent (:mod:`mjbench.batch.lockstep`)."""
+    return tuple((f.name, _hashable(getattr(context, f.name))) for f in dataclasses.fields(context))
+
+
+def context_difference(a, b) -> str:
+    """"" if two agent contexts are equal (:func:`context_key`), else the first field that differs."""
+    if a is None or b is None:
+        return "the agent is missing"
+    for f in dataclasses.fields(a):
+        if _hashable(getattr(a, f.name)) != _hashable(getattr(b, f.name)):
+            return f"its {f.name}"
+    return ""
+
+
+def _hashable(value):
+    if isinstance(value, np.ndarray):
+        return ("array", value.shape, str(value.dtype), value.tobytes())
+    if isinstance(value, (tuple, list)):
+        return tuple(_hashable(v) for v in value)
+    return value
 
 
 class OneRun(Law):
@@ -108,4 +134,4 @@ def _row_class(cls: type) -> type:
     })
 
 
-__all__ = ["OneRun", "is_vectorized", "one_run", "row_of"]
+__all__ = ["OneRun", "context_difference", "context_key", "is_vectorized", "one_run", "row_of"]
