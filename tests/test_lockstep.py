@@ -320,3 +320,63 @@ def test_lockstep_refuses_a_law_that_is_not_vectorized_and_runs_that_cannot_shar
     settings = load_scenario(PAPER, SHORT + ["controller.law=pd_consensus", "controller.law_settings.integral_gain=-6"])
     with pytest.raises(MjbenchInputError, match=r"run 1 .*one law with one set of settings"):
         Lockstep([scenarios[0], settings])
+
+
+# --- reachable from sweeps, suites and tune: mjbench.sweep.batched -----------------------------
+
+
+def test_batch_groups_puts_runs_of_a_vectorized_law_in_lockstep_groups_and_their_outcomes_are_the_workers(
+        alone_and_lockstep):
+    """batch_groups(lockstep=True) groups the vectorized law's runs (not the thesis batch's, not a
+    plain law's, not ``implementation: reference``) and run_batched hands over, run by run, the
+    outcome execute_run records for each run alone."""
+    from mjbench.sweep.batched import batch_groups, is_lockstep, run_batched
+    from mjbench.sweep.executors import RunTask
+    from mjbench.sweep.outcome import finished_outcome
+
+    scenarios, alone, _ = alone_and_lockstep
+    tasks = [RunTask(f"v{k}", s) for k, s in enumerate(scenarios)]
+    thesis = [RunTask(f"t{k}", paper(f"seed={k}")) for k in range(2)]
+    plain = [RunTask("c0", paper("controller.law=consensus")), RunTask("c1", paper("controller.law=consensus", "seed=2"))]
+    reference = RunTask("r0", paper(*LAW, "controller.implementation=reference"))
+    everything = [thesis[0], tasks[0], plain[0], tasks[1], reference, tasks[2], thesis[1], tasks[3], plain[1]]
+    groups, rest = batch_groups(everything, rows=8, lockstep=True, lockstep_rows=3)
+    assert [[t.run_id for t in g] for g in groups] == [["t0", "t1"], ["v0", "v1", "v2"], ["v3"]]
+    assert [t.run_id for t in rest] == ["c0", "r0", "c1"]
+    assert [is_lockstep(g) for g in groups] == [False, True, True]
+    _, today = batch_groups(everything, rows=8)
+    assert {t.run_id for t in today} == {"v0", "v1", "v2", "v3", "c0", "c1", "r0"}  # lockstep is asked for
+    groups, rest = batch_groups(tasks, rows=8, thesis=False, lockstep=True)
+    assert [[t.run_id for t in g] for g in groups] == [["v0", "v1", "v2", "v3"]] and rest == []
+    outcomes = []
+    assert run_batched(groups[0], outcomes.append, nthread=1) == []
+    for outcome, a in zip(outcomes, alone):
+        assert outcome["lockstep"] is True and outcome["batched"] == 4
+        alone_outcome = finished_outcome(a.metrics, a.ended, a.steps)
+        assert {k: outcome[k] for k in alone_outcome} == alone_outcome
+
+
+class Raises(Law):
+    name = "raises"
+    vectorized = True
+
+    def step(self, inputs):
+        if inputs.time_s > 0.05:
+            raise RuntimeError("a bug")
+        return Command(0.0, 0.0)
+
+
+def test_a_lockstep_group_whose_law_raises_goes_to_the_worker_processes():
+    from mjbench.batch.lockstep import Lockstep
+    from mjbench.laws.registry import register_law
+    from mjbench.sweep.batched import batch_groups, run_batched
+    from mjbench.sweep.executors import RunTask
+
+    register_law(Raises, source="tests/test_lockstep.py")
+    tasks = [RunTask(f"x{k}", paper("controller.law=raises", f"seed={k}")) for k in range(2)]
+    with pytest.raises(LawError, match=r"law 'raises', agent 'agent1', t = 0.051 s: step\(\) for 2 runs.*a bug"):
+        Lockstep([t.scenario for t in tasks]).run()
+    groups, rest = batch_groups(tasks, thesis=False, lockstep=True)
+    assert len(groups) == 1 and rest == []
+    handed = []
+    assert run_batched(groups[0], handed.append, nthread=1) == tasks and handed == []

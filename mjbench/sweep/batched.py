@@ -15,6 +15,17 @@ depend on the path a run took. Not batched (they run in worker processes):
 
 Records of batched runs carry ``batched: N`` (the rows stepped together) and, as
 ``wall_time_s``, the batch's wall time divided by N.
+
+**Lockstep groups** (``batch_groups(..., lockstep=True)``): runs of a *vectorized* Python law
+(``vectorized = True``, docs/laws.md "Writing a fast law") that share the batch key above, the
+law and its settings, and every agent's context (:func:`mjbench.laws.vectorized.context_key`)
+step together in :class:`mjbench.batch.lockstep.Lockstep`, up to :data:`LOCKSTEP_ROWS` a group,
+in this process: the law is called once per agent per tick for the whole group, the kernel does
+the rest. Their outcomes are what the worker processes give (tests/test_lockstep.py); their
+records also carry ``lockstep: true``. A group that raises (the law's error, MuJoCo's) goes to
+the worker processes run by run, where each run reports its own error. Runs of
+``controller.implementation`` other than ``auto`` are never put in a lockstep group (alone,
+``fast`` refuses a Python law and ``reference`` asks for the Python dispatcher).
 """
 
 from __future__ import annotations
@@ -31,11 +42,16 @@ from mjbench.sweep.outcome import finished_outcome
 
 ROWS_PER_THREAD = 4  # a batch holds 4 runs per thread: enough to keep the threads busy (the cost per
 # sim-step is flat from 8 runs up, docs/performance.md), few enough that an interrupt loses little
+LOCKSTEP_ROWS = 16  # a lockstep group's runs: the law's per-tick cost is shared by the rows (per
+# run-step 31 / 21 / 15 / 13 us for 4 / 8 / 16 / 32 rows, docs/performance.md), and 16 is most of the gain
 
 
-def batch_groups(tasks: list, *, rows: int = 8) -> tuple[list[list], list]:
-    """(groups of at most ``rows`` tasks to batch, the tasks for worker processes), each in
-    the given order."""
+def batch_groups(tasks: list, *, rows: int = 8, thesis: bool = True, lockstep: bool = False,
+                 lockstep_rows: int = LOCKSTEP_ROWS) -> tuple[list[list], list]:
+    """(groups of tasks to step together, the tasks for worker processes), each in the given
+    order: ``thesis`` groups of at most ``rows`` thesis-law runs for ``mujoco.batch``,
+    ``lockstep`` groups of at most ``lockstep_rows`` runs of a vectorized law (module docstring;
+    :func:`is_lockstep` tells which a group is)."""
     try:
         from mjbench.fast.build import load_kernel
 
@@ -44,12 +60,13 @@ def batch_groups(tasks: list, *, rows: int = 8) -> tuple[list[list], list]:
         return [], list(tasks)
     from mjbench.runner import check_design
 
-    keyed: dict[str, list] = {}
+    keyed: dict[tuple, list] = {}
     rest = []
     sizes_of: dict[str, tuple] = {}
     for task in tasks:
         s = task.scenario
-        if s.controller.implementation == "reference" or s.controller.law != "thesis" or s.controller.law_settings:
+        path = _path_of(s)
+        if not ((path == "thesis" and thesis) or (path == "lockstep" and lockstep)):
             rest.append(task)  # the batch builds the thesis law only; other laws run in the processes
             continue
         try:
@@ -57,16 +74,50 @@ def batch_groups(tasks: list, *, rows: int = 8) -> tuple[list[list], list]:
         except MjbenchInputError:
             rest.append(task)
             continue
-        keyed.setdefault(_batch_key(s, sizes_of), []).append(task)
+        key = _batch_key(s, sizes_of)
+        keyed.setdefault((path, key if path == "thesis" else key + _lockstep_key(s)), []).append(task)
     groups = []
-    for group in keyed.values():
+    for (path, _), group in keyed.items():
+        size = rows if path == "thesis" else max(2, lockstep_rows)
         if len(group) < 2:
             rest.extend(group)
         else:
-            groups += [group[k : k + rows] for k in range(0, len(group), rows)]
+            groups += [group[k : k + size] for k in range(0, len(group), size)]
     order = {id(task): k for k, task in enumerate(tasks)}
     rest.sort(key=lambda task: order[id(task)])
     return groups, rest
+
+
+def is_lockstep(group: list) -> bool:
+    """Whether a group of :func:`batch_groups` is a lockstep group (else a thesis batch)."""
+    return bool(group) and _path_of(group[0].scenario) == "lockstep"
+
+
+def _path_of(scenario) -> str:
+    """"thesis" (mujoco.batch can run it), "lockstep" (a vectorized law), or "" (the processes)."""
+    controller = scenario.controller
+    if controller.implementation == "reference":
+        return ""
+    if controller.law == "thesis" and not controller.law_settings:
+        return "thesis"
+    if controller.implementation != "auto":
+        return ""
+    from mjbench.laws.registry import get_law
+    from mjbench.laws.vectorized import is_vectorized
+
+    try:
+        return "lockstep" if is_vectorized(get_law(controller.law)) else ""
+    except MjbenchInputError:  # an unknown law: its worker reports it
+        return ""
+
+
+def _lockstep_key(scenario) -> str:
+    """What else runs of one lockstep group share: the law, its settings, every agent's context."""
+    from mjbench.laws.build import agent_contexts
+    from mjbench.laws.vectorized import context_key
+
+    contexts = tuple(context_key(c) for c in agent_contexts(scenario).values())
+    return json.dumps([scenario.controller.law, dict(scenario.controller.law_settings)], sort_keys=True) + repr(contexts)
 
 
 def _batch_key(scenario, sizes_of: dict) -> str:
@@ -83,31 +134,40 @@ def _batch_key(scenario, sizes_of: dict) -> str:
 
 
 def run_batched(group: list, on_result: Callable[[dict], None], *, nthread: int) -> list:
-    """Step the group's runs in one batch and hand each outcome to ``on_result``. Returns the
-    tasks the batch could not take (it refused them as a whole), for the worker processes."""
-    from mjbench.batch import MonteCarlo
-
+    """Step the group's runs together (one ``mujoco.batch``, or in lockstep for a lockstep
+    group) and hand each outcome to ``on_result``. Returns the tasks the group could not take
+    (refused or abandoned as a whole), for the worker processes."""
+    lockstep = is_lockstep(group)
     started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
     start = time.perf_counter()
     try:
         # batch_groups already ran every run's design checks
-        runs = MonteCarlo([task.scenario for task in group], nthread=nthread, check_design=False).run_monitored()
-    except Exception:  # noqa: BLE001 - the batch refused the group (MonteCarlo's checks, MuJoCo): each run goes to a worker
+        scenarios = [task.scenario for task in group]
+        if lockstep:
+            from mjbench.batch.lockstep import Lockstep
+
+            runs = Lockstep(scenarios, check_design=False).run()
+        else:
+            from mjbench.batch import MonteCarlo
+
+            runs = MonteCarlo(scenarios, nthread=nthread, check_design=False).run_monitored()
+    except Exception:  # noqa: BLE001 - the group was refused (the checks, MuJoCo, the law's error): each run goes to a worker
         return list(group)
     wall = time.perf_counter() - start
     from mjbench.sweep.store import signals_held
 
     with signals_held():  # a Ctrl-C now lands after the whole batch is recorded, not halfway
-        _hand_over(group, runs, on_result, started_at, wall)
+        _hand_over(group, runs, on_result, started_at, wall, {"lockstep": True} if lockstep else {})
     return []
 
 
-def _hand_over(group: list, runs, on_result: Callable[[dict], None], started_at: str, wall: float) -> None:
+def _hand_over(group: list, runs, on_result: Callable[[dict], None], started_at: str, wall: float,
+               extra: dict) -> None:
     for task, run in zip(group, runs):
         outcome = {"run_id": task.run_id, "started_at": started_at, "host": socket.gethostname(), "pid": os.getpid()}
         if run.status == "failed":
             outcome.update(status="failed", error=run.reason)
         else:
             outcome.update(finished_outcome(run.metrics, run.metrics["ended"], run.steps))
-        outcome.update(wall_time_s=round(wall / len(group), 3), batched=len(group))
+        outcome.update(wall_time_s=round(wall / len(group), 3), batched=len(group), **extra)
         on_result(outcome)
