@@ -671,15 +671,20 @@ def command_bench(args: argparse.Namespace) -> int:
     """Run the benchmarks, print the tables, write the JSON (and the plot)."""
     from mjbench.io.atomic import write_text_atomic
 
-    if args.pipeline:
-        from mjbench.pipeline_bench import bench_pipeline, format_pipeline
+    progress = lambda text: print(text, file=sys.stderr, flush=True)  # noqa: E731
+    if args.python_law is not None or args.pipeline:
+        from mjbench.pipeline_bench import bench_pipeline, bench_python_law, format_pipeline, format_python_law
 
-        repeat = 1 if args.quick else min(args.repeat, 3)
-        short, long = (20.0, 60.0) if args.quick else (20.0, 120.0)
-        report = bench_pipeline(args.scenario, tuple(args.overrides), short_s=short, long_s=long, repeat=repeat,
-                                progress=lambda text: print(text, file=sys.stderr, flush=True))
+        if args.python_law is not None:
+            report = bench_python_law(args.python_law or None, duration_s=20.0 if args.quick else 60.0, jobs=args.jobs,
+                                      rounds=1 if args.quick else min(args.repeat, 2), progress=progress)
+        else:
+            repeat = 1 if args.quick else min(args.repeat, 3)
+            short, long = (20.0, 60.0) if args.quick else (20.0, 120.0)
+            report = bench_pipeline(args.scenario, tuple(args.overrides), short_s=short, long_s=long, repeat=repeat,
+                                    progress=progress)
         report["machine"] = machine()
-        print(format_pipeline(report))
+        print(format_python_law(report) if args.python_law is not None else format_pipeline(report))
         out = Path(args.out)
         write_text_atomic(out, json.dumps(report, indent=2) + "\n")
         print(f"wrote {out}")
@@ -701,7 +706,7 @@ def command_bench(args: argparse.Namespace) -> int:
         sims=args.sims,
         scaling_steps=args.scaling_steps,
         graph=args.graph,
-        progress=lambda text: print(text, file=sys.stderr, flush=True),
+        progress=progress,
     )
     print(format_report(report))
     out = Path(args.out)

@@ -79,5 +79,10 @@ def register_bench_command(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--pipeline", action="store_true",
                         help="measure what a user waits for instead: the whole `mjbench run` (log, figures, start-up) "
                              "against raw mujoco.rollout steps (mjbench/pipeline_bench.py)")
+    parser.add_argument("--python-law", nargs="?", const="", default=None, metavar="PLUGIN.py",
+                        help="measure a suite of 2 scenarios x 4 seeds x 60 s three ways: the compiled consensus law, "
+                             "a vectorized Python law in lockstep, the same law alone in worker processes "
+                             "(default law: examples/laws/pd_consensus.py; mjbench/pipeline_bench.py)")
+    parser.add_argument("--jobs", type=_positive, default=2, help="worker processes for --python-law (default 2)")
     parser.set_defaults(handler=command_bench, carts_given=False, sims_given=False)
     return parser

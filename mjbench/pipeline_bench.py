@@ -174,4 +174,114 @@ def format_pipeline(report: dict) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["bench_pipeline", "format_pipeline"]
+# --- a user's Python law in a suite (``mjbench bench --python-law``) --------------------------
+
+EXAMPLE_LAW = Path(__file__).resolve().parents[1] / "examples" / "laws" / "pd_consensus.py"
+PYTHON_LAW_SCENARIOS = ("paper", "friction_high")  # from scenarios/suites/thesis.yaml's test split
+
+
+def python_law_runs(law: str, *, duration_s: float, seeds: int, scenarios=PYTHON_LAW_SCENARIOS) -> list:
+    """The suite's runs of ``scenarios`` (scenarios/suites/thesis.yaml, test split: its seeds'
+    initial angles and fault streams) for the first ``seeds`` seeds, with ``law`` at its defaults,
+    ``duration_s`` long: RunTasks for :func:`mjbench.sweep.executors.run_tasks`."""
+    from mjbench.resources import resolve_input_path
+    from mjbench.suite.plan import load_suite_plan
+    from mjbench.sweep.executors import RunTask
+
+    # a suite plan holds its baseline arm (adaptive_off); only ``law``'s runs are kept
+    plan = load_suite_plan(resolve_input_path("suites/thesis", what="suite"), "test", arms=["adaptive_off", law])
+    chosen = [r for r in plan.runs if r.scenario_name in scenarios and r.seed in plan.seeds[:seeds] and r.law == law]
+    return [RunTask(r.run_id, type(r.scenario).model_validate({**r.scenario.model_dump(), "duration": duration_s}))
+            for r in chosen]
+
+
+def bench_python_law(plugin: str | Path | None = None, *, duration_s: float = 60.0, seeds: int = 4, jobs: int = 2,
+                     rounds: int = 1, progress=print) -> dict:
+    """Wall time of a suite-like set of runs (:func:`python_law_runs`: 2 scenarios x ``seeds``
+    seeds x ``duration_s``) three ways, interleaved in each round, on ``jobs`` worker processes:
+
+    * ``compiled``: the built-in ``consensus`` law (the compiled kernel) as a suite runs it today
+      (``run_tasks(..., batch=False)``: ``jobs`` spawned worker processes);
+    * ``lockstep``: the plugin's vectorized law (default examples/laws/pd_consensus.py) through
+      :func:`mjbench.sweep.batched.batch_groups` ``(lockstep=True, jobs=jobs)`` and
+      :func:`~mjbench.sweep.batched.run_groups` (``jobs`` lockstep groups, one per worker
+      process), what is left in the worker processes;
+    * ``plain``: the same law on today's path, each run alone in the worker processes (the
+      reference dispatcher, R = 1).
+
+    The lockstep and plain outcomes are compared (the same records but for timing). Returns
+    the JSON-ready results; ``ratio_lockstep_to_compiled`` is the issue's target (< 2)."""
+    from mjbench.errors import MjbenchInputError
+    from mjbench.laws.registry import get_law, load_plugins
+    from mjbench.laws.vectorized import is_vectorized
+    from mjbench.sweep.batched import batch_groups, run_groups
+    from mjbench.sweep.executors import run_tasks
+
+    plugin = Path(plugin) if plugin is not None else EXAMPLE_LAW
+    if not plugin.is_file():
+        raise MjbenchInputError(f"--python-law {plugin}: no such file; give the path of a plugin with a vectorized law "
+                                "(examples/laws/pd_consensus.py in a source checkout)")
+    names = [n for n in load_plugins([str(plugin)]) if is_vectorized(get_law(n))]
+    if not names:
+        raise MjbenchInputError(f"--python-law {plugin}: defines no vectorized law (vectorized = True; docs/laws.md)")
+    law = names[0]
+    compiled = python_law_runs("consensus", duration_s=duration_s, seeds=seeds)
+    python = python_law_runs(law, duration_s=duration_s, seeds=seeds)
+
+    def workers(tasks):
+        outcomes = []
+        run_tasks(tasks, outcomes.append, jobs=jobs, batch=False)
+        return outcomes
+
+    def lockstep(tasks):
+        outcomes = []
+        groups, rest = batch_groups(tasks, thesis=False, lockstep=True, jobs=jobs)
+        rest += run_groups(groups, outcomes.append, jobs=jobs)
+        if rest:
+            run_tasks(rest, outcomes.append, jobs=jobs, batch=False)
+        return outcomes, len(groups), len(rest)
+
+    walls: dict[str, list[float]] = {"compiled": [], "lockstep": [], "plain": []}
+    same = True
+    for k in range(rounds):
+        for key in walls:
+            progress(f"round {k + 1}/{rounds}: {key} ({len(python)} runs of {duration_s:g} s, {jobs} workers) ...")
+            start = time.perf_counter()
+            if key == "compiled":
+                workers(compiled)
+            elif key == "lockstep":
+                stepped, n_groups, n_rest = lockstep(python)
+            else:
+                alone = workers(python)
+            walls[key].append(time.perf_counter() - start)
+        same = same and _same_records(stepped, alone)
+    best = {key: min(values) for key, values in walls.items()}
+    return {"law": law, "plugin": str(plugin), "runs": len(python), "duration_s": duration_s, "jobs": jobs,
+            "scenarios": list(PYTHON_LAW_SCENARIOS), "seeds": seeds, "rounds": rounds, "wall_s": walls, "best_wall_s": best,
+            "lockstep_groups": n_groups, "lockstep_left_to_workers": n_rest, "same_outcomes": same,
+            "ratio_lockstep_to_compiled": best["lockstep"] / best["compiled"],
+            "ratio_plain_to_compiled": best["plain"] / best["compiled"]}
+
+
+def _same_records(a: list, b: list) -> bool:
+    """Whether two lists of run outcomes hold the same records, timing and provenance aside."""
+    skip = {"started_at", "host", "pid", "wall_time_s", "batched", "lockstep"}
+    key = lambda outcome: outcome["run_id"]  # noqa: E731
+    return [{k: v for k, v in o.items() if k not in skip} for o in sorted(a, key=key)] == \
+        [{k: v for k, v in o.items() if k not in skip} for o in sorted(b, key=key)]
+
+
+def format_python_law(report: dict) -> str:
+    best = report["best_wall_s"]
+    lines = [f"a Python law in a suite: {report['runs']} runs ({', '.join(report['scenarios'])} x {report['seeds']} seeds) "
+             f"of {report['duration_s']:g} s, {report['jobs']} workers, best of {report['rounds']} (wall s)"]
+    for key, label in (("compiled", "compiled consensus, worker processes"),
+                       ("lockstep", f"{report['law']} vectorized, lockstep"),
+                       ("plain", f"{report['law']} alone, worker processes")):
+        lines.append(f"  {label:<40} {best[key]:8.1f} s {best[key] / best['compiled']:6.2f}x")
+    lines.append(f"  lockstep groups {report['lockstep_groups']}, runs left to the workers "
+                 f"{report['lockstep_left_to_workers']}; lockstep outcomes = alone: {report['same_outcomes']}")
+    return "\n".join(lines)
+
+
+__all__ = ["bench_pipeline", "bench_python_law", "format_pipeline", "format_python_law", "python_law_runs"]

@@ -4,6 +4,7 @@ alone, bit for bit; what the law is handed; the refusals."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -341,11 +342,13 @@ def test_batch_groups_puts_runs_of_a_vectorized_law_in_lockstep_groups_and_their
     reference = RunTask("r0", paper(*LAW, "controller.implementation=reference"))
     everything = [thesis[0], tasks[0], plain[0], tasks[1], reference, tasks[2], thesis[1], tasks[3], plain[1]]
     groups, rest = batch_groups(everything, rows=8, lockstep=True, lockstep_rows=3)
-    assert [[t.run_id for t in g] for g in groups] == [["t0", "t1"], ["v0", "v1", "v2"], ["v3"]]
+    assert [[t.run_id for t in g] for g in groups] == [["t0", "t1"], ["v0", "v1"], ["v2", "v3"]]
     assert [t.run_id for t in rest] == ["c0", "r0", "c1"]
     assert [is_lockstep(g) for g in groups] == [False, True, True]
     _, today = batch_groups(everything, rows=8)
     assert {t.run_id for t in today} == {"v0", "v1", "v2", "v3", "c0", "c1", "r0"}  # lockstep is asked for
+    halves, _ = batch_groups(tasks, rows=8, thesis=False, lockstep=True, jobs=2)  # one group per worker process
+    assert [[t.run_id for t in g] for g in halves] == [["v0", "v1"], ["v2", "v3"]]
     groups, rest = batch_groups(tasks, rows=8, thesis=False, lockstep=True)
     assert [[t.run_id for t in g] for g in groups] == [["v0", "v1", "v2", "v3"]] and rest == []
     outcomes = []
@@ -354,6 +357,29 @@ def test_batch_groups_puts_runs_of_a_vectorized_law_in_lockstep_groups_and_their
         assert outcome["lockstep"] is True and outcome["batched"] == 4
         alone_outcome = finished_outcome(a.metrics, a.ended, a.steps)
         assert {k: outcome[k] for k in alone_outcome} == alone_outcome
+
+
+def test_run_groups_steps_lockstep_groups_in_worker_processes_with_the_same_outcomes(alone_and_lockstep):
+    """jobs = 2: the runs split into two lockstep groups, each stepped in its own spawned worker
+    process (the law reaches them as a plugin); every outcome is still the run's alone."""
+    from mjbench.laws.registry import load_plugins
+    from mjbench.sweep.batched import batch_groups, run_groups
+    from mjbench.sweep.executors import RunTask
+    from mjbench.sweep.outcome import finished_outcome
+
+    load_plugins([str(EXAMPLE)])  # exported to the worker processes (MJBENCH_PLUGINS)
+    scenarios, alone, _ = alone_and_lockstep
+    tasks = [RunTask(f"v{k}", s) for k, s in enumerate(scenarios)]
+    groups, rest = batch_groups(tasks, thesis=False, lockstep=True, jobs=2)
+    assert [len(g) for g in groups] == [2, 2] and rest == []
+    outcomes = []
+    assert run_groups(groups, outcomes.append, jobs=2) == []
+    by_id = {o["run_id"]: o for o in outcomes}
+    assert sorted(by_id) == ["v0", "v1", "v2", "v3"] and os.getpid() not in {o["pid"] for o in outcomes}
+    for k, a in enumerate(alone):
+        alone_outcome = finished_outcome(a.metrics, a.ended, a.steps)
+        assert {key: by_id[f"v{k}"][key] for key in alone_outcome} == alone_outcome
+        assert by_id[f"v{k}"]["batched"] == 2
 
 
 class Raises(Law):
@@ -380,3 +406,19 @@ def test_a_lockstep_group_whose_law_raises_goes_to_the_worker_processes():
     assert len(groups) == 1 and rest == []
     handed = []
     assert run_batched(groups[0], handed.append, nthread=1) == tasks and handed == []
+
+
+def test_the_python_law_bench_runs_the_suite_s_runs_and_compares_records_timing_aside():
+    """``mjbench bench --python-law`` measures the thesis suite's paper and friction_high runs at
+    its first 4 test seeds, and checks that the lockstep arm's records are the alone arm's (timing
+    and provenance aside; the equality itself is tested above, through run_batched)."""
+    from mjbench.pipeline_bench import _same_records, python_law_runs
+
+    example_law()
+    runs = python_law_runs("pd_consensus", duration_s=12.0, seeds=4)
+    assert [r.run_id for r in runs] == [f"{name}__pd_consensus__s{seed}" for name in ("paper", "friction_high")
+                                        for seed in (10, 11, 12, 13)]
+    assert {r.scenario.duration for r in runs} == {12.0} and len({r.scenario.model_dump_json() for r in runs}) == 8
+    record = {"run_id": "a", "status": "ok", "metrics": {"x": 1.0}, "wall_time_s": 1.0}
+    assert _same_records([record], [{**record, "wall_time_s": 2.0, "lockstep": True}])
+    assert not _same_records([record], [{**record, "metrics": {"x": 1.0 + 1e-16 * 3}}])
