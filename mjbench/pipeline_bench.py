@@ -203,9 +203,9 @@ def bench_python_law(plugin: str | Path | None = None, *, duration_s: float = 60
     * ``compiled``: the built-in ``consensus`` law (the compiled kernel) as a suite runs it today
       (``run_tasks(..., batch=False)``: ``jobs`` spawned worker processes);
     * ``lockstep``: the plugin's vectorized law (default examples/laws/pd_consensus.py) through
-      :func:`mjbench.sweep.batched.batch_groups` ``(lockstep=True, jobs=jobs)`` and
-      :func:`~mjbench.sweep.batched.run_groups` (``jobs`` lockstep groups, one per worker
-      process), what is left in the worker processes;
+      :func:`mjbench.sweep.batched.batch_groups` ``(lockstep=True)`` and
+      :func:`~mjbench.sweep.batched.run_groups` (one lockstep group, in this process), what is
+      left in the worker processes;
     * ``plain``: the same law on today's path, each run alone in the worker processes (the
       reference dispatcher, R = 1).
 
@@ -235,7 +235,7 @@ def bench_python_law(plugin: str | Path | None = None, *, duration_s: float = 60
 
     def lockstep(tasks):
         outcomes = []
-        groups, rest = batch_groups(tasks, thesis=False, lockstep=True, jobs=jobs)
+        groups, rest = batch_groups(tasks, thesis=False, lockstep=True)
         rest += run_groups(groups, outcomes.append, jobs=jobs)
         if rest:
             run_tasks(rest, outcomes.append, jobs=jobs, batch=False)

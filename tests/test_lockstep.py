@@ -4,7 +4,6 @@ alone, bit for bit; what the law is handed; the refusals."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -331,7 +330,7 @@ def test_batch_groups_puts_runs_of_a_vectorized_law_in_lockstep_groups_and_their
     """batch_groups(lockstep=True) groups the vectorized law's runs (not the thesis batch's, not a
     plain law's, not ``implementation: reference``) and run_batched hands over, run by run, the
     outcome execute_run records for each run alone."""
-    from mjbench.sweep.batched import batch_groups, is_lockstep, run_batched
+    from mjbench.sweep.batched import batch_groups, is_lockstep, run_groups
     from mjbench.sweep.executors import RunTask
     from mjbench.sweep.outcome import finished_outcome
 
@@ -347,39 +346,14 @@ def test_batch_groups_puts_runs_of_a_vectorized_law_in_lockstep_groups_and_their
     assert [is_lockstep(g) for g in groups] == [False, True, True]
     _, today = batch_groups(everything, rows=8)
     assert {t.run_id for t in today} == {"v0", "v1", "v2", "v3", "c0", "c1", "r0"}  # lockstep is asked for
-    halves, _ = batch_groups(tasks, rows=8, thesis=False, lockstep=True, jobs=2)  # one group per worker process
-    assert [[t.run_id for t in g] for g in halves] == [["v0", "v1"], ["v2", "v3"]]
     groups, rest = batch_groups(tasks, rows=8, thesis=False, lockstep=True)
     assert [[t.run_id for t in g] for g in groups] == [["v0", "v1", "v2", "v3"]] and rest == []
     outcomes = []
-    assert run_batched(groups[0], outcomes.append, nthread=1) == []
+    assert run_groups(groups, outcomes.append, jobs=2) == []
     for outcome, a in zip(outcomes, alone):
         assert outcome["lockstep"] is True and outcome["batched"] == 4
         alone_outcome = finished_outcome(a.metrics, a.ended, a.steps)
         assert {k: outcome[k] for k in alone_outcome} == alone_outcome
-
-
-def test_run_groups_steps_lockstep_groups_in_worker_processes_with_the_same_outcomes(alone_and_lockstep):
-    """jobs = 2: the runs split into two lockstep groups, each stepped in its own spawned worker
-    process (the law reaches them as a plugin); every outcome is still the run's alone."""
-    from mjbench.laws.registry import load_plugins
-    from mjbench.sweep.batched import batch_groups, run_groups
-    from mjbench.sweep.executors import RunTask
-    from mjbench.sweep.outcome import finished_outcome
-
-    load_plugins([str(EXAMPLE)])  # exported to the worker processes (MJBENCH_PLUGINS)
-    scenarios, alone, _ = alone_and_lockstep
-    tasks = [RunTask(f"v{k}", s) for k, s in enumerate(scenarios)]
-    groups, rest = batch_groups(tasks, thesis=False, lockstep=True, jobs=2)
-    assert [len(g) for g in groups] == [2, 2] and rest == []
-    outcomes = []
-    assert run_groups(groups, outcomes.append, jobs=2) == []
-    by_id = {o["run_id"]: o for o in outcomes}
-    assert sorted(by_id) == ["v0", "v1", "v2", "v3"] and os.getpid() not in {o["pid"] for o in outcomes}
-    for k, a in enumerate(alone):
-        alone_outcome = finished_outcome(a.metrics, a.ended, a.steps)
-        assert {key: by_id[f"v{k}"][key] for key in alone_outcome} == alone_outcome
-        assert by_id[f"v{k}"]["batched"] == 2
 
 
 class Raises(Law):

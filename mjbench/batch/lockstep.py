@@ -124,7 +124,7 @@ class Lockstep:
                                     "distributed laws only: run it with run_scenario")
         self.scenarios = scenarios
         self.law_settings = prototype.settings()
-        contexts = {name: law.context for name, law in laws.items()}
+        contexts = agent_contexts(first)  # what make_laws set the laws up with
         for k, s in enumerate(scenarios[1:], start=1):
             for name, context in agent_contexts(s).items():
                 why = context_difference(contexts.get(name), context)
@@ -143,7 +143,8 @@ class Lockstep:
         check_equal_sizes(self.plants)
         self.names = tuple(laws)
         self.laws = [laws[name] for name in self.names]
-        externals = [ExternalAgent(law.context, float(law.initial_message())) for law in self.laws]
+        self.contexts = [contexts[name] for name in self.names]
+        externals = [ExternalAgent(c, float(law.initial_message())) for c, law in zip(self.contexts, self.laws)]
         self.params: list[NetworkParams] = []
         for s, plant in zip(scenarios, self.plants):
             graph = communication_graph(s)
@@ -186,8 +187,8 @@ class Lockstep:
         models = (_vp * R)(*[plant.model._address for plant in self.plants])
         data_ptrs = (_vp * R)(*[d._address for d in datas])
         alive = np.ones(R, dtype=np.uint8)
-        sizes = [law.context.n_states for law in self.laws]
-        fan_in = [len(law.context.in_neighbours) for law in self.laws]
+        sizes = [c.n_states for c in self.contexts]
+        fan_in = [len(c.in_neighbours) for c in self.contexts]
         meas = np.zeros(max(1, R * sum(sizes)))
         recv = np.zeros(max(1, R * sum(fan_in)))
         leader = np.zeros((N, R))
@@ -199,8 +200,8 @@ class Lockstep:
         finish_args = shared + (volt.ctypes.data, msg.ctypes.data, ref.ctypes.data)
         plan = []
         m0 = r0 = 0
-        for k, (law, n, nin) in enumerate(zip(self.laws, sizes, fan_in)):
-            plan.append((k, law, self.names[k], m0, m0 + R * n, n, r0, r0 + R * nin, nin, bool(law.context.hears_leader)))
+        for k, (law, n, nin, c) in enumerate(zip(self.laws, sizes, fan_in, self.contexts)):
+            plan.append((k, law, self.names[k], m0, m0 + R * n, n, r0, r0 + R * nin, nin, bool(c.hears_leader)))
             m0, r0 = m0 + R * n, r0 + R * nin
         adaptive = tuple(law for law in self.laws if hasattr(law, "adaptation_on"))
         fields = _FieldRecorder(self.laws, self.names, R, self.log_rows)

@@ -73,9 +73,9 @@ class OneRun(Law):
 
     def __init__(self, law: Law):
         self.law = law
-        self.context = law.context
-        n = self.context.n_states
-        agents = len(self.context.all_agents) or 1
+        self.context = getattr(law, "context", None)  # set by Law.setup (a setup of its own may not keep it)
+        n = self.context.n_states if self.context is not None else 0
+        agents = len(getattr(self.context, "all_agents", ())) or 1
         self._shapes = {f.name: (() if f.resolved_size(n, agents) == 1 else (f.resolved_size(n, agents),))
                         for f in type(law).fields}
         if hasattr(law, "adaptation_on"):
@@ -95,7 +95,7 @@ class OneRun(Law):
         leader = None if inputs.leader_message is None else np.array((inputs.leader_message,))
         everyone = None if inputs.all_measurements is None else tuple(m.reshape(1, -1) for m in inputs.all_measurements)
         command = self.law.step(Inputs(inputs.time_s, measurement, messages, leader, everyone))
-        where = f"law {law_label(self.law)!r}, agent {self.context.name!r}, t = {inputs.time_s:.3f} s: step()"
+        where = f"law {law_label(self.law)!r}, agent {getattr(self.context, 'name', '?')!r}, t = {inputs.time_s:.3f} s: step()"
         try:
             voltage, message, *rest = command
         except (TypeError, ValueError):

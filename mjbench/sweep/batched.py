@@ -48,12 +48,11 @@ LOCKSTEP_ROWS = 16  # a lockstep group's runs: the law's per-tick cost is shared
 
 
 def batch_groups(tasks: list, *, rows: int = 8, thesis: bool = True, lockstep: bool = False,
-                 lockstep_rows: int = LOCKSTEP_ROWS, jobs: int = 1) -> tuple[list[list], list]:
+                 lockstep_rows: int = LOCKSTEP_ROWS) -> tuple[list[list], list]:
     """(groups of tasks to step together, the tasks for worker processes), each in the given
     order: ``thesis`` groups of at most ``rows`` thesis-law runs for ``mujoco.batch``,
-    ``lockstep`` groups of at most ``lockstep_rows`` runs of a vectorized law (module docstring;
-    :func:`is_lockstep` tells which a group is), split into a multiple of ``jobs`` groups of
-    nearly equal size, so that :func:`run_groups` keeps ``jobs`` processes busy."""
+    ``lockstep`` groups of at most ``lockstep_rows`` runs of a vectorized law, of nearly equal
+    sizes (module docstring; :func:`is_lockstep` tells which a group is)."""
     try:
         from mjbench.fast.build import load_kernel
 
@@ -85,16 +84,16 @@ def batch_groups(tasks: list, *, rows: int = 8, thesis: bool = True, lockstep: b
         elif path == "thesis":
             groups += [group[k : k + rows] for k in range(0, len(group), rows)]
         else:
-            groups += _split(group, max(1, lockstep_rows), max(1, jobs))
+            groups += _split(group, max(1, lockstep_rows))
     order = {id(task): k for k, task in enumerate(tasks)}
     rest.sort(key=lambda task: order[id(task)])
     return groups, rest
 
 
-def _split(group: list, rows: int, jobs: int) -> list[list]:
-    """``group`` in consecutive parts of at most ``rows``, their number a multiple of ``jobs``
-    (at most one a run), of sizes differing by one at most."""
-    parts = min(len(group), math.ceil(math.ceil(len(group) / rows) / jobs) * jobs)
+def _split(group: list, rows: int) -> list[list]:
+    """``group`` in as few consecutive parts of at most ``rows`` as it takes, of sizes differing
+    by one at most (17 runs in rows of 16: 9 and 8, not 16 and 1)."""
+    parts = math.ceil(len(group) / rows)
     size, extra = divmod(len(group), parts)
     out, start = [], 0
     for k in range(parts):
@@ -178,63 +177,17 @@ def run_batched(group: list, on_result: Callable[[dict], None], *, nthread: int)
 
 
 def run_groups(groups: list, on_result: Callable[[dict], None], *, jobs: int) -> list:
-    """Step every group of :func:`batch_groups` and hand each outcome to ``on_result``: thesis
-    batches in this process on ``jobs`` threads, lockstep groups in this process when ``jobs``
-    is 1 or there is one, else in ``jobs`` spawned worker processes at once (a lockstep group
-    runs the Python law on one core). Returns the tasks left for the worker processes."""
+    """Step every group of :func:`batch_groups` in this process and hand each outcome to
+    ``on_result``: thesis batches on ``jobs`` threads, lockstep groups one after the other.
+    Returns the tasks left for the worker processes.
+
+    Lockstep groups are not spread over processes: the law's per-tick cost is shared by a
+    group's rows, so one group of 8 beat two groups of 4 in two worker processes here (20 s
+    runs, 2 shared cores: 5.2-6.6 s against 11.4-12.9 s, docs/performance.md)."""
     rest: list = []
-    lockstep = [group for group in groups if is_lockstep(group)]
     for group in groups:
-        if not is_lockstep(group):
-            rest += run_batched(group, on_result, nthread=jobs)
-    if jobs <= 1 or len(lockstep) <= 1:
-        for group in lockstep:
-            rest += run_batched(group, on_result, nthread=1)
-        return rest
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
-    from mjbench.sweep.store import signals_held
-
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(lockstep)), mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_group_worker_init)
-    try:
-        pending = {pool.submit(_lockstep_in_worker, group): group for group in lockstep}
-        while pending:
-            done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-            for future in done:
-                group = pending.pop(future)
-                try:
-                    outcomes, refused = future.result()
-                except Exception:  # noqa: BLE001 - the worker died: its runs go to the worker processes
-                    outcomes, refused = [], list(group)
-                with signals_held():  # a group's records land together
-                    for outcome in outcomes:
-                        on_result(outcome)
-                rest += refused
-    except BaseException:
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
-            if process.is_alive():
-                process.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+        rest += run_batched(group, on_result, nthread=jobs if not is_lockstep(group) else 1)
     return rest
-
-
-def _lockstep_in_worker(group: list) -> tuple[list, list]:
-    """A worker process' part of :func:`run_groups`: (the group's outcomes, the tasks it refused)."""
-    outcomes: list = []
-    refused = run_batched(group, outcomes.append, nthread=1)
-    return outcomes, refused
-
-
-def _group_worker_init() -> None:
-    # the main process decides on Ctrl-C (it reaches the whole process group); SIGTERM ends a worker
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _hand_over(group: list, runs, on_result: Callable[[dict], None], started_at: str, wall: float,
