@@ -396,3 +396,22 @@ def test_the_python_law_bench_runs_the_suite_s_runs_and_compares_records_timing_
     record = {"run_id": "a", "status": "ok", "metrics": {"x": 1.0}, "wall_time_s": 1.0}
     assert _same_records([record], [{**record, "wall_time_s": 2.0, "lockstep": True}])
     assert not _same_records([record], [{**record, "metrics": {"x": 1.0 + 1e-16 * 3}}])
+
+
+def test_bench_takes_python_law_and_formats_its_report():
+    import argparse
+
+    from mjbench.bench import register_bench_command
+    from mjbench.pipeline_bench import format_python_law
+
+    parser = argparse.ArgumentParser()
+    register_bench_command(parser.add_subparsers(dest="command"))
+    assert parser.parse_args(["bench"]).python_law is None
+    assert parser.parse_args(["bench", "--python-law"]).python_law == ""  # the shipped example
+    args = parser.parse_args(["bench", "--python-law", "my_law.py", "--jobs", "3"])
+    assert args.python_law == "my_law.py" and args.jobs == 3
+    report = {"runs": 8, "scenarios": ["paper", "friction_high"], "seeds": 4, "duration_s": 60.0, "jobs": 2,
+              "rounds": 1, "law": "pd_consensus", "best_wall_s": {"compiled": 10.0, "lockstep": 15.0, "plain": 90.0},
+              "lockstep_groups": 1, "lockstep_left_to_workers": 0, "same_outcomes": True}
+    text = format_python_law(report)
+    assert "1.50x" in text and "9.00x" in text and "lockstep outcomes = alone: True" in text

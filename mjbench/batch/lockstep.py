@@ -33,8 +33,8 @@ not depend on the path a run took.
 The runs of a group must agree on duration, physics timestep, control, record and check
 periods, compile to plants of equal sizes, run one law with one set of settings, and give each
 agent the same :class:`~mjbench.laws.api.AgentContext` (the same nominal model, gains, graph,
-period and limits): one law instance per agent serves them all. Friction, cable, masses of the
-true plant, seeds, faults and initial angles may differ.
+period and limits; masses enter the nominal model): one law instance per agent serves them all.
+The true plant's friction and cable, seeds, faults and initial angles may differ.
 
 :class:`LockstepAbort` is raised where the group cannot go on together (MuJoCo raised in one
 run, or a run's clock left the others'); the caller runs those runs alone instead.
