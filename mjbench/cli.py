@@ -487,8 +487,10 @@ def main(argv: list[str] | None = None) -> int:
     except MjbenchInputError as error:
         print(f"mjbench {args.command}: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print(f"mjbench {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as error:  # one line; the message says what was kept (mjbench.workers)
+        from mjbench.workers import interrupted_line
+
+        print(f"mjbench {args.command}: {interrupted_line(error)}", file=sys.stderr)
         return 130
     except BrokenPipeError:  # mjbench scenarios | head: the reader left; say nothing more
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -374,23 +374,33 @@ def comparison_arms(scenario: Scenario, arms=None) -> dict[str, Scenario]:
     return arm_scenarios(scenario, list(arms))
 
 
+RUNNER_MODULES = ("mjbench.runner",)
+"""What the pool's fork server imports before it forks workers (:class:`mjbench.workers.WorkerPool`)."""
+
+
 def _run_in_worker(scenario: Scenario, progress: bool, label: str, line: int) -> RunResult:
-    return run_scenario(scenario, progress=progress, progress_label=label, progress_line=line)
+    """One run of :func:`run_many` (in a worker, or in this process with ``jobs`` 1); a Ctrl-C
+    or SIGTERM that stopped it goes on as ``KeyboardInterrupt`` (the pool's signal rule)."""
+    try:
+        return run_scenario(scenario, progress=progress, progress_label=label, progress_line=line)
+    except RunInterrupted:
+        raise KeyboardInterrupt from None
 
 
 def run_many(scenarios: dict[str, Scenario], *, jobs: int = 2, progress: bool | None = None) -> dict[str, RunResult]:
-    """Run several scenarios, in ``jobs`` worker processes when > 1 (each has its own mjcb_control)."""
-    from concurrent.futures import ProcessPoolExecutor
+    """Run several scenarios, in ``jobs`` worker processes when > 1 (each has its own mjcb_control;
+    :class:`mjbench.workers.WorkerPool` and its signal rule: Ctrl-C or SIGTERM stops every run and
+    raises ``KeyboardInterrupt``). Returns the results by name, in the order given."""
+    from mjbench.workers import WorkerPool
 
     for scenario in scenarios.values():
         check_design(scenario)  # refuse before starting any process
-    if jobs <= 1 or len(scenarios) == 1:
-        return {name: run_scenario(s, progress=progress) for name, s in scenarios.items()}
+    jobs = min(jobs, len(scenarios))
     show = sys.stderr.isatty() if progress is None else progress
-    with ProcessPoolExecutor(max_workers=min(jobs, len(scenarios))) as pool:
-        futures = {name: pool.submit(_run_in_worker, s, show, name, line % jobs)
-                   for line, (name, s) in enumerate(scenarios.items())}
-        return {name: future.result() for name, future in futures.items()}
+    with WorkerPool(jobs, preload=RUNNER_MODULES) as pool:
+        for line, (name, scenario) in enumerate(scenarios.items()):
+            pool.submit(name, _run_in_worker, scenario, show if jobs > 1 else progress, name, line % max(jobs, 1))
+        return {done.key: done.result() for done in pool.results(ordered=True)}
 
 
 def compare(scenario: Scenario, *, jobs: int = 2, progress: bool | None = None, arms=None) -> dict[str, RunResult]:

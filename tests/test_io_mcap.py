@@ -318,23 +318,7 @@ def test_a_killed_run_leaves_every_flushed_chunk_readable(tmp_path, repo_root):
     assert log.metadata["scenario_name"] == "paper" and "<mujoco" in log.mjcf
 
 
-def test_an_interrupted_compare_closes_both_arms_logs(tmp_path, repo_root):
-    out = tmp_path / "cmp"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "mjbench.cli", "compare", "scenarios/paper.yaml", "--out", str(out)],
-        cwd=repo_root, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
-    for arm in ("adaptive_off", "adaptive_on"):
-        _wait_for_data(process, out / arm / "run.mcap", 1.0)
-    process.send_signal(signal.SIGTERM)  # to the parent only: it passes the stop on to the arms' processes
-    _, stderr = process.communicate(timeout=60)
-    assert process.returncode == 130, stderr
-    for arm in ("adaptive_off", "adaptive_on"):
-        match = re.search(rf"{arm} at t = ([0-9.]+) s \(log ([^)]+)\)", stderr)
-        assert match and Path(match.group(2)) == out / arm / "run.mcap", stderr
-        log = read_log(out / arm / "run.mcap")
-        assert log.finalized and log.end["state"] == "interrupted"
-        assert float(log.end["time_s"]) == pytest.approx(float(match.group(1)), abs=1e-3)
+# an interrupted compare keeps no log of an arm that did not finish: tests/test_signals.py (the pool's signal rule)
 
 
 def test_scene_and_log_messages_carry_every_key_foxglove_requires(short_run):

@@ -15,6 +15,7 @@ ROOT = Path(__file__).resolve().parents[1] / "mjbench"
 # the same layer do not import each other. "mjbench" is the package's own __init__ (the version).
 LAYERS = (
     ("mjbench", "errors"),
+    ("workers",),      # the one worker pool: start method, initializer, signal rule (imports nothing of mjbench)
     ("resources",),
     ("adverse",),      # fault kinds, the reference fault injector, run monitors
     ("platform",),     # physical parameters, design model, MjSpec plant, sensors

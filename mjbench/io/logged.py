@@ -1,23 +1,20 @@
-"""Runs that write their MCAP log as they go: one scenario, or the two arms of a comparison.
+"""Runs that write their MCAP log as they go: one scenario, or the arms of a comparison.
 
-The comparison arms run in worker processes; each worker builds its own :class:`McapSink`
-(sinks hold open files and cannot be pickled), so only the scenario and the log path cross
-the process boundary. Stopping: Ctrl-C reaches every process of the terminal's group; a
-SIGTERM to the parent is passed on to the workers. Either way every arm's ``finish`` closes
-its log and the parent raises :class:`~mjbench.runner.RunInterrupted` naming where each
-arm stopped.
+The comparison arms run in the pool of :mod:`mjbench.workers`; each worker builds its own
+:class:`McapSink` (sinks hold open files and cannot be pickled), so only the scenario and the
+log path cross the process boundary. Stopping follows the pool's one signal rule: Ctrl-C or
+SIGTERM to the main process stops the workers at once; an arm that had not finished is not
+kept (its log and any file its worker was writing are removed, so no half-written file stays),
+an arm that had finished keeps its finalized log, and ``KeyboardInterrupt`` goes on up with a
+message that names both (the command line prints it on one line and exits 130).
 """
 
 from __future__ import annotations
 
-import os
-import signal
 import sys
 from pathlib import Path
 
 LOG_NAME = "run.mcap"
-
-_running = False
 
 
 def run_logged(scenario, log_path, *, progress: bool | None = None, progress_label: str | None = None,
@@ -30,31 +27,15 @@ def run_logged(scenario, log_path, *, progress: bool | None = None, progress_lab
                         progress_label=progress_label, progress_line=progress_line)
 
 
-def _worker_sigterm(signum, frame):
-    if _running:
-        raise KeyboardInterrupt  # the runner turns it into RunInterrupted and the sink closes the log
-    os._exit(0)  # an idle worker just leaves
-
-
-def _worker_init() -> None:
-    signal.signal(signal.SIGTERM, _worker_sigterm)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent passes Ctrl-C on as SIGTERM
-
-
 def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None = None, line: int = 0):
-    """("completed", RunResult) or ("interrupted", RunStatus): RunInterrupted itself does not
-    survive pickling (its constructor takes a RunStatus, pickle passes the message)."""
+    """One arm, logged (in a worker, or in this process with ``jobs`` 1); a stop by Ctrl-C or
+    SIGTERM goes on as ``KeyboardInterrupt`` (the pool's signal rule)."""
     from mjbench.runner import RunInterrupted
 
-    global _running
-    _running = True
     try:
-        result = run_logged(scenario, log_path, progress=progress, progress_label=label, progress_line=line)
-    except RunInterrupted as error:
-        return "interrupted", error.status
-    finally:
-        _running = False
-    return "completed", result
+        return run_logged(scenario, log_path, progress=progress, progress_label=label, progress_line=line)
+    except RunInterrupted:
+        raise KeyboardInterrupt from None
 
 
 def _write_arm(folder: str, result) -> None:
@@ -70,67 +51,56 @@ def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = 
     logging to OUT/ARM/run.mcap. ``write_arms``: also write each arm's run folder OUT/ARM
     (:func:`mjbench.io.report.write_run`), in the worker processes, while this process calls
     ``while_writing(results)`` (e.g. the side-by-side figures): the figures of the arms and of
-    the comparison are drawn at the same time."""
-    from concurrent.futures import ProcessPoolExecutor
+    the comparison are drawn at the same time. Returns the results by arm label, in order.
 
-    from mjbench.runner import RunInterrupted, RunStatus, check_design, comparison_arms
+    Raises:
+        KeyboardInterrupt: on Ctrl-C or SIGTERM (module docstring: what is kept).
+    """
+    from mjbench.runner import RUNNER_MODULES, check_design, comparison_arms
+    from mjbench.workers import WorkerPool
 
     arms = comparison_arms(scenario, arms)
     for arm in arms.values():
         check_design(arm)  # refuse before starting any process
     out = Path(out_dir)
     logs = {name: out / name / LOG_NAME for name in arms}
-    if jobs <= 1:
-        results = {}
-        for name, arm in arms.items():
-            results[name] = run_logged(arm, logs[name], progress=progress)
+    jobs = min(jobs, len(arms))
+    show = (sys.stderr.isatty() if progress is None else progress) if jobs > 1 else progress  # one bar per arm
+    results: dict = {}
+    try:
+        with WorkerPool(jobs, preload=RUNNER_MODULES) as pool:
+            for line, (name, arm) in enumerate(arms.items()):
+                pool.submit(name, _run_arm, arm, str(logs[name]), show, name, line % jobs)
+            for done in pool.results(ordered=True):
+                results[done.key] = done.result()
             if write_arms:
-                _write_arm(str(out / name), results[name])
-        if while_writing is not None:
-            while_writing(results)
-        return results
-    results, stopped = {}, {}
-    show = sys.stderr.isatty() if progress is None else progress  # one bar per arm, each on its own line
-
-    def collect(name, outcome):
-        state, value = outcome
-        if state == "completed":
-            results[name] = value
-        else:
-            stopped[name] = value
-
-    with ProcessPoolExecutor(max_workers=min(jobs, len(arms)), initializer=_worker_init) as pool:
-        futures = {name: pool.submit(_run_arm, arm, str(logs[name]), show, name, line % jobs)
-                   for line, (name, arm) in enumerate(arms.items())}
-        try:
-            for name, future in futures.items():
-                collect(name, future.result())
-        except KeyboardInterrupt:
-            for process in list(getattr(pool, "_processes", {}).values()):
-                try:
-                    os.kill(process.pid, signal.SIGTERM)
-                except (ProcessLookupError, OSError):
-                    pass
-            for name, future in futures.items():
-                if name in results or name in stopped:
-                    continue
-                try:
-                    collect(name, future.result(timeout=60))
-                except BaseException as error:  # noqa: BLE001 - report every arm, whatever stopped it
-                    stopped[name] = RunStatus("interrupted", float("nan"), f"{type(error).__name__}: {error}")
-            if not stopped:
-                raise
-        if not stopped and (write_arms or while_writing is not None):
-            writes = [pool.submit(_write_arm, str(out / name), result) for name, result in results.items()] if write_arms else []
+                for name, result in results.items():
+                    pool.submit(name, _write_arm, str(out / name), result)
             if while_writing is not None:
                 while_writing(results)
-            for future in writes:
-                future.result()
-    if stopped:
-        where = "; ".join(f"{name} at t = {status.time_s:.3f} s (log {logs[name]})" for name, status in stopped.items())
-        first = min(stopped.values(), key=lambda s: s.time_s if s.time_s == s.time_s else float("inf"))
-        raise RunInterrupted(RunStatus("interrupted", first.time_s, f"interrupted: {where}"))
+            for done in pool.results():
+                done.result()
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(_discard_unfinished(out, logs, results)) from None
     return results
+
+
+def _discard_unfinished(out: Path, logs: dict, finished: dict) -> str:
+    """Remove the logs of the arms that had not finished and the temporary files of writes cut
+    short (:func:`mjbench.io.atomic.write_text_atomic` names them ``.NAME.*.tmp``); say what is kept."""
+    for name, log in logs.items():
+        if name not in finished:
+            log.unlink(missing_ok=True)
+    for name in logs:
+        folder = out / name
+        if folder.is_dir():
+            for temporary in folder.rglob(".*.tmp"):
+                temporary.unlink(missing_ok=True)
+            if name not in finished and not any(folder.iterdir()):
+                folder.rmdir()
+    kept = [f"{name} finished (log {logs[name]})" for name in logs if name in finished]
+    dropped = [name for name in logs if name not in finished]
+    return "; ".join(kept + ([f"{', '.join(dropped)} did not finish and left no files"] if dropped else []))
 
 
 __all__ = ["run_logged", "compare_logged", "LOG_NAME"]

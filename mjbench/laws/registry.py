@@ -95,7 +95,8 @@ def _load_entry_points() -> None:
 
 
 def load_plugin(path: str | Path) -> list[str]:
-    """Import a law file and register its Law subclasses; returns their names."""
+    """Import a law file and register its Law subclasses; returns their names. The file is added
+    to MJBENCH_PLUGINS, so that worker processes (:mod:`mjbench.workers`) load it too."""
     path = Path(path).expanduser().resolve()
     key = str(path)
     if not path.is_file():
@@ -125,18 +126,16 @@ def load_plugin(path: str | Path) -> list[str]:
             names.append(obj.name)
     if not names:
         raise LawError(f"--plugin {path}: defines no Law subclass with a name (class MyLaw(mjbench.laws.Law): name = 'my_law')")
+    known = [p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p]
+    os.environ[PLUGINS_ENV] = os.pathsep.join(dict.fromkeys(known + [key]))  # worker processes load it too
     return names
 
 
 def load_plugins(paths) -> list[str]:
-    """Load every plugin file and export the list to MJBENCH_PLUGINS for worker processes."""
+    """Load every plugin file (each exported to MJBENCH_PLUGINS for worker processes)."""
     names = []
-    resolved = [str(Path(p).expanduser().resolve()) for p in paths]
-    for path in resolved:
+    for path in paths:
         names.extend(load_plugin(path))
-    if resolved:
-        known = [p for p in os.environ.get(PLUGINS_ENV, "").split(os.pathsep) if p]
-        os.environ[PLUGINS_ENV] = os.pathsep.join(dict.fromkeys(known + resolved))
     return names
 
 

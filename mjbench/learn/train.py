@@ -299,10 +299,9 @@ def train(setup, out: str | Path, config: TrainConfig, *, log: Callable[[str], N
                 f"sigma {es.sigma:.3f}; {time.perf_counter() - tick:.1f} s")
         _write_all(out, setup, config, state, finished=True)  # also when resumed with nothing left to run
     except KeyboardInterrupt:
-        interrupted = True
-        log(f"train: interrupted; {state['generation'] if state else 0} generation(s) are finished and kept in {out}; "
-            "rerun the same command to go on")
-        raise
+        interrupted = True  # one line, printed by the command line (the pool's signal rule)
+        raise KeyboardInterrupt(f"{state['generation'] if state else 0} generation(s) are finished and kept in {out}; "
+                                "rerun the same command to go on") from None
     finally:
         evaluator.close(interrupted=interrupted)
         shutil.rmtree(out / CANDIDATE_DIR, ignore_errors=True)

@@ -13,7 +13,7 @@ def register_suite_command(subparsers, add_plugin_argument) -> argparse.Argument
         "suite",
         help="run every law of a suite over every scenario with seeds; write leaderboard.json/.csv/.md/.png and report.html",
         description="Expand a suite file (scenarios x laws x seeds), run the runs not yet recorded in DIR "
-        "(local worker processes or Ray; DIR/runs.jsonl, resumable), then write DIR/leaderboard.json, "
+        "(local worker processes or Ray; DIR/runs.jsonl, resumable; --limit N runs at most N), then write DIR/leaderboard.json, "
         "leaderboard.csv, leaderboard.md, leaderboard.png and report.html, the sortable page (docs/laws.md, docs/report.md).",
     )
     parser.add_argument("suite", help="suite YAML file, or a built-in name such as suites/thesis (mjbench scenarios --kind suite)")
@@ -24,6 +24,10 @@ def register_suite_command(subparsers, add_plugin_argument) -> argparse.Argument
     parser.add_argument("--split", default="test", choices=("train", "test", "all"),
                         help="which scenarios to run: the held-out test split (default), the train split that "
                         "mjbench tune tunes on, or all (a suite without splits is all test)")
+    parser.add_argument("--limit", type=int, metavar="N", help="run at most N of the runs not yet recorded "
+                        "(the leaderboard covers what is recorded; rerun to go on)")
+    parser.add_argument("--retry-failed", action="store_true",
+                        help="also rerun runs recorded as failed (an exception); lost runs always rerun")
     parser.add_argument("--dry-run", action="store_true", help="print the runs and write nothing")
     parser.add_argument("--no-report", action="store_true", help="do not write DIR/report.html (mjbench report)")
     add_plugin_argument(parser)
@@ -35,7 +39,7 @@ def command_suite(args: argparse.Namespace) -> int:
     from mjbench.sweep.executors import check_executor
     from mjbench.suite.plan import load_suite_plan
 
-    check_executor(args.executor, address=args.address, jobs=args.jobs)
+    check_executor(args.executor, address=args.address, jobs=args.jobs, limit=args.limit)
     if args.plugins:
         from mjbench.laws.registry import load_plugins
 
@@ -54,8 +58,9 @@ def command_suite(args: argparse.Namespace) -> int:
     from mjbench.suite.leaderboard import build_leaderboard, leaderboard_markdown
     from mjbench.suite.run import run_suite
 
-    records = run_suite(plan, out, executor=args.executor, jobs=args.jobs, address=args.address)
-    print(leaderboard_markdown(build_leaderboard(plan, records)))
+    result = run_suite(plan, out, executor=args.executor, jobs=args.jobs, address=args.address, limit=args.limit,
+                       retry_failed=args.retry_failed)
+    print(leaderboard_markdown(build_leaderboard(plan, result.records)))
     print(f"wrote {out}/leaderboard.json, leaderboard.csv, leaderboard.md, leaderboard.png and runs.jsonl")
     if not args.no_report:
         from mjbench.io.report_cli import write_report_and_say

@@ -4,8 +4,9 @@ Wire it into the main parser with ``register_sweep_command(subparsers)``. The ha
 the exit code: 0 = every run of the plan recorded (or the ``--limit`` reached) and none failed,
 1 = the sweep went through but some runs failed (an exception) or were lost (a worker died);
 their errors are in ``DIR/runs.jsonl``. Bad input raises :class:`mjbench.errors.MjbenchInputError`
-(one line, exit 2) before anything is written. Ctrl-C leaves every finished run recorded and
-re-raises ``KeyboardInterrupt`` (exit 130); the same command resumes.
+(one line, exit 2) before anything is written. Ctrl-C or SIGTERM leaves every finished run
+recorded and re-raises ``KeyboardInterrupt`` (one line saying how much is recorded, exit 130);
+the same command resumes.
 """
 
 from __future__ import annotations
@@ -62,13 +63,11 @@ def command_sweep(args: argparse.Namespace) -> int:
     from mjbench.sweep.executors import check_executor
     from mjbench.sweep.plan import load_plan
 
-    check_executor(args.executor, address=args.address, jobs=args.jobs)
+    check_executor(args.executor, address=args.address, jobs=args.jobs, limit=args.limit)
     if args.plugins:
         from mjbench.laws.registry import load_plugins
 
         load_plugins(args.plugins)
-    if args.limit is not None and args.limit < 1:
-        raise MjbenchInputError(f"--limit {args.limit}: give a number of runs >= 1")
     plan = load_plan(args.sweep)
     out = Path(args.out or f"runs/sweeps/{plan.name}")
     if out.exists() and not out.is_dir():
@@ -82,17 +81,8 @@ def command_sweep(args: argparse.Namespace) -> int:
     sweep = plan.sweep
     print(f"sweep {plan.name}: {len(plan.runs)} runs ({plan.points} points x {len(sweep.seed_list)} repetitions x "
           f"{len(sweep.arms)} arms), {args.executor} executor, {args.jobs} workers; results in {out}", flush=True)
-    try:
-        result = run_sweep(plan, out, executor=args.executor, jobs=args.jobs, address=args.address,
-                           limit=args.limit, retry_failed=args.retry_failed, run_lines=not args.quiet,
-                           batch=not args.no_batch)
-    except KeyboardInterrupt:
-        from mjbench.sweep.store import RunStore
-
-        recorded = len(set(RunStore(out).read()) & {s.run_id for s in plan.runs})
-        print(f"mjbench sweep: interrupted; {recorded} of {len(plan.runs)} runs are recorded in {out}/runs.jsonl; "
-              "run the same command again to resume", file=sys.stderr)
-        raise
+    result = run_sweep(plan, out, executor=args.executor, jobs=args.jobs, address=args.address, limit=args.limit,
+                       retry_failed=args.retry_failed, run_lines=not args.quiet, batch=not args.no_batch)
     from mjbench.sweep.summary import format_summary_table
     import json
 
@@ -147,8 +137,10 @@ def main(argv: list[str] | None = None) -> int:
     except MjbenchInputError as error:
         print(f"mjbench sweep: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("mjbench sweep: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as error:  # one line: what is recorded (the run loop's message)
+        from mjbench.workers import interrupted_line
+
+        print(f"mjbench sweep: {interrupted_line(error)}", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         signal.signal(signal.SIGTERM, previous)

@@ -1,17 +1,20 @@
-"""Run a sweep's runs: in local worker processes, or as Ray tasks on a cluster.
+"""Run single simulations for a sweep, a suite or a tuning study: in local worker processes,
+or as Ray tasks on a cluster.
 
-Both executors call the same :func:`execute_run` on the same pickled scenario, so a run gives
-bit-identical metrics wherever it runs. Each hands every outcome to ``on_result`` in the main
-process as soon as that run finishes (the store appends it to ``runs.jsonl`` at once). A run
-that raises, diverges or is stopped by a monitor is an outcome like any other; only a worker
-that dies (killed, out of memory, a lost node) gives ``status: lost``. Ctrl-C (or SIGTERM)
-stops the workers, cancels the runs not finished, and re-raises ``KeyboardInterrupt``.
+Both pools (:class:`LocalPool`: :class:`mjbench.workers.WorkerPool`; :class:`RayPool`) call
+the same :func:`execute_run` on the same pickled scenario, so a run gives bit-identical metrics
+wherever it runs, and hand back every outcome in the main process as soon as that run finishes
+(the store appends it to ``runs.jsonl`` at once). A run that raises, diverges or is stopped by
+a monitor is an outcome like any other; only a worker that dies (killed, out of memory, a lost
+node) gives ``status: lost``. Ctrl-C or SIGTERM follows the pool's one signal rule
+(:mod:`mjbench.workers`): the workers are stopped at once, the runs not finished are cancelled
+and not recorded, and ``KeyboardInterrupt`` goes on up.
 """
 
 from __future__ import annotations
 
+import logging
 import os
-import signal
 import socket
 import time
 import traceback
@@ -48,8 +51,8 @@ def execute_run(task: RunTask) -> dict:
     outcome = {"run_id": task.run_id, "started_at": started_at, "host": socket.gethostname(), "pid": os.getpid()}
     try:
         result = run_scenario(task.scenario, progress=False)
-    except RunInterrupted:
-        raise
+    except RunInterrupted:  # Ctrl-C or SIGTERM: not an outcome; the run is not recorded
+        raise KeyboardInterrupt from None
     except MjbenchInputError as error:
         outcome.update(status="failed", error=_one_line(str(error)))
     except Exception as error:  # a failing run is recorded, and the sweep goes on
@@ -66,8 +69,10 @@ def lost_outcome(task: RunTask, error: BaseException) -> dict:
             "started_at": datetime.now(timezone.utc).isoformat(timespec="seconds"), "wall_time_s": None}
 
 
-def check_executor(executor: str, *, address: str | None, jobs: int) -> None:
-    """Refuse bad executor options before anything is written."""
+def check_executor(executor: str, *, address: str | None, jobs: int, limit: int | None = None) -> None:
+    """Refuse bad executor options (and a bad ``--limit``) before anything is written."""
+    if limit is not None and limit < 1:
+        raise MjbenchInputError(f"--limit {limit}: give a number of runs >= 1")
     if executor not in EXECUTORS:
         raise MjbenchInputError(f"--executor {executor!r}: choose one of {', '.join(EXECUTORS)}")
     if not 1 <= jobs <= 512:
@@ -85,117 +90,146 @@ def check_executor(executor: str, *, address: str | None, jobs: int) -> None:
 
 def run_tasks(tasks: Iterable[RunTask], on_result: Callable[[dict], None], *, executor: str = "local",
               jobs: int = 2, address: str | None = None, batch: bool = True) -> None:
-    """Run every task with the chosen executor; ``on_result(outcome)`` as each finishes."""
+    """Run every task with the chosen executor; ``on_result(outcome)`` as each finishes.
+    ``batch`` (local): first step together what can share a ``mujoco.batch`` (``jobs`` threads;
+    :mod:`mjbench.sweep.batched`), then the rest in the pool."""
     tasks = list(tasks)
-    if not tasks:
-        return
-    if executor == "ray":
-        run_ray(tasks, on_result, jobs=jobs, address=address)
-    else:
-        run_local(tasks, on_result, jobs=jobs, batch=batch)
-
-
-def run_local(tasks: list[RunTask], on_result: Callable[[dict], None], *, jobs: int = 2, batch: bool = True) -> None:
-    """Batch what can share a ``mujoco.batch`` (``jobs`` threads; :mod:`mjbench.sweep.batched`),
-    then the rest in this process (``jobs == 1``) or in a pool of ``jobs`` worker processes
-    (spawned, so a worker never inherits this process' threads, MuJoCo callback or Ray client)."""
-    if batch:
+    if batch and executor == "local" and tasks:
         from mjbench.sweep.batched import ROWS_PER_THREAD, batch_groups, run_batched
 
         groups, rest = batch_groups(tasks, rows=max(2, ROWS_PER_THREAD * jobs))
         for group in groups:
             rest += run_batched(group, on_result, nthread=jobs)
         tasks = rest
-        if not tasks:
-            return
-    if jobs <= 1:
-        from mjbench.runner import RunInterrupted
-
-        for task in tasks:
-            try:
-                outcome = execute_run(task)
-            except RunInterrupted:  # Ctrl-C inside the run: it is not recorded, and the sweep stops
-                raise KeyboardInterrupt from None
-            on_result(outcome)
+    if not tasks:
         return
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_init)
-    try:
-        futures = {pool.submit(execute_run, task): (position, task) for position, task in enumerate(tasks)}
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-            for future in sorted(done, key=lambda f: futures[f][0]):
-                try:
-                    outcome = future.result()
-                except Exception as error:  # the worker died (killed, out of memory): retried on resume
-                    outcome = lost_outcome(futures[future][1], error)
+    with make_pool(executor, jobs, address) as pool:
+        for task in tasks:
+            pool.submit(task.run_id, task)
+        while pool.pending:
+            for _, outcome in pool.wait(0.5):
                 on_result(outcome)
-    except BaseException:
-        _stop_pool(pool)
-        raise
-    pool.shutdown(wait=True)
 
 
-def _stop_pool(pool) -> None:
-    """Stop the workers now: a 150 s run in flight is not waited for (it is not recorded; resume reruns it)."""
-    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
-    if terminate is not None:
-        terminate()
-    else:
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
-            if process.is_alive():
-                process.terminate()
-    pool.shutdown(wait=True, cancel_futures=True)
+class LocalPool:
+    """:func:`execute_run` in ``jobs`` worker processes (``jobs`` 1: in this process), through
+    :class:`mjbench.workers.WorkerPool` and its signal rule. A context manager (an exception
+    leaving it stops the workers at once)."""
+
+    kind = "local"
+
+    def __init__(self, jobs: int):
+        from mjbench.runner import RUNNER_MODULES
+        from mjbench.workers import WorkerPool
+
+        self.jobs = max(1, int(jobs))
+        self._tasks: dict = {}
+        self._pool = WorkerPool(self.jobs, preload=RUNNER_MODULES).__enter__()
+
+    def __enter__(self) -> LocalPool:
+        return self
+
+    def __exit__(self, kind, error, trace) -> None:
+        self.close(interrupted=kind is not None)
+
+    @property
+    def pending(self) -> int:
+        """Runs submitted and not yet handed back."""
+        return self._pool.pending
+
+    @property
+    def free(self) -> int:
+        """How many more runs may be submitted now."""
+        return self._pool.free
+
+    def submit(self, key, task: RunTask) -> None:
+        self._tasks[key] = task
+        self._pool.submit(key, execute_run, task)
+
+    def wait(self, timeout: float = 0.5) -> list[tuple[object, dict]]:
+        """The (key, outcome) of the runs that finished (waits up to ``timeout`` s for one)."""
+        out = []
+        for done in self._pool.wait(timeout):
+            task = self._tasks.pop(done.key)
+            # the worker died (killed, out of memory), or the task could not travel: lost, rerun on resume
+            out.append((done.key, lost_outcome(task, done.error) if done.error is not None else done.value))
+        return out
+
+    def close(self, *, interrupted: bool = False) -> None:
+        """End the workers: at once when ``interrupted`` (runs in flight are not waited for)."""
+        self._pool.__exit__(KeyboardInterrupt if interrupted else None, None, None)
 
 
-def _worker_init() -> None:
-    # Ctrl-C in a terminal reaches the whole process group: the main process decides, workers
-    # must not print tracebacks of their own. SIGTERM (from _stop_pool) ends a worker at once.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+class RayPool:
+    """Ray tasks of one CPU each, on the Ray of this process, ``address`` (``auto``,
+    ``ray://host:10001``, ``host:6379``), or a local Ray of ``jobs`` CPUs started here. Cluster
+    nodes need mjbench (same version) installed. Closing after an interruption cancels this
+    pool's tasks on a cluster that outlives this process; a local Ray is shut down with its workers."""
 
+    kind = "ray"
 
-def run_ray(tasks: list[RunTask], on_result: Callable[[dict], None], *, jobs: int = 2,
-            address: str | None = None) -> None:
-    """As Ray tasks (one CPU each). Uses the Ray already initialised in this process, else connects to
-    ``address`` (``auto``, ``ray://host:10001``, ``host:6379``), else starts a local Ray with ``jobs`` CPUs.
-    Cluster nodes need mjbench (same version) installed."""
-    import logging
+    def __init__(self, jobs: int, address: str | None = None):
+        import ray
 
-    import ray
+        self.jobs = max(1, int(jobs))
+        self._started_here = False
+        if not ray.is_initialized():
+            if address:
+                ray.init(address=address, logging_level=logging.WARNING, log_to_driver=False)
+            else:
+                ray.init(num_cpus=self.jobs, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+            self._started_here = True
+        self._remote = ray.remote(num_cpus=1, max_retries=0)(execute_run)
+        self._refs: dict = {}
 
-    started_here = False
-    if not ray.is_initialized():
-        if address:
-            ray.init(address=address, logging_level=logging.WARNING, log_to_driver=False)
-        else:
-            ray.init(num_cpus=jobs, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
-        started_here = True
-    try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(execute_run)
-        refs = {remote.remote(task): task for task in tasks}
-        pending = list(refs)
-        try:
-            while pending:
-                ready, pending = ray.wait(pending, num_returns=1, timeout=0.5)
-                for ref in ready:
-                    try:
-                        outcome = ray.get(ref)
-                    except Exception as error:  # a worker or node died: retried on resume
-                        outcome = lost_outcome(refs[ref], error)
-                    on_result(outcome)
-        except BaseException:
-            if not started_here:  # a cluster outlives this process: stop its tasks of this sweep
-                for ref in pending:
-                    ray.cancel(ref)  # not force=True: that can abort the driver (Ray 2.60)
-            raise  # a local Ray is shut down below, and its workers with it
-    finally:
-        if started_here:
+    def __enter__(self) -> RayPool:
+        return self
+
+    def __exit__(self, kind, error, trace) -> None:
+        self.close(interrupted=kind is not None)
+
+    @property
+    def pending(self) -> int:
+        return len(self._refs)
+
+    @property
+    def free(self) -> int:
+        return self.jobs - len(self._refs)
+
+    def submit(self, key, task: RunTask) -> None:
+        self._refs[self._remote.remote(task)] = (key, task)
+
+    def wait(self, timeout: float = 0.5) -> list[tuple[object, dict]]:
+        import ray
+
+        if not self._refs:
+            return []
+        ready, _ = ray.wait(list(self._refs), num_returns=1, timeout=timeout)
+        out = []
+        for ref in ready:
+            key, task = self._refs.pop(ref)
+            try:
+                outcome = ray.get(ref)
+            except Exception as error:  # a worker or node died: retried on resume
+                outcome = lost_outcome(task, error)
+            out.append((key, outcome))
+        return out
+
+    def close(self, *, interrupted: bool = False) -> None:
+        import ray
+
+        if interrupted and not self._started_here:  # a cluster outlives this process: stop this pool's tasks
+            for ref in self._refs:
+                ray.cancel(ref)  # not force=True: that can abort the driver (Ray 2.60)
+        self._refs = {}
+        if self._started_here:
+            self._started_here = False
             ray.shutdown()
+
+
+def make_pool(executor: str, jobs: int, address: str | None = None):
+    """The pool of ``executor`` (``local`` or ``ray``), a context manager."""
+    return RayPool(jobs, address) if executor == "ray" else LocalPool(jobs)
 
 
 def _describe_exception(error: BaseException) -> str:

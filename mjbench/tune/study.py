@@ -236,13 +236,13 @@ def tune(setup: TuneSetup, out: str | Path, *, trials: int, seed: int = 0, batch
     if again:
         log(f"tune: {again} trial(s) cut short before are asked again with their settings")
     store = RunStore(out)
-    records = store.read()
     store.open()
     pool = None
     batch_trials: list[_TrialRun] = []
     start = time.perf_counter()
     try:
-        baselines = _baseline_records(setup, store, records, executor, jobs, address, log)
+        baselines = _baseline_records(setup, store, executor, jobs, address, log)
+        records = store.read()
         done = len(finished_trials(study))
         if done >= trials:
             log(f"tune: the study already holds {done} finished trials (--trials {trials}); nothing to run")
@@ -267,9 +267,8 @@ def tune(setup: TuneSetup, out: str | Path, *, trials: int, seed: int = 0, batch
             pool = None
         store.close()
         write_outputs(setup, study, out, seed=seed, batch=batch, default_batch=DEFAULT_BATCH, log=log)
-        log(f"tune: interrupted; {len(finished_trials(study))} trials are finished and kept in {out / STUDY_FILE}; "
-            "rerun the same command to go on")
-        raise
+        raise KeyboardInterrupt(f"{len(finished_trials(study))} trials are finished and kept in {out / STUDY_FILE}; "
+                                "rerun the same command to go on") from None
     finally:
         if pool is not None:
             pool.close()
@@ -280,27 +279,37 @@ def tune(setup: TuneSetup, out: str | Path, *, trials: int, seed: int = 0, batch
     return summary
 
 
-def _baseline_records(setup: TuneSetup, store: RunStore, records: dict, executor: str, jobs: int,
+@dataclass(frozen=True)
+class _BaselineRun:
+    """A baseline run as the resumable-run loop takes it (:func:`mjbench.sweep.run.run_recorded`)."""
+
+    run_id: str
+    scenario: object
+    arm: str
+
+    def describe(self) -> dict:
+        return {"arm": self.arm}
+
+
+def _baseline_records(setup: TuneSetup, store: RunStore, executor: str, jobs: int,
                       address: str | None, log) -> dict:
-    """{(scenario, seed): the baseline's record}, running the ones not recorded."""
-    from mjbench.sweep.executors import run_tasks
+    """{(scenario, seed): the baseline's record}, running the ones not recorded through the
+    sweep's and the suite's resumable-run loop (lost runs run again; the trials cannot use it:
+    docs/sweeps.md)."""
+    from mjbench.sweep.run import run_recorded
 
     key = settings_key(setup.baseline.law, setup.baseline.adaptation, setup.baseline.settings)
     ids = {(r.scenario_name, r.seed): run_id(r, "base-" + key) for r in setup.runs}
-    missing = [RunTask(ids[(r.scenario_name, r.seed)], r.baseline_scenario) for r in setup.runs
-               if records.get(ids[(r.scenario_name, r.seed)], {}).get("status") not in FINAL_STATUSES]
-    if missing:
-        log(f"tune: the baseline {setup.baseline.label} on the {setup.split} split ({len(missing)} runs)")
-
-        def on_result(outcome: dict) -> None:
-            record = {**outcome, "arm": setup.baseline.label, "executor": executor}
-            store.append(record)
-            records[record["run_id"]] = record
-
-        run_tasks(missing, on_result, executor=executor, jobs=jobs, address=address, batch=False)
+    runs = [_BaselineRun(ids[(r.scenario_name, r.seed)], r.baseline_scenario, setup.baseline.label) for r in setup.runs]
+    said: list[str] = []
+    result = run_recorded(runs, store.out, name=f"tune: the baseline {setup.baseline.label} on the {setup.split} split",
+                          store=store, executor=executor, jobs=jobs, address=address, progress=False,
+                          log=said.append, run_lines=False)
+    if result.ran:  # quiet when every baseline run was read back
+        log(said[-1])
     out = {}
     for (name, seed), rid in ids.items():
-        record = records.get(rid)
+        record = result.records.get(rid)
         if record is None or record.get("status") not in FINAL_STATUSES:
             raise MjbenchInputError(f"the baseline's run {rid} did not finish ({(record or {}).get('error', 'lost')}); rerun to retry")
         out[(name, seed)] = record
