@@ -11,11 +11,12 @@ from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from mjbench.scenario import seeding
 from mjbench.scenario.loader import apply_overrides, override_text, validate_document
 from mjbench.scenario.schema import Scenario
 
 SEED_ANGLE_HALF_WIDTH_RAD = 0.01
-"""A seeded run starts each pendulum at U(-0.01, 0.01) rad, as the dm_control environment does."""
+"""The default jitter of :func:`with_seed`: each pendulum's start angle moves by U(-0.01, 0.01) rad."""
 
 
 def with_overrides(scenario: Scenario, overrides: Iterable[str] | Mapping[str, object], *, source: str = "variation") -> Scenario:
@@ -30,22 +31,18 @@ def with_overrides(scenario: Scenario, overrides: Iterable[str] | Mapping[str, o
     return validate_document(document, source=source)
 
 
-def with_seed(scenario: Scenario, seed: int) -> Scenario:
-    """The scenario with ``seed`` set and every pendulum's initial angle drawn from it.
+def with_seed(scenario: Scenario, seed: int, jitter_rad: float = SEED_ANGLE_HALF_WIDTH_RAD) -> Scenario:
+    """The scenario with ``seed`` set and every pendulum's start angle moved by the seed rule
+    (:func:`mjbench.scenario.seeding.with_seed`, the rule of suites and the environments): a
+    draw of U(-jitter_rad, +jitter_rad) rad from ``numpy.random.default_rng(seed)`` added to
+    the angle, one draw per cart in cart order, bare carts included. Revalidated.
 
-    Angles: ``numpy.random.default_rng(seed).uniform(-0.01, 0.01)`` per pendulum cart, in cart
-    order (bare carts draw nothing). Nothing else in a run is random.
+    Changed with issue 22: this used to *replace* each pendulum's angle by U(-0.01, 0.01), drawn
+    for pendulum carts only, so runs seeded here now start at other angles than before (the
+    scenario's angle plus the draw, and the draws of a scenario with bare carts are others).
     """
-    rng = np.random.default_rng(int(seed))
-    carts = []
-    for cart in scenario.platform.carts:
-        if cart.pendulum != "none":
-            angle = float(rng.uniform(-SEED_ANGLE_HALF_WIDTH_RAD, SEED_ANGLE_HALF_WIDTH_RAD))
-            cart = cart.model_copy(update={"initial_angle_rad": angle})
-        carts.append(cart)
-    platform = scenario.platform.model_copy(update={"carts": tuple(carts)})
-    document = scenario.model_copy(update={"seed": int(seed), "platform": platform}).model_dump(mode="json")
-    return validate_document(document, source=f"seed {seed}")
+    seeded = seeding.with_seed(scenario, seed, jitter_rad)
+    return validate_document(seeded.model_dump(mode="json"), source=f"seed {seed}")
 
 
 def random_variations(

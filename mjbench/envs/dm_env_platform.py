@@ -27,7 +27,13 @@ Example::
 
 Unlike the dm_control suite, ``random=None`` means *no* perturbation: the episode starts
 exactly at the scenario's initial state, as in the thesis. Pass a seed (or a
-``np.random.RandomState``) for randomized initial pendulum angles.
+``np.random.RandomState``) for randomized initial pendulum angles. An int seed draws through
+the one seed rule (:mod:`mjbench.scenario.seeding`): the first episode starts at the angles of
+``with_seed(scenario, seed, angle_perturbation_rad)`` (those of a suite run or a batch run with
+that seed and jitter), and each later episode takes the next draws of the same
+``numpy.random.default_rng(seed)``. (dm_control's ``reset()`` takes no seed; the seed is the
+task's, given to :func:`load`.) A ``RandomState`` keeps dm_control's convention: each episode
+draws ``random.uniform`` once per pendulum cart.
 """
 
 from __future__ import annotations
@@ -45,6 +51,7 @@ from mjbench.platform.builder import build_plant
 from mjbench.platform.sensors import DerivativeFilter, SecondOrderDerivativeFilter, quantize
 from mjbench.platform.sensors import velocity_filter as make_velocity_filter
 from mjbench.scenario.schema import Scenario
+from mjbench.scenario.seeding import start_angle_offsets
 from mjbench.sim.leader import Leader
 
 INITIAL_KEYFRAME = "initial"
@@ -170,10 +177,11 @@ class TrackingTask(control.Task):
 
     Args:
         scenario: the scenario the plant was built from (carts, sensors, leader, timing).
-        random: None for the exact initial state of the scenario (no perturbation), or a seed
-            / ``np.random.RandomState``: each episode then adds an independent uniform
+        random: None for the exact initial state of the scenario (no perturbation), or an int
+            seed / ``np.random.RandomState``: each episode then adds an independent uniform
             perturbation in [-``angle_perturbation_rad``, +``angle_perturbation_rad``] to
-            every pendulum's initial angle.
+            every pendulum's initial angle (an int seed: by the one seed rule, the first
+            episode at the angles of ``mjbench.scenario.seeding.with_seed``; module docstring).
         angle_perturbation_rad: half-width of that perturbation (rad).
         angle_penalty_m2_per_rad2: lambda of the reward (m^2/rad^2).
     """
@@ -193,7 +201,7 @@ class TrackingTask(control.Task):
         if random is None or isinstance(random, np.random.RandomState):
             self._random = random
         elif isinstance(random, (int, np.integer)) and not isinstance(random, bool):
-            self._random = np.random.RandomState(int(random))
+            self._random = np.random.default_rng(int(random))  # the seed rule's generator
         else:
             raise TypeError(f"random must be None, an int seed or a np.random.RandomState, got {type(random).__name__}")
         self._scenario = scenario
@@ -213,8 +221,9 @@ class TrackingTask(control.Task):
         return self._agents
 
     @property
-    def random(self) -> np.random.RandomState | None:
-        """The task's random stream, or None when episodes start exactly at the initial state."""
+    def random(self) -> np.random.Generator | np.random.RandomState | None:
+        """The task's random stream (a ``Generator`` for an int seed, the ``RandomState`` given),
+        or None when episodes start exactly at the initial state."""
         return self._random
 
     @property
@@ -233,11 +242,14 @@ class TrackingTask(control.Task):
                 "mjbench.platform.builder.build_plant(scenario).to_xml()"
             )
         physics.reset(keyframe_id=key)
-        if self._random is not None and self._angle_perturbation_rad > 0.0:
+        jitter = self._angle_perturbation_rad
+        if isinstance(self._random, np.random.Generator):  # the seed rule: one draw per cart, bare carts too
+            for name, offset in zip(self._agents, start_angle_offsets(self._random, len(self._agents), jitter)):
+                if name in self._pendulum_agents:
+                    physics.named.data.qpos[f"{name}/hinge"] += offset
+        elif self._random is not None and jitter > 0.0:  # a RandomState of the caller: per pendulum cart
             for name in self._pendulum_agents:
-                physics.named.data.qpos[f"{name}/hinge"] += self._random.uniform(
-                    -self._angle_perturbation_rad, self._angle_perturbation_rad
-                )
+                physics.named.data.qpos[f"{name}/hinge"] += self._random.uniform(-jitter, jitter)
         self._leader = Leader(self._scenario.leader, self._scenario.control.period_s)
         self._control_step = 0
         sensors = self._scenario.sensors
