@@ -209,8 +209,7 @@ class WorkerPool:
         for future in sorted(done, key=lambda f: self._futures[f][0]):
             number, key = self._futures.pop(future)
             error = future.exception()
-            if isinstance(error, BrokenProcessPool):
-                self._broken = True
+            if isinstance(error, BrokenProcessPool):  # the next submit starts fresh workers
                 out.append(Finished(key, error=error, lost=True, number=number))
             else:
                 out.append(Finished(key, None if error is not None else future.result(), error, number=number))
@@ -255,11 +254,7 @@ class WorkerPool:
             executor.shutdown(wait=True)
 
     # ------------------------------------------------------------------ internals
-    _broken = False
-
     def _pool(self):
-        if self._broken:
-            self._discard_executor()
         if self._executor is None:
             from concurrent.futures import ProcessPoolExecutor
 
@@ -271,7 +266,6 @@ class WorkerPool:
         return self._executor
 
     def _discard_executor(self) -> None:
-        self._broken = False
         executor, self._executor = self._executor, None
         if executor is not None:
             executor.shutdown(wait=False, cancel_futures=True)
