@@ -14,8 +14,7 @@ ROOT = Path(__file__).resolve().parents[1] / "mjbench"
 # Low to high. A package (or top-level module) may import those of earlier layers; two of
 # the same layer do not import each other. "mjbench" is the package's own __init__ (the version).
 LAYERS = (
-    ("mjbench", "errors"),
-    ("workers",),      # the one worker pool: start method, initializer, signal rule (imports nothing of mjbench)
+    ("mjbench", "errors", "workers"),  # workers: the one worker pool and its signal rule (imports nothing of mjbench)
     ("resources",),
     ("adverse",),      # fault kinds, the reference fault injector, run monitors
     ("platform",),     # physical parameters, design model, MjSpec plant, sensors

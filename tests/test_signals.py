@@ -3,8 +3,8 @@
 Ctrl-C is sent as a terminal sends it, to the whole process group (workers included: they must
 ignore it); SIGTERM to the main process only. Either way: exit 130, one line on stderr, no
 worker process left, no half-written file, and a resumed sweep or suite does not redo a run
-that was recorded. The comparisons' runs are 60 s of simulated time (2 s of wall time or more)
-and are stopped within their first second; the sweep's and the suite's six runs are 20 s each
+that was recorded. The comparisons' runs are 600 s of simulated time (20 s of wall time or
+more), stopped within their first second and not waited for; the sweep's and the suite's six runs are 20 s each
 and are stopped right after the first is recorded; so each case takes a few seconds.
 """
 
@@ -25,7 +25,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
-LONG = ["duration=60", "analysis.window_start_s=1"]
+LONG = ["duration=600", "analysis.window_start_s=1"]  # 20 s of wall time or more a run
+AT_ONCE_S = 8.0  # the main process ends this soon after the signal: the runs are not waited for
 SIGNALS = [pytest.param("SIGINT", id="ctrl-c-to-the-group"), pytest.param("SIGTERM", id="sigterm-to-the-main")]
 
 
@@ -67,11 +68,13 @@ def _interrupt(process: subprocess.Popen, signame: str) -> tuple[str, str, list[
     """Send the signal; return stdout, stderr and the processes that were below the main one."""
     below = psutil.Process(process.pid).children(recursive=True)
     assert below, "no worker process was running"
+    sent = time.monotonic()
     if signame == "SIGINT":
         os.killpg(process.pid, signal.SIGINT)
     else:
         process.send_signal(signal.SIGTERM)
     stdout, stderr = process.communicate(timeout=60)
+    _interrupt.took_s = time.monotonic() - sent
     return stdout, stderr, below
 
 
@@ -109,6 +112,7 @@ def test_compare_stops_both_arms_and_keeps_no_unfinished_log(tmp_path, signame, 
     _wait_until(process, lambda: len(_mcap_files(out)) == 2, "log of both arms")
     stdout, stderr, below = _interrupt(process, signame)
     _assert_the_rule(process, stderr, below, tmp_path, "mjbench compare: interrupted")
+    assert _interrupt.took_s < AT_ONCE_S, f"the arms were waited for: {_interrupt.took_s:.1f} s"
     assert "did not finish and left no files" in stderr
     assert _mcap_files(tmp_path) == [], "the log of an arm that did not finish stayed"
 
@@ -138,6 +142,7 @@ def test_the_python_compare_raises_keyboard_interrupt_the_same_with_and_without_
     time.sleep(0.5)  # into the runs
     stdout, stderr, below = _interrupt(process, signame)
     _assert_the_rule(process, stderr, below, tmp_path, "interrupted (KeyboardInterrupt)")
+    assert _interrupt.took_s < AT_ONCE_S, f"the runs were waited for: {_interrupt.took_s:.1f} s"
     assert "finished" not in stdout and _mcap_files(tmp_path) == []
     assert {p.name for p in tmp_path.rglob("*")} == {"script.py"} | ({"cmp"} if with_out else set())
 
