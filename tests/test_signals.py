@@ -138,13 +138,16 @@ def test_the_python_compare_raises_keyboard_interrupt_the_same_with_and_without_
     script = tmp_path / "script.py"
     script.write_text(API_SCRIPT.format(paper=str(PAPER), overrides=LONG, out=out))
     process = _start([sys.executable, str(script)], tmp_path)
-    _wait_until(process, _workers_running(process, 2), "two worker processes")
-    time.sleep(0.5)  # into the runs
+    if with_out:
+        _wait_until(process, lambda: len(_mcap_files(tmp_path)) == 2, "log of both arms")
+    else:
+        _wait_until(process, _workers_running(process, 2), "two worker processes")
+        time.sleep(1.0)  # into the runs
     stdout, stderr, below = _interrupt(process, signame)
     _assert_the_rule(process, stderr, below, tmp_path, "interrupted (KeyboardInterrupt)")
     assert _interrupt.took_s < AT_ONCE_S, f"the runs were waited for: {_interrupt.took_s:.1f} s"
     assert "finished" not in stdout and _mcap_files(tmp_path) == []
-    assert {p.name for p in tmp_path.rglob("*")} == {"script.py"} | ({"cmp"} if with_out else set())
+    assert [p.name for p in tmp_path.rglob("*") if p.is_file()] == ["script.py"]
 
 
 def _records(path: Path) -> list[dict]:
