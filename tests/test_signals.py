@@ -219,3 +219,39 @@ def test_an_interrupted_suite_resumes_without_redoing_a_recorded_run(tmp_path, s
     after = _records(out / "runs.jsonl")
     assert after[: len(before)] == before and len(after) == len(before) + 1
     assert after[-1]["run_id"] not in {r["run_id"] for r in before}
+
+
+def test_a_worker_killed_mid_sweep_loses_only_its_runs_and_a_resume_reruns_those(tmp_path):
+    """Workers die on SIGTERM (the runner holds it to the end of a chunk of steps): the runs in
+    flight with it are recorded ``lost``, the others run on fresh workers, exit 1; a resume reruns
+    only the lost ones."""
+    shutil.copy(PAPER, tmp_path / "paper.yaml")
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(textwrap.dedent("""\
+        name: six
+        base: paper.yaml
+        overrides: ["duration=60", "analysis.window_start_s=1"]
+        axes:
+          - {key: uncertainty.cable.stiffness_n_per_m, values: [0.0, 0.5, 1.0]}
+        """))
+    out = tmp_path / "out"
+    process = _start([sys.executable, "-m", "mjbench.cli", "sweep", str(sweep), "--out", str(out), "--jobs", "2",
+                      "--no-batch"], tmp_path)
+    _wait_until(process, _workers_running(process, 2), "two worker processes")
+    time.sleep(1.0)  # into the first runs
+    below = psutil.Process(process.pid).children(recursive=True)
+    servers = {p.pid for p in below if p.ppid() == process.pid and "forkserver" in " ".join(p.cmdline())}
+    worker = next(p for p in below if p.ppid() in servers)
+    worker.send_signal(signal.SIGTERM)
+    _wait_until(process, lambda: not _alive(worker), "end of the worker that got SIGTERM", timeout_s=10)
+    stdout, stderr = process.communicate(timeout=300)
+    assert process.returncode == 1, stderr  # the sweep went through, with lost runs
+    records = _records(out / "runs.jsonl")
+    statuses = [r["status"] for r in records]
+    assert len(records) == 6 and 1 <= statuses.count("lost") <= 2 and statuses.count("ok") == 6 - statuses.count("lost")
+    assert statuses[-1] == "ok"  # runs after the loss went to fresh workers
+    lost = {r["run_id"] for r in records if r["status"] == "lost"}
+    done = _cli("sweep", sweep, "--out", out, "--jobs", "1", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    again = _records(out / "runs.jsonl")[6:]
+    assert {r["run_id"] for r in again} == lost and {r["status"] for r in again} == {"ok"}

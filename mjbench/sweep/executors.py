@@ -6,13 +6,15 @@ the same :func:`execute_run` on the same pickled scenario, so a run gives bit-id
 wherever it runs, and hand back every outcome in the main process as soon as that run finishes
 (the store appends it to ``runs.jsonl`` at once). A run that raises, diverges or is stopped by
 a monitor is an outcome like any other; only a worker that dies (killed, out of memory, a lost
-node) gives ``status: lost``. Ctrl-C or SIGTERM follows the pool's one signal rule
+node) gives ``status: lost``, to the runs in flight with it (the local pool holds no more runs
+than workers; the runs after them go to fresh workers). Ctrl-C or SIGTERM follows the pool's one signal rule
 (:mod:`mjbench.workers`): the workers are stopped at once, the runs not finished are cancelled
 and not recorded, and ``KeyboardInterrupt`` goes on up.
 """
 
 from __future__ import annotations
 
+import collections
 import logging
 import os
 import socket
@@ -101,12 +103,14 @@ def run_tasks(tasks: Iterable[RunTask], on_result: Callable[[dict], None], *, ex
         for group in groups:
             rest += run_batched(group, on_result, nthread=jobs)
         tasks = rest
-    if not tasks:
-        return
+    queue = collections.deque(tasks)
     with make_pool(executor, jobs, address) as pool:
-        for task in tasks:
-            pool.submit(task.run_id, task)
-        while pool.pending:
+        while queue or pool.pending:
+            # local: no more runs in the pool than workers, so that a worker that dies takes only
+            # the runs in flight with it (the rest go to fresh workers); Ray schedules them all
+            while queue and (pool.free > 0 or pool.kind == "ray"):
+                task = queue.popleft()
+                pool.submit(task.run_id, task)
             for _, outcome in pool.wait(0.5):
                 on_result(outcome)
 
