@@ -80,14 +80,17 @@ def test_leaving_by_an_exception_kills_the_workers_at_once():
 
 
 def test_sigterm_to_this_process_raises_keyboard_interrupt_while_a_pool_is_open():
-    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
-    with pytest.raises(KeyboardInterrupt):
-        with WorkerPool(2) as pool:
-            pool.submit("long", time.sleep, 60)
-            time.sleep(0.3)
-            os.kill(os.getpid(), signal.SIGTERM)
-            list(pool.results())
-    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # as it was
+    before = signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a local Ray, started earlier, leaves its own
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with WorkerPool(2) as pool:
+                pool.submit("long", time.sleep, 60)
+                time.sleep(0.3)
+                os.kill(os.getpid(), signal.SIGTERM)
+                list(pool.results())
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # as it was
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 def _alive(pid: int) -> bool:
