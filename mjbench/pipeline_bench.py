@@ -201,7 +201,7 @@ def bench_python_law(plugin: str | Path | None = None, *, duration_s: float = 60
     seeds x ``duration_s``) three ways, interleaved in each round, on ``jobs`` worker processes:
 
     * ``compiled``: the built-in ``consensus`` law (the compiled kernel) as a suite runs it today
-      (``run_tasks(..., batch=False)``: ``jobs`` spawned worker processes);
+      (``run_tasks(..., batch=False, lockstep=False)``: ``jobs`` worker processes);
     * ``lockstep``: the plugin's vectorized law (default examples/laws/pd_consensus.py) through
       :func:`mjbench.sweep.batched.batch_groups` ``(lockstep=True)`` and
       :func:`~mjbench.sweep.batched.run_groups` (one lockstep group, in this process), what is
@@ -230,7 +230,7 @@ def bench_python_law(plugin: str | Path | None = None, *, duration_s: float = 60
 
     def workers(tasks):
         outcomes = []
-        run_tasks(tasks, outcomes.append, jobs=jobs, batch=False)
+        run_tasks(tasks, outcomes.append, jobs=jobs, batch=False, lockstep=False)
         return outcomes
 
     def lockstep(tasks):
@@ -238,7 +238,7 @@ def bench_python_law(plugin: str | Path | None = None, *, duration_s: float = 60
         groups, rest = batch_groups(tasks, thesis=False, lockstep=True)
         rest += run_groups(groups, outcomes.append, jobs=jobs)
         if rest:
-            run_tasks(rest, outcomes.append, jobs=jobs, batch=False)
+            run_tasks(rest, outcomes.append, jobs=jobs, batch=False, lockstep=False)
         return outcomes, len(groups), len(rest)
 
     walls: dict[str, list[float]] = {"compiled": [], "lockstep": [], "plain": []}

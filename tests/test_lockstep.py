@@ -356,6 +356,30 @@ def test_batch_groups_puts_runs_of_a_vectorized_law_in_lockstep_groups_and_their
         assert {k: outcome[k] for k in alone_outcome} == alone_outcome
 
 
+def test_a_suite_s_run_tasks_steps_a_vectorized_law_in_lockstep_with_the_outcomes_of_each_run_alone(
+        alone_and_lockstep):
+    """What a suite, a sweep and tune's baseline call (``run_tasks(..., batch=False)``, the shared
+    run loop): the vectorized law's runs go through lockstep by default, each with the outcome
+    of the run alone; ``lockstep=False`` sends them to the worker processes."""
+    from mjbench.sweep.executors import RunTask, run_tasks
+    from mjbench.sweep.outcome import finished_outcome
+
+    scenarios, alone, _ = alone_and_lockstep
+    tasks = [RunTask(f"v{k}", s) for k, s in enumerate(scenarios)]
+    outcomes = []
+    run_tasks(tasks, outcomes.append, jobs=1, batch=False)
+    assert sorted(o["run_id"] for o in outcomes) == [t.run_id for t in tasks]
+    by_id = {o["run_id"]: o for o in outcomes}
+    for task, a in zip(tasks, alone):
+        outcome = by_id[task.run_id]
+        assert outcome.get("lockstep") is True
+        alone_outcome = finished_outcome(a.metrics, a.ended, a.steps)
+        assert {k: outcome[k] for k in alone_outcome} == alone_outcome
+    plain = []
+    run_tasks(tasks[:1], plain.append, jobs=1, batch=False, lockstep=False)
+    assert "lockstep" not in plain[0]
+
+
 class Raises(Law):
     name = "raises"
     vectorized = True

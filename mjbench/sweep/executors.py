@@ -91,18 +91,18 @@ def check_executor(executor: str, *, address: str | None, jobs: int, limit: int 
 
 
 def run_tasks(tasks: Iterable[RunTask], on_result: Callable[[dict], None], *, executor: str = "local",
-              jobs: int = 2, address: str | None = None, batch: bool = True) -> None:
+              jobs: int = 2, address: str | None = None, batch: bool = True, lockstep: bool = True) -> None:
     """Run every task with the chosen executor; ``on_result(outcome)`` as each finishes.
-    ``batch`` (local): first step together what can share a ``mujoco.batch`` (``jobs`` threads;
-    :mod:`mjbench.sweep.batched`), then the rest in the pool."""
+    Local only, first in this process (:mod:`mjbench.sweep.batched`): ``batch``, the thesis-law
+    runs that can share a ``mujoco.batch`` (``jobs`` threads); ``lockstep``, the runs of a
+    vectorized Python law in lockstep groups (one call of the law per tick for a group). Then
+    the rest in the pool. Each run's outcome is the same whichever path it took."""
     tasks = list(tasks)
-    if batch and executor == "local" and tasks:
-        from mjbench.sweep.batched import ROWS_PER_THREAD, batch_groups, run_batched
+    if (batch or lockstep) and executor == "local" and tasks:
+        from mjbench.sweep.batched import ROWS_PER_THREAD, batch_groups, run_groups
 
-        groups, rest = batch_groups(tasks, rows=max(2, ROWS_PER_THREAD * jobs))
-        for group in groups:
-            rest += run_batched(group, on_result, nthread=jobs)
-        tasks = rest
+        groups, rest = batch_groups(tasks, rows=max(2, ROWS_PER_THREAD * jobs), thesis=batch, lockstep=lockstep)
+        tasks = rest + run_groups(groups, on_result, jobs=jobs)
     queue = collections.deque(tasks)
     with make_pool(executor, jobs, address) as pool:
         while queue or pool.pending:
