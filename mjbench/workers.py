@@ -7,13 +7,16 @@ pools (:mod:`mjbench.tune.pool`). Tasks are submitted with a key; their results 
 they finish (:meth:`WorkerPool.wait`, :meth:`WorkerPool.results`), in submission order where
 the caller asks for it.
 
-**Start method: forkserver** (:data:`START_METHOD`). A server process, started once per main
-process, imports the ``preload`` modules (the runner: MuJoCo, numpy, scipy) and forks each
-worker from itself. It is single-threaded and has never run a simulation, so a worker does not
-inherit this process' threads (a tqdm monitor, ``mujoco.batch`` threads, a Ray client, an
-Optuna storage connection) or its MuJoCo control callback, as it would with ``fork``; and,
-unlike ``spawn``, a worker does not import MuJoCo and scipy again. docs/sweeps.md has the
-start-up times measured for the three methods.
+**Start method** (:func:`start_method`): ``fork`` when this process runs no thread but the
+main one (the command line, a plain script: the fastest start, and a script needs no
+``if __name__ == "__main__":`` guard, a law defined in it reaches the workers), else
+``forkserver``: a server process, started once per main process, imports the ``preload`` modules
+(the runner: MuJoCo, numpy, scipy) and forks each worker from itself, so a worker does not
+inherit this process' threads (a tqdm monitor, ``mujoco.batch`` threads, a Ray client, an Optuna
+storage connection, a notebook's), which ``fork`` would copy in whatever state they are. Under
+forkserver a script that starts workers needs the ``__main__`` guard (each worker imports it).
+``MJBENCH_START_METHOD`` (``fork``, ``forkserver``, ``spawn``) overrides the rule. docs/sweeps.md
+has the start-up times measured for the three methods.
 
 **The worker initializer** (:func:`worker_init`) gives the worker this process' environment as
 it is when the pool starts (``OPENBLAS_NUM_THREADS``, ``MJBENCH_PLUGINS``: a fork server keeps
@@ -43,8 +46,23 @@ import threading
 from dataclasses import dataclass
 from typing import Callable, Iterator
 
-START_METHOD = "forkserver"
-"""How workers start: ``forkserver`` (see the module docstring and docs/sweeps.md)."""
+START_METHODS = ("fork", "forkserver", "spawn")
+
+
+def start_method() -> str:
+    """How the next pool's workers start: ``MJBENCH_START_METHOD`` if set, else ``fork`` when only
+    the main thread runs (and the platform has fork), else ``forkserver`` (module docstring)."""
+    chosen = os.environ.get("MJBENCH_START_METHOD", "").strip()
+    if chosen:
+        if chosen not in START_METHODS:
+            from mjbench.errors import MjbenchInputError
+
+            raise MjbenchInputError(f"MJBENCH_START_METHOD={chosen!r}: choose one of {', '.join(START_METHODS)}")
+        return chosen
+    available = multiprocessing.get_all_start_methods()
+    if "fork" in available and threading.active_count() == 1:
+        return "fork"
+    return "forkserver" if "forkserver" in available else "spawn"
 
 STOP_JOIN_S = 10.0
 """How long :meth:`WorkerPool.stop` waits for killed workers to be reaped (s)."""
@@ -134,13 +152,13 @@ class WorkerPool:
     Args:
         jobs: worker processes (>= 1).
         preload: modules the fork server imports before it forks workers (e.g. ``mjbench.runner``).
-        method: the start method (default :data:`START_METHOD`; the measurements try the others).
+        method: the start method (default :func:`start_method`, decided when the workers start).
     """
 
     def __init__(self, jobs: int, *, preload: tuple[str, ...] = (), method: str | None = None):
         self.jobs = max(1, int(jobs))
         self.preload = tuple(preload)
-        self.method = method or START_METHOD
+        self.method = method  # None: start_method() when the workers start
         self._inline: collections.deque = collections.deque()
         self._futures: dict = {}  # future -> (submission number, key)
         self._count = 0
@@ -258,8 +276,9 @@ class WorkerPool:
         if self._executor is None:
             from concurrent.futures import ProcessPoolExecutor
 
-            context = multiprocessing.get_context(self.method)
-            if self.method == "forkserver" and self.preload:
+            method = self.method or start_method()
+            context = multiprocessing.get_context(method)
+            if method == "forkserver" and self.preload:
                 context.set_forkserver_preload(list(self.preload))  # read when the server starts
             self._executor = ProcessPoolExecutor(max_workers=self.jobs, mp_context=context,
                                                  initializer=worker_init, initargs=(dict(os.environ),))
@@ -271,4 +290,4 @@ class WorkerPool:
             executor.shutdown(wait=False, cancel_futures=True)
 
 
-__all__ = ["Finished", "START_METHOD", "WorkerLost", "WorkerPool", "interrupted_line", "worker_init"]
+__all__ = ["Finished", "START_METHODS", "WorkerLost", "WorkerPool", "interrupted_line", "start_method", "worker_init"]

@@ -52,13 +52,19 @@ def _wait_until(process: subprocess.Popen, ready, what: str, timeout_s: float = 
         time.sleep(0.05)
 
 
+def _workers(process: subprocess.Popen) -> list:
+    """The worker processes below the main one (forked from it, or from a fork server: not the
+    server itself, not multiprocessing's resource tracker)."""
+    below = psutil.Process(process.pid).children(recursive=True)
+    helpers = ("forkserver", "resource_tracker")
+    return [p for p in below if not any(h in " ".join(p.cmdline()) for h in helpers)]
+
+
 def _workers_running(process: subprocess.Popen, n: int):
-    """True once ``n`` worker processes run (children of the fork server, itself a child of the main)."""
+    """True once ``n`` worker processes run."""
     def ready() -> bool:
         try:
-            below = psutil.Process(process.pid).children(recursive=True)
-            servers = {p.pid for p in below if p.ppid() == process.pid and "forkserver" in " ".join(p.cmdline())}
-            return sum(p.ppid() in servers for p in below) >= n
+            return len(_workers(process)) >= n
         except psutil.Error:
             return False
     return ready
@@ -239,9 +245,7 @@ def test_a_worker_killed_mid_sweep_loses_only_its_runs_and_a_resume_reruns_those
                       "--no-batch"], tmp_path)
     _wait_until(process, _workers_running(process, 2), "two worker processes")
     time.sleep(1.0)  # into the first runs
-    below = psutil.Process(process.pid).children(recursive=True)
-    servers = {p.pid for p in below if p.ppid() == process.pid and "forkserver" in " ".join(p.cmdline())}
-    worker = next(p for p in below if p.ppid() in servers)
+    worker = _workers(process)[0]
     worker.send_signal(signal.SIGTERM)
     _wait_until(process, lambda: not _alive(worker), "end of the worker that got SIGTERM", timeout_s=10)
     stdout, stderr = process.communicate(timeout=300)

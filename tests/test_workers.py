@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import os
 import signal
+import threading
 import time
 
 import psutil
 import pytest
 
-from mjbench.workers import START_METHOD, WorkerLost, WorkerPool
+from mjbench.errors import MjbenchInputError
+from mjbench.workers import WorkerLost, WorkerPool, start_method
 
 
 def test_results_come_back_in_submission_order_when_asked_and_as_they_finish_otherwise():
@@ -42,8 +44,27 @@ def test_a_task_error_comes_back_and_a_dead_worker_is_lost_then_replaced():
         assert done.error is None and psutil.pid_exists(done.value)
 
 
-def test_workers_start_from_the_fork_server_with_this_process_environment_and_ignore_ctrl_c(monkeypatch):
-    assert START_METHOD == "forkserver"
+def test_the_start_method_is_fork_without_threads_else_the_fork_server_and_the_environment_can_choose(monkeypatch):
+    monkeypatch.delenv("MJBENCH_START_METHOD", raising=False)
+    assert start_method() == "fork"  # pytest runs no other thread here
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
+    try:
+        assert start_method() == "forkserver"
+    finally:
+        stop.set()
+        thread.join()
+    monkeypatch.setenv("MJBENCH_START_METHOD", "spawn")
+    assert start_method() == "spawn"
+    monkeypatch.setenv("MJBENCH_START_METHOD", "threads")
+    with pytest.raises(MjbenchInputError, match="MJBENCH_START_METHOD='threads': choose one of fork, forkserver, spawn"):
+        start_method()
+
+
+@pytest.mark.parametrize("method", ["fork", "forkserver"])
+def test_workers_get_this_process_environment_and_ignore_ctrl_c(monkeypatch, method):
+    monkeypatch.setenv("MJBENCH_START_METHOD", method)
     monkeypatch.setenv("MJBENCH_TEST_WORKER_ENV", "set after the fork server may have started")
     with WorkerPool(2) as pool:
         pool.submit("parent", os.getppid)
@@ -53,7 +74,8 @@ def test_workers_start_from_the_fork_server_with_this_process_environment_and_ig
         got = {done.key: done.result() for done in pool.results()}
     assert got["env"] == "set after the fork server may have started"
     assert got["sigint"] == signal.SIG_IGN and got["sigterm"] == signal.SIG_DFL
-    assert got["parent"] != os.getpid()  # forked by the fork server, not from this process (and its threads)
+    # forked from this process, or by the fork server (not from this process and its threads)
+    assert (got["parent"] == os.getpid()) == (method == "fork")
 
 
 def test_with_one_job_the_tasks_run_in_this_process():
