@@ -20,7 +20,8 @@ ROOT = Path(__file__).resolve().parents[1] / "mjbench"
 # the same layer do not import each other. "mjbench" is the package's own __init__ (the version,
 # the top-level names) and its private helper modules (mjbench/_exports.py: the lazy-export idiom).
 LAYERS = (
-    ("mjbench", "errors", "workers"),  # workers: the one worker pool and its signal rule (imports nothing of mjbench)
+    ("mjbench", "errors"),
+    ("workers",),      # the one worker pool and its signal rule (imports only mjbench.errors)
     ("resources",),
     ("adverse",),      # fault kinds, the reference fault injector, run monitors
     ("platform",),     # physical parameters, design model, MjSpec plant, sensors
