@@ -45,8 +45,11 @@ def test_a_task_error_comes_back_and_a_dead_worker_is_lost_then_replaced():
 
 
 def test_the_start_method_is_fork_without_threads_else_the_fork_server_and_the_environment_can_choose(monkeypatch):
+    import mjbench.workers
+
     monkeypatch.delenv("MJBENCH_START_METHOD", raising=False)
-    assert start_method() == "fork"  # pytest runs no other thread here
+    threads = threading.active_count()  # pytest-xdist's worker runs threads of its own
+    assert start_method() == ("fork" if threads == 1 else "forkserver")
     stop = threading.Event()
     thread = threading.Thread(target=stop.wait)
     thread.start()
@@ -55,6 +58,9 @@ def test_the_start_method_is_fork_without_threads_else_the_fork_server_and_the_e
     finally:
         stop.set()
         thread.join()
+    monkeypatch.setattr(mjbench.workers.threading, "active_count", lambda: 1)
+    assert start_method() == "fork"
+    monkeypatch.undo()
     monkeypatch.setenv("MJBENCH_START_METHOD", "spawn")
     assert start_method() == "spawn"
     monkeypatch.setenv("MJBENCH_START_METHOD", "threads")
