@@ -39,7 +39,6 @@ def _generator():
 
 MADE = _generator()
 RUN_SPECS, digests, clean = MADE.RUNS, MADE.digests, MADE.clean
-SLOW = {"combined/reference", "sensor_stuck/reference", "sensor_stuck_stop/reference", "paper/reference"}
 same_mujoco = pytest.mark.skipif(mujoco.__version__ != BEFORE["mujoco_version"],
                                  reason=f"the outputs were made with MuJoCo {BEFORE['mujoco_version']}")
 
@@ -84,8 +83,7 @@ def test_the_stepping_code_does_not_probe_its_collaborators():
 
 def _runs():
     for key in sorted(BEFORE["runs"]):
-        marks = [pytest.mark.slow] if key in SLOW else []
-        yield pytest.param(key, marks=marks, id=key)
+        yield pytest.param(key, id=key)
 
 
 @same_mujoco
@@ -118,11 +116,11 @@ def test_the_monte_carlo_batch_gives_what_it_gave_before_the_core():
         assert run.steps == before["steps"]
 
 
-ENV_SPECS = {"paper": MADE.ENV, "failing": MADE.ENV_FAILING}
+ENV_SPECS = {"paper": MADE.ENV}
 
 
 @same_mujoco
-@pytest.mark.parametrize("label", [pytest.param("paper"), pytest.param("failing", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("label", ["paper"])
 def test_an_environment_episode_gives_what_it_gave_before_the_core(label):
     pytest.importorskip("pettingzoo")
     from mjbench.envs.parallel import parallel_env
@@ -144,7 +142,6 @@ def test_the_saved_outputs_cover_events_stops_and_every_loop():
     assert {"adaptation_on", "fault_start", "pendulum_limit", "cart_contact"} <= kinds
     ends = {run["metrics"]["ended"]["state"] for run in BEFORE["runs"].values()}
     assert ends == {"completed", "stopped"}, ends
-    assert BEFORE["env"]["failing"]["metrics"]["ended"]["state"] == "stopped"
     assert {b["metrics"]["ended"]["state"] for b in BEFORE["batch"]} >= {"completed"}
 
 

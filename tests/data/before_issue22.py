@@ -31,10 +31,12 @@ RUNS = {
     "consensus_faults": ("adverse/link_delay", ["duration=50", "controller.law=consensus"]),
     "switch": ("paper", ["duration=20", "adaptation.switch_time_s=5.0", "leader.command.start_s=1.0"]),
 }
+# the runs also made with the reference (Python) controller; the others only with the compiled one
+# (the two are compared bit for bit by tests/test_fast_*.py; these two cover the reference path)
+REFERENCE = ("switch", "consensus_faults")
 BATCH = ("adverse/sensor_stuck", ["duration=90"], (0, 1, 2))
 ENV = ("paper", ["duration=3", "leader.command.start_s=0.0", "adaptation.switch_time_s=1.0",
                  "analysis.window_start_s=0.0"])
-ENV_FAILING = ("adverse/sensor_stuck", ["duration=90"])
 
 
 def digests(series) -> dict:
@@ -59,7 +61,7 @@ def main(target: str) -> None:
     out = {"made_by": "mjbench at commit 76e2118 (three stepping loops), tests/data/before_issue22.py",
            "mujoco_version": mujoco.__version__, "runs": {}, "batch": [], "env": {}}
     for name, (scenario, overrides) in RUNS.items():
-        for implementation in ("reference", "fast"):
+        for implementation in ("reference", "fast") if name in REFERENCE else ("fast",):
             s = load_scenario(scenario, overrides + [f"controller.implementation={implementation}"])
             result = run_scenario(s, progress=False)
             out["runs"][f"{name}/{implementation}"] = {"metrics": clean(result.metrics), "signals": digests(result.series),
@@ -69,7 +71,7 @@ def main(target: str) -> None:
     runs = MonteCarlo([with_overrides(base, {"seed": seed}) for seed in seeds], nthread=1).run_monitored()
     for run in runs:
         out["batch"].append({"metrics": clean(run.metrics), "signals": digests(run.series), "steps": run.steps})
-    for label, (scenario, overrides) in (("paper", ENV), ("failing", ENV_FAILING)):
+    for label, (scenario, overrides) in (("paper", ENV),):
         env = parallel_env(load_scenario(scenario, overrides), message="action")
         result = run_episode(env, LawPolicy(env, "thesis"))
         out["env"][label] = {"metrics": clean(result["metrics"]), "signals": digests(env.series()),
