@@ -260,3 +260,28 @@ def test_trials_on_ray_are_the_trials_of_local_workers(tmp_path):
     assert [t.params for t in a] == [t.params for t in b] and [t.value for t in a] == [t.value for t in b]
     executors = {json.loads(line).get("executor") for line in (ray_out / "runs.jsonl").read_text().splitlines()}
     assert "ray" in executors
+
+
+def test_a_vectorized_law_s_trials_step_in_lockstep_with_the_scores_of_one_run_at_a_time(tmp_path):
+    """Issue 22: tuning a user's numpy law (examples/laws/pd_consensus.py, vectorized) steps each
+    trial's runs together in lockstep (records ``lockstep: true``), with exactly the trials'
+    scores of running them one by one in the worker processes."""
+    from mjbench.laws.registry import load_plugin
+    from mjbench.tune.study import prepare, tune
+
+    load_plugin(str(Path(__file__).resolve().parents[1] / "examples" / "laws" / "pd_consensus.py"))
+    suite = tiny_suite(tmp_path, laws=("adaptive_off",))
+    setup = prepare(suite, "pd_consensus")
+    quiet = lambda line: None  # noqa: E731
+    together = tune(setup, tmp_path / "lockstep", trials=3, jobs=2, log=quiet)
+    alone = tune(setup, tmp_path / "alone", trials=3, jobs=2, log=quiet, lockstep=False)
+    records = [json.loads(line) for line in (tmp_path / "lockstep" / "runs.jsonl").read_text().splitlines()]
+    trial_records = [r for r in records if "trial" in r]
+    assert len(trial_records) == 3 * 2 and all(r.get("lockstep") is True for r in trial_records)
+    assert not any("lockstep" in json.loads(line) for line in (tmp_path / "alone" / "runs.jsonl").read_text().splitlines()
+                   if "trial" in json.loads(line))
+    a, b = study_trials(tmp_path / "lockstep"), study_trials(tmp_path / "alone")
+    assert [t.params for t in a] == [t.params for t in b]
+    assert [t.value for t in a] == [t.value for t in b]
+    assert [t.user_attrs["run_scores"] for t in a] == [t.user_attrs["run_scores"] for t in b]
+    assert together["score"] == alone["score"]

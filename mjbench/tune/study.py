@@ -220,9 +220,11 @@ class _TrialRun:
 
 def tune(setup: TuneSetup, out: str | Path, *, trials: int, seed: int = 0, batch: int = DEFAULT_BATCH,
          executor: str = "local", jobs: int = 2, address: str | None = None,
-         log: Callable[[str], None] | None = None) -> dict:
+         log: Callable[[str], None] | None = None, lockstep: bool = True) -> dict:
     """Run the study until it holds ``trials`` finished trials; returns the summary
-    (:func:`mjbench.tune.outputs.summary`) and writes the folder's files."""
+    (:func:`mjbench.tune.outputs.summary`) and writes the folder's files. ``lockstep`` (local
+    executor): a vectorized law's runs of a trial step together (docs/laws.md), with the same
+    scores as one by one."""
     import optuna
     from optuna.trial import TrialState
 
@@ -255,7 +257,8 @@ def tune(setup: TuneSetup, out: str | Path, *, trials: int, seed: int = 0, batch
             batch_trials = [_TrialRun(study.ask(setup.distributions), setup) for _ in range(size)]
             if pool is None:
                 pool = make_pool(executor, jobs, address)
-            _run_batch(setup, study, batch_trials, best_before, pool, store, records, baselines, trials, log)
+            _run_batch(setup, study, batch_trials, best_before, pool, store, records, baselines, trials, log,
+                       lockstep=lockstep)
             batch_trials = []
     except KeyboardInterrupt:
         for item in batch_trials:
@@ -316,16 +319,46 @@ def _baseline_records(setup: TuneSetup, store: RunStore, executor: str, jobs: in
     return out
 
 
+def _trials_in_lockstep(setup, batch: list[_TrialRun], pool, store, records) -> None:
+    """A vectorized law's trials (docs/laws.md, "Writing a fast law"): each trial's runs not yet
+    recorded stepped together in lockstep in this process (:mod:`mjbench.sweep.batched`), one
+    group per trial (its settings are the group's), recorded as the pool's records are; runs a
+    group cannot take are left for the pool. Every run of such a trial runs (no early stop on
+    the pruning bound), and each gives the outcome it gives alone, so the scores do not change."""
+    from mjbench.laws.registry import get_law
+    from mjbench.laws.vectorized import is_vectorized
+    from mjbench.sweep.batched import batch_groups, run_groups
+
+    if not is_vectorized(get_law(setup.arm.law)):
+        return
+    runs = setup.runs
+    for item in batch:
+        tasks = [RunTask(run_id(run, item.key), item.scenario(k, run)) for k, run in enumerate(runs)
+                 if (records.get(run_id(run, item.key)) or {}).get("status") not in FINAL_STATUSES]
+
+        def record(outcome: dict, item: _TrialRun = item) -> None:
+            kept = {**outcome, "arm": item.arm.label, "trial": item.trial.number, "executor": pool.kind}
+            store.append(kept)
+            records[kept["run_id"]] = kept
+
+        groups, _ = batch_groups(tasks, thesis=False, lockstep=True)
+        run_groups(groups, record, jobs=pool.jobs)  # what they leave runs in the pool, as before
+
+
 def _run_batch(setup, study, batch: list[_TrialRun], best_before: float, pool, store, records, baselines,
-               budget: int, log) -> None:
+               budget: int, log, *, lockstep: bool = True) -> None:
     """Run the batch's trials: each trial's runs in order (at most ``pool.jobs`` at once over the
-    batch, earlier trials first); score, report, prune and tell as their runs come in."""
+    batch, earlier trials first); score, report, prune and tell as their runs come in.
+    ``lockstep``: a vectorized law's trials first step their runs in lockstep
+    (:func:`_trials_in_lockstep`)."""
     from optuna.trial import TrialState
 
     from mjbench.suite.leaderboard import run_summary
 
     runs = setup.runs
     n_runs = len(runs)
+    if lockstep and pool.kind == "local":
+        _trials_in_lockstep(setup, batch, pool, store, records)
 
     def advance(item: _TrialRun) -> None:
         while not item.finished and item.scored in item.results:
