@@ -37,3 +37,53 @@ def sigint_handler_left_as_found(request):
         warnings.warn(f"{request.node.nodeid} left SIGINT handled by {after!r} (was {before!r}); restored")
         if before is not None:
             signal.signal(signal.SIGINT, before)
+
+
+# --- how pytest-xdist shares the tests out (pyproject.toml: --dist loadgroup) -------------------
+
+_SHARED_SCOPES = ("module", "package", "session")
+
+
+def xdist_group_of(item) -> str | None:
+    """The pytest-xdist group an item runs in: the tests that share an expensive fixture run in
+    one worker, so that the fixture is built once.
+
+    * a test that uses a module-scoped fixture of its own module: the module's group
+      (``--dist load`` would share the module's tests out between the workers, and each worker
+      would build the fixture again: the 150 s reference runs twice, say);
+    * a test that uses a session-scoped fixture of the test folder (conftest.py): that fixture's
+      group, the same for every module that uses it;
+    * any other test: None (no group: it goes to whichever worker is free).
+
+    Only fixtures defined under tests/ count (pytest's own ``tmp_path_factory`` is session-scoped
+    and cheap). Read from the item's static fixture closure (``request.getfixturevalue`` calls
+    are not seen)."""
+    info = getattr(item, "_fixtureinfo", None)
+    module = getattr(item, "module", None)
+    if info is None or module is None:
+        return None
+    shared, own = set(), False
+    for name in info.names_closure:
+        definitions = info.name2fixturedefs.get(name)
+        if not definitions:
+            continue
+        definition = definitions[-1]
+        scope = getattr(definition.scope, "value", definition.scope)
+        if scope not in _SHARED_SCOPES:
+            continue
+        where = getattr(definition.func, "__module__", "")
+        if where == module.__name__:
+            own = True
+        elif where == __name__ or where.startswith("tests."):
+            shared.add(name)
+    if shared:
+        return "+".join(sorted(shared))
+    return item.nodeid.split("::", 1)[0] if own else None
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark each test with its xdist group (see xdist_group_of); only ``--dist loadgroup`` reads it."""
+    for item in items:
+        group = xdist_group_of(item)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
