@@ -223,28 +223,31 @@ def test_adaptation_off_is_the_nominal_law_and_the_switch_starts_the_predictor_a
 
 
 def _l1_norm_scipy(context, omega_c):
-    """max_i int |g_i| of G(s) = (sI - A_f)^-1 Bbar (1 - C(s)) from scipy.signal.impulse."""
+    """max_i int |g_i| of G(s) = (sI - A_f)^-1 Bbar (1 - C(s)) from scipy.signal.impulse.
+
+    One impulse response with every state an output (C = [I 0]), then the trapezoid rule on
+    each output g_i (column i, shape (300001,), 60 s at 0.2 ms): the same numbers as one
+    response per output row, bit for bit (measured), in a fifth of the time."""
     A_f, Bbar, _ = matrices(context)
     q = A_f.shape[0]
     A_G = np.block([[A_f, -Bbar], [np.zeros((1, q)), np.array([[-omega_c]])]])
     B_G = np.vstack([Bbar, [[omega_c]]])
     t = np.linspace(0.0, 60.0, 300001)
-    norms = []
-    for i in range(q):
-        C_i = np.zeros((1, q + 1))
-        C_i[0, i] = 1.0
-        _, g = scipy.signal.impulse((A_G, B_G, C_i, np.zeros((1, 1))), T=t)
-        norms.append(np.trapezoid(np.abs(g), t) if hasattr(np, "trapezoid") else np.trapz(np.abs(g), t))
-    return max(norms)
+    _, g = scipy.signal.impulse((A_G, B_G, np.eye(q, q + 1), np.zeros((q, 1))), T=t)
+    trapezoid = np.trapezoid if hasattr(np, "trapezoid") else np.trapz
+    return max(trapezoid(np.abs(g[:, i]), t) for i in range(q))
 
 
 @pytest.mark.parametrize("agent", ["agent1", "agent2", "agent3"])
 def test_the_l1_norm_condition_refuses_exactly_the_settings_that_violate_it(contexts, agent):
     context = alone(contexts[agent])
     n = context.n_states
+    oracle = {}  # scipy's ||G||_L1 per bandwidth: two of the settings share 25 Hz
     for f_c, scale in ((5.0, 1.0), (25.0, 1.0), (25.0, 2.0), (60.0, 2.0)):
         omega_c = 2.0 * math.pi * f_c
-        g = _l1_norm_scipy(context, omega_c)
+        if f_c not in oracle:
+            oracle[f_c] = _l1_norm_scipy(context, omega_c)
+        g = oracle[f_c]
         lam = g * math.sqrt(n) * scale * context.w_max
         assert abs(lam - 1.0) > 0.03, (agent, f_c, scale, lam)  # no borderline case
         kept = made(context, filter_bandwidth_hz=f_c, theta_max_scale=scale, enforce_l1_condition=False)
