@@ -44,6 +44,11 @@ COMBINED = ("[{kind: sensor_noise, agent: agent1, channel: angle, std: 0.001, st
             " {kind: link_delay, sender: agent1, receiver: agent2, delay_s: 0.1, start_s: 1.5, end_s: 2.5},"
             " {kind: link_loss, sender: agent1, receiver: agent2, probability: 0.5, start_s: 1.0, end_s: 3.5},"
             " {kind: false_reference, agent: agent1, offset_m: 0.02, start_s: 2.0, end_s: 3.0}]")
+# A stuck angle encoder drops agent 3's pendulum (the limit at 1.86 s, the stop at 2.47 s); from
+# 2.6 s the reference law's weight update runs at its cap of 1000 sub-steps a tick, 20 ms of
+# Python a tick (the 4 s run took 30 s, 2.6 s of it 1.3 s). Its run ends at 3.0 s: the whole
+# fault window and 400 ticks at the cap after it, compared bit for bit (8 s).
+DURATION = {"sensor_stuck": 3.0}
 SERIES = ("time_s", "output_m", "reference_output_m", "leader_output_m", "command_m", "angle_rad",
           "voltage_v", "weight_norm", "adaptation_on")
 
@@ -60,16 +65,26 @@ def _same_run(a, b):
     assert a.metrics == b.metrics
 
 
+@pytest.fixture(scope="module")
+def clean_runs():
+    """{duration: the fault-free run of SHORT over that many seconds} (one run per duration for all kinds)."""
+    return {duration: run_scenario(load_scenario("scenarios/paper.yaml", SHORT + [f"duration={duration}"]), progress=False)
+            for duration in {4.0, *DURATION.values()}}
+
+
 @pytest.mark.parametrize("kind", sorted(FAULTS))
-def test_each_fault_kind_matches_the_reference_bit_for_bit(kind):
+def test_each_fault_kind_matches_the_reference_bit_for_bit(kind, clean_runs):
     faults = f"[{FAULTS[kind]}]"
-    ref = run_scenario(_scenario(faults, implementation="reference"), progress=False)
-    got = run_scenario(_scenario(faults), progress=False)
+    duration = DURATION.get(kind, 4.0)
+    extra = [f"duration={duration}"]
+    ref = run_scenario(_scenario(faults, extra, implementation="reference"), progress=False)
+    got = run_scenario(_scenario(faults, extra), progress=False)
     assert got.implementation == "fast" and ref.implementation == "reference"
+    assert got.ended["state"] == "completed" and got.ended["time_s"] == pytest.approx(duration)
     _same_run(ref, got)
     kinds = [(e.kind, round(e.time_s, 9)) for e in got.events if e.kind.startswith("fault_")]
     assert kinds == [("fault_start", 0.8), ("fault_end", 2.6)]
-    clean = run_scenario(load_scenario("scenarios/paper.yaml", SHORT), progress=False)
+    clean = clean_runs[duration]
     assert not np.array_equal(clean.series.voltage_v, got.series.voltage_v)  # the fault did something
 
 
