@@ -298,11 +298,14 @@ def test_the_command_line_end_to_end_on_a_short_log(tmp_path, paper, experiment,
     log = experiment.to_csv(tmp_path / "log.csv")
     out = tmp_path / "cal"
     keys = [FitKey("agent2", Q[k]).key for k in IDENTIFIABLE]
+    # what the command does with the options, not how well 20 segments fit (bare_cart_calibration)
     code = main(["calibrate", str(log), "--scenario", PAPER, "--fit", *keys, "--out", str(out),
-                 "--max-segments", "20"])
+                 "--max-segments", "8", "--iterations", "3"])
     assert code == 0
     assert (out / "calibration.json").is_file() and (out / "figures" / "agent2.png").is_file()
     assert "uncertainty.carts.agent2.friction.coulomb_n" in capsys.readouterr().out
+    document = json.loads((out / "calibration.json").read_text())
+    assert document["segments"] == 8  # --max-segments reached the fit
 
 
 def test_excite_writes_the_profile_and_refuses_carts_without_room(tmp_path, paper, capsys):
