@@ -81,9 +81,17 @@ def xdist_group_of(item) -> str | None:
     return item.nodeid.split("::", 1)[0] if own else None
 
 
+@pytest.hookimpl(trylast=True)  # after pytest's own reordering of the items by fixture scope
 def pytest_collection_modifyitems(config, items):
-    """Mark each test with its xdist group (see xdist_group_of); only ``--dist loadgroup`` reads it."""
+    """Mark each test with its xdist group (see xdist_group_of); only ``--dist loadgroup`` reads it.
+
+    In an xdist worker, also move the ``slow`` tests outside a group to the front: xdist sends
+    the groups first (the most tests first), then the single tests in collection order, and a
+    long single test sent last would end long after the other worker ran out of tests. Groups
+    and the order within a module stay as they are; a run without -n keeps collection order."""
     for item in items:
         group = xdist_group_of(item)
         if group is not None:
             item.add_marker(pytest.mark.xdist_group(group))
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        items.sort(key=lambda item: not (item.get_closest_marker("slow") and not item.get_closest_marker("xdist_group")))

@@ -145,6 +145,7 @@ def _stderr_on_a_terminal(args, cwd) -> tuple[int, str]:
     return process.wait(timeout=120), b"".join(chunks).decode("utf-8", "replace")
 
 
+@pytest.mark.slow  # two compares on the reference path (18 s): -n 2 starts it early
 def test_compare_shows_one_progress_bar_per_arm_on_a_terminal_and_none_in_a_pipe(tmp_path, repo_root):
     args = ["compare", "scenarios/paper.yaml", "--set", "duration=6", "--set", "analysis.window_start_s=1",
             "--set", "controller.implementation=reference"]  # the reference path: slow enough for the bar to refresh

@@ -88,7 +88,9 @@ def test_each_fault_kind_matches_the_reference_bit_for_bit(kind, clean_runs):
     assert not np.array_equal(clean.series.voltage_v, got.series.voltage_v)  # the fault did something
 
 
-@pytest.mark.parametrize("ideal", [False, True])
+# with the encoders agent 1's pendulum falls at 1.39 s and the reference law's weight update runs
+# near its sub-step cap to the end (28-36 s): slow, so that -n 2 starts it early
+@pytest.mark.parametrize("ideal", [pytest.param(False, marks=pytest.mark.slow), True])
 def test_combined_faults_match_the_reference(ideal):
     extra = ["sensors.ideal=true"] if ideal else []
     ref = run_scenario(_scenario(COMBINED, extra, implementation="reference"), progress=False)

@@ -72,6 +72,50 @@ def test_tests_of_a_module_fixture_are_one_group_and_the_others_none(pytester):
     assert groups["test_shared"] == groups["test_shared_too"] == "across_modules"
 
 
+ORDER = """
+import pytest
+
+@pytest.fixture(scope="module")
+def built_once():
+    return 1
+
+def test_first(built_once):
+    pass
+
+@pytest.mark.slow
+def test_slow_in_a_group(built_once):
+    pass
+
+def test_plain():
+    pass
+
+@pytest.mark.slow
+def test_slow_alone():
+    pass
+
+def test_last():
+    pass
+"""
+
+
+@pytest.mark.parametrize("worker", [None, "gw0"])
+def test_in_a_worker_the_slow_tests_outside_a_group_go_first(pytester, monkeypatch, worker):
+    """xdist sends single tests in collection order after the groups: a long one sent last ends last."""
+    if worker is None:
+        monkeypatch.delenv("PYTEST_XDIST_WORKER", raising=False)
+    else:
+        monkeypatch.setenv("PYTEST_XDIST_WORKER", worker)
+    pytester.makeconftest(CONFTEST)
+    pytester.makepyfile(test_order=ORDER)
+    _, recorded = pytester.inline_genitems("-p", "no:cacheprovider")
+    order = [item.name for item in recorded.getcall("pytest_collection_finish").session.items]  # after the hooks
+    written = ["test_first", "test_slow_in_a_group", "test_plain", "test_slow_alone", "test_last"]
+    if worker is None:
+        assert order == written  # a run without -n keeps collection order
+    else:
+        assert order == ["test_slow_alone", "test_first", "test_slow_in_a_group", "test_plain", "test_last"]
+
+
 def test_the_default_run_distributes_by_those_groups():
     """Without ``--dist loadgroup`` xdist ignores the marks: the setting must stay."""
     options = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
