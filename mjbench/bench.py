@@ -94,11 +94,11 @@ def _round_robin(measurements: dict, repeat: int) -> dict:
 
 
 def _prepare(scenario):
-    from mjbench.control.from_scenario import communication_graph
+    from mjbench.scenario.parts import communication_graph, plant_parts
     from mjbench.platform.builder import build_plant
     from mjbench.sim.dispatcher import AdaptationSchedule
 
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     graph = communication_graph(scenario)
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
     return plant, graph, schedule
@@ -106,13 +106,14 @@ def _prepare(scenario):
 
 def _dispatcher(kind, scenario, plant, graph, schedule, law=None):
     """The thesis law's bare agents (``law`` None) or ``law``'s laws under the fast or reference dispatcher."""
-    from mjbench.control.from_scenario import make_agents
+    from mjbench.control.network_setup import make_agents
+    from mjbench.scenario.parts import gain_settings, plant_parts
     from mjbench.fast.dispatcher import FastNetworkDispatcher
     from mjbench.laws.build import make_laws
     from mjbench.sim.dispatcher import NetworkDispatcher
 
     cls = FastNetworkDispatcher if kind == "fast" else NetworkDispatcher
-    agents = make_agents(scenario) if law is None else make_laws(scenario, law)
+    agents = make_agents(plant_parts(scenario), gain_settings(scenario)) if law is None else make_laws(scenario, law)
     return cls(scenario, plant, graph, agents, schedule)
 
 

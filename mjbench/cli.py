@@ -141,6 +141,7 @@ def command_model(args: argparse.Namespace) -> int:
     _import_mujoco_without_gl()
     from mjbench.platform.builder import build_plant
     from mjbench.platform.summary import plant_summary
+    from mjbench.scenario.parts import resolve
     from mjbench.scenario import load_scenario
     from mjbench.io.atomic import write_text_atomic
 
@@ -150,9 +151,10 @@ def command_model(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and out.is_dir():
         raise MjbenchInputError(f"--out {out}: is a folder; give a file name such as {out / 'plant.xml'}")
-    plant = build_plant(scenario)
+    parts = resolve(scenario)
+    plant = build_plant(parts.plant)
     write_text_atomic(out, plant.to_xml())
-    print(plant_summary(scenario, plant))
+    print(plant_summary(parts.plant, parts.sensors, parts.control_period_s, plant))
     print(f"wrote {out}")
     return 0
 
@@ -176,11 +178,13 @@ def _prepare_out_dir(out: Path) -> Path:
 
 def command_design(args: argparse.Namespace) -> int:
     """Print the design checks of a scenario (A_fi Hurwitz, gamma_i, rho(FA), (2.15), Assumptions 4-7)."""
-    from mjbench.control.from_scenario import design_report
+    from mjbench.control.network_setup import design_report
+    from mjbench.scenario.parts import resolve
     from mjbench.io.report import format_design_report
 
     scenario = _load(args)
-    report = design_report(scenario)
+    parts = resolve(scenario)
+    report = design_report(parts.graph, parts.plant, parts.gains)
     print(format_design_report(report.to_dict()))
     if args.out:
         import json

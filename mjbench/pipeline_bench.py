@@ -54,8 +54,9 @@ def _raw_rollout_us(scenario, steps: int, repeat: int) -> float:
     from mujoco import rollout
 
     from mjbench.platform.builder import build_plant
+    from mjbench.scenario.parts import plant_parts
 
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     model, data = plant.model, plant.make_data()
     state = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)

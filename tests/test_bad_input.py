@@ -13,6 +13,7 @@ from mjbench.errors import MjbenchInputError
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario_text
 from mjbench.scenario.yaml_io import parse_yaml
+from mjbench.scenario.parts import plant_parts
 
 REPO = Path(__file__).resolve().parents[1]
 BAD = sorted((REPO / "tests" / "data" / "bad_scenarios").glob("*.yaml"))
@@ -79,7 +80,7 @@ def test_fuzz_loader_accepts_or_refuses_cleanly(document):
     except MjbenchInputError as error:
         assert str(error).startswith("fuzz.yaml: ")
         return
-    build_plant(scenario)  # whatever the loader accepts must build
+    build_plant(plant_parts(scenario))  # whatever the loader accepts must build
 
 
 @settings(max_examples=200, deadline=None)

@@ -25,6 +25,7 @@ from mjbench.calibrate.report import write_calibration
 from mjbench.cli import main
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario
+from mjbench.scenario.parts import plant_parts
 
 PAPER = str(Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml")
 Q = {q.suffix: q for q in QUANTITIES}
@@ -66,7 +67,7 @@ def position_dependent_friction(plant, cart: str, left_n: float, right_n: float)
 def experiment(true_plant):
     """The experiment run on the true plant; agent3's friction is 0.5 N left of its start and 1.3 N right."""
     profile = excitation_profile(true_plant)
-    plant = build_plant(true_plant)
+    plant = build_plant(plant_parts(true_plant))
     hook = position_dependent_friction(plant, "agent3", 0.5, 1.3)
     return simulate_profile(true_plant, profile, noise_position_m=NOISE_M, seed=3, before_step=hook)
 
@@ -189,7 +190,7 @@ def test_a_pendulum_cart_is_fitted_with_its_pendulum_hanging(paper, experiment):
 def test_the_bristle_start_state_is_the_steady_slide_of_dcmotor_lugre(true_plant):
     """lugre_steady_state reads dcmotor's LuGre parameters from the compiled model: after a
     steady slide, MuJoCo's own bristle state equals it (and a cart at rest starts unloaded)."""
-    plant = build_plant(single_cart_scenario(true_plant, "agent2"))
+    plant = build_plant(plant_parts(single_cart_scenario(true_plant, "agent2")))
     model, data = plant.model, plant.make_data()
     index = plant.carts[0]
     for volts in (2.0, -3.0, 0.9):
@@ -212,7 +213,7 @@ def test_parameters_go_into_the_scenario_and_the_built_plant(paper):
     assert current_value(changed, FitKey("agent1", Q["friction.coulomb_n"])) == current_value(paper, key)
     # the other fields of agent3's friction keep the scenario's values, not the schema's defaults
     assert changed.uncertainty.friction_for("agent3").static_n == paper.uncertainty.friction.static_n
-    plant = build_plant(changed)
+    plant = build_plant(plant_parts(changed))
     cart = plant.cart("agent3")
     gear = plant.model.actuator_gear[cart.actuator, 0]
     assert plant.model.actuator_biasprm[cart.actuator, 3] * gear == pytest.approx(0.7)

@@ -8,6 +8,7 @@ import numpy as np
 
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario
+from mjbench.scenario.parts import plant_parts
 
 
 def _run(*args, cwd):
@@ -20,7 +21,7 @@ def test_model_writes_mjcf_that_reloads_bit_identical(tmp_path, repo_root):
     assert result.returncode == 0, result.stderr
     assert "agent1" in result.stdout and "design-model poles" in result.stdout
     reloaded = mujoco.MjModel.from_xml_path(str(out))
-    plant = build_plant(load_scenario(f"{repo_root}/scenarios/paper.yaml"))
+    plant = build_plant(plant_parts(load_scenario(f"{repo_root}/scenarios/paper.yaml")))
     a, b = plant.make_data(), mujoco.MjData(reloaded)
     mujoco.mj_resetDataKeyframe(reloaded, b, 0)
     rng = np.random.default_rng(0)

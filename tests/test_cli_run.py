@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from mjbench.scenario.parts import communication_graph, gain_settings, plant_parts
 
 SHORT = ["--set", "duration=12", "--set", "analysis.window_start_s=2"]
 
@@ -90,7 +91,7 @@ def test_bad_run_input_exits_2_and_writes_nothing(tmp_path, repo_root):
 
 
 def test_lqr_gains_for_a_custom_pendulum_pass_the_design_checks(repo_root):
-    from mjbench.control.from_scenario import agent_setups, design_report
+    from mjbench.control.network_setup import agent_setups, design_report
     from mjbench.scenario import load_scenario_text
 
     text = """
@@ -101,22 +102,22 @@ platform:
 controller: {gains: lqr}
 """
     scenario = load_scenario_text(text)
-    report = design_report(scenario)
+    report = design_report(communication_graph(scenario), plant_parts(scenario), gain_settings(scenario))
     assert report.violations() == []
-    setups = agent_setups(scenario)
+    setups = agent_setups(plant_parts(scenario), gain_settings(scenario))
     assert len(setups["a"].gains.k1_row) == 4 and len(setups["b"].gains.k1_row) == 2
 
 
 def test_thesis_gains_refuse_a_custom_pendulum(repo_root):
     import pytest
 
-    from mjbench.control.from_scenario import agent_setups
+    from mjbench.control.network_setup import agent_setups
     from mjbench.errors import MjbenchInputError
     from mjbench.scenario import load_scenario_text
 
     text = "platform: {carts: [{name: a, position_m: 0, pendulum: {mass_kg: 0.2, length_m: 0.5, inertia_about_com_kg_m2: 0.004}}]}"
     with pytest.raises(MjbenchInputError, match="controller.gains: lqr"):
-        agent_setups(load_scenario_text(text))
+        agent_setups(plant_parts(load_scenario_text(text)), gain_settings(load_scenario_text(text)))
 
 
 def _stderr_on_a_terminal(args, cwd) -> tuple[int, str]:

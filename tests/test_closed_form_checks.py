@@ -11,7 +11,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjbench.control.from_scenario import communication_graph, make_agents
+from mjbench.control.network_setup import make_agents
+from mjbench.scenario.parts import communication_graph, gain_settings, plant_parts
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario
 from mjbench.sim.callbacks import control_callback
@@ -68,9 +69,9 @@ def test_actuator_gain_fault_scales_the_commanded_voltage_exactly_while_active(i
     scenario = load_scenario(REPO / "scenarios" / "paper.yaml", [
         "leader.command.start_s=0.0", "adaptation.mode=on", f"faults={fault}",
         f"controller.implementation={implementation}"])
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
-    dispatcher = make_dispatcher(scenario, plant, communication_graph(scenario), make_agents(scenario), schedule)
+    dispatcher = make_dispatcher(scenario, plant, communication_graph(scenario), make_agents(plant_parts(scenario), gain_settings(scenario)), schedule)
     assert (type(dispatcher).__name__ == "FastNetworkDispatcher") == (implementation == "fast")
     data = plant.make_data()
     dispatcher.start(data)

@@ -4,7 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjbench.control.from_scenario import communication_graph, make_agents
+from mjbench.control.network_setup import make_agents
+from mjbench.scenario.parts import communication_graph, gain_settings, plant_parts
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario_text
 from mjbench.sim.callbacks import control_callback
@@ -13,9 +14,9 @@ from mjbench.sim.dispatcher import AdaptationSchedule, NetworkDispatcher
 
 def _setup(text="", mode="on"):
     scenario = load_scenario_text(text)
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     dispatcher = NetworkDispatcher(
-        scenario, plant, communication_graph(scenario), make_agents(scenario), AdaptationSchedule(mode, 0.0)
+        scenario, plant, communication_graph(scenario), make_agents(plant_parts(scenario), gain_settings(scenario)), AdaptationSchedule(mode, 0.0)
     )
     data = plant.make_data()
     dispatcher.start(data)
@@ -133,9 +134,9 @@ def test_adaptation_schedule_freezes_weights_until_the_switch():
     assert not schedule.is_on(0.499) and schedule.is_on(0.5)
     assert not AdaptationSchedule("off").is_on(1e9) and AdaptationSchedule("on").is_on(0.0)
     scenario = load_scenario_text("leader: {command: {kind: step, start_s: 0.0}}")
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     dispatcher = NetworkDispatcher(
-        scenario, plant, communication_graph(scenario), make_agents(scenario), AdaptationSchedule("switch", 0.5)
+        scenario, plant, communication_graph(scenario), make_agents(plant_parts(scenario), gain_settings(scenario)), AdaptationSchedule("switch", 0.5)
     )
     data = plant.make_data()
     dispatcher.start(data)

@@ -9,7 +9,7 @@ import pytest
 
 from mjbench.bench import (BENCH_OVERRIDES, ExamplePDLaw, ExamplePDLawNumpy, ReplayLaw, TrivialLaw,
                            bench_python_laws, recorded_voltages)
-from mjbench.control.from_scenario import communication_graph
+from mjbench.scenario.parts import communication_graph, plant_parts
 from mjbench.laws.build import make_laws
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario
@@ -22,7 +22,7 @@ STEPS = 400
 @pytest.fixture(scope="module")
 def paper():
     scenario = load_scenario("scenarios/paper.yaml", list(BENCH_OVERRIDES))
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     graph = communication_graph(scenario)
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
     return scenario, plant, graph, schedule

@@ -33,6 +33,7 @@ from mjbench.platform.sensors import DerivativeFilter, SecondOrderDerivativeFilt
 from mjbench.scenario import Scenario, load_scenario_text
 from mjbench.scenario.schema import ControlTiming
 from mjbench.sim.leader import Leader
+from mjbench.scenario.parts import plant_parts
 
 
 def scenario_text(extra: str = "", *, angle: float = 0.0) -> Scenario:
@@ -158,7 +159,7 @@ def test_seed_perturbs_initial_angles_and_none_starts_exactly_at_the_keyframe():
 
 def test_accessors_equal_the_raw_state_of_the_plant():
     scenario = Scenario()
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     env = load(scenario, random=5)
     env.reset()
     for action in random_actions(env, 30):
@@ -194,7 +195,7 @@ def test_environment_steps_bit_for_bit_like_a_plain_mj_step_loop():
     """The oracle: ctrl = action held for n_sub_steps plain mj_step calls on the builder's plant."""
     scenario = Scenario(control=ControlTiming(period_s=0.002))  # 2 substeps; friction and cable on
     env = load(scenario)
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     data = plant.make_data()
     env.reset()
     for action in random_actions(env, 100):
@@ -329,7 +330,7 @@ def test_leader_output_and_reward():
 
 def test_reward_angle_penalty_wraps_a_full_turn():
     task = TrackingTask(Scenario(), angle_penalty_m2_per_rad2=1.0)
-    env = control.Environment(PlatformPhysics.from_xml_string(build_plant(Scenario()).to_xml()), task)
+    env = control.Environment(PlatformPhysics.from_xml_string(build_plant(plant_parts(Scenario())).to_xml()), task)
     env.reset()
     env.physics.named.data.qpos["agent1/hinge"] = 2 * math.pi + 0.1
     assert task.get_reward(env.physics) == pytest.approx(-(0.1**2), rel=1e-9)

@@ -12,7 +12,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjbench.control.from_scenario import communication_graph, make_agents
+from mjbench.control.network_setup import make_agents
+from mjbench.scenario.parts import communication_graph, gain_settings, plant_parts
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario, load_scenario_text
 from mjbench.sim.callbacks import control_callback
@@ -36,9 +37,9 @@ def _scenario(extra=(), path="scenarios/paper.yaml"):
 
 
 def _make(cls, scenario, plant=None, **kwargs):
-    plant = plant or build_plant(scenario)
+    plant = plant or build_plant(plant_parts(scenario))
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
-    dispatcher = cls(scenario, plant, communication_graph(scenario), make_agents(scenario), schedule, **kwargs)
+    dispatcher = cls(scenario, plant, communication_graph(scenario), make_agents(plant_parts(scenario), gain_settings(scenario)), schedule, **kwargs)
     data = plant.make_data()
     dispatcher.start(data)
     return plant, dispatcher, data

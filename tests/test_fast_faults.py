@@ -12,6 +12,7 @@ fast_path_or_skip("the compiled controller needs a C compiler")
 from mjbench.batch import MonteCarlo  # noqa: E402
 from mjbench.scenario import load_scenario  # noqa: E402
 from mjbench.runner import run_scenario  # noqa: E402
+from mjbench.scenario.parts import gain_settings, plant_parts  # noqa: E402
 
 SHORT = ["duration=4", "analysis.window_start_s=0.5", "leader.command.start_s=0.2",
          "leader.command.half_period_s=1.0", "adaptation.mode=switch", "adaptation.switch_time_s=0.3"]
@@ -157,7 +158,8 @@ def test_pre_drawn_numbers_are_the_reference_injectors_draws_tick_by_tick():
 def test_state_restore_rewinds_the_faults_too():
     """The fault state (random numbers used, held readings, link history) is in userdata:
     restoring a saved state and stepping again repeats the same noisy, lossy trajectory."""
-    from mjbench.control.from_scenario import communication_graph, make_agents
+    from mjbench.control.network_setup import make_agents
+    from mjbench.scenario.parts import communication_graph
     from mjbench.fast import plant_with_userdata
     from mjbench.fast.dispatcher import FastNetworkDispatcher
     from mjbench.platform.builder import build_plant
@@ -166,9 +168,9 @@ def test_state_restore_rewinds_the_faults_too():
 
     scenario = _scenario(COMBINED)
     graph = communication_graph(scenario)
-    agents = make_agents(scenario)
-    probe = FastNetworkDispatcher(scenario, build_plant(scenario), graph, agents, AdaptationSchedule("on"))
-    plant = plant_with_userdata(build_plant(scenario), probe.state_size)
+    agents = make_agents(plant_parts(scenario), gain_settings(scenario))
+    probe = FastNetworkDispatcher(scenario, build_plant(plant_parts(scenario)), graph, agents, AdaptationSchedule("on"))
+    plant = plant_with_userdata(build_plant(plant_parts(scenario)), probe.state_size)
     del probe
     dispatcher = FastNetworkDispatcher(scenario, plant, graph, agents, AdaptationSchedule("on"))
     data = plant.make_data()

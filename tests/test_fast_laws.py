@@ -20,7 +20,8 @@ from fast_path import fast_path_or_skip
 fast = fast_path_or_skip("the compiled controller needs a C compiler")
 
 from mjbench.control.agent_law import DistributedAdaptiveAgent  # noqa: E402
-from mjbench.control.from_scenario import communication_graph, make_agents  # noqa: E402
+from mjbench.control.network_setup import make_agents  # noqa: E402
+from mjbench.scenario.parts import communication_graph, gain_settings, plant_parts  # noqa: E402
 from mjbench.errors import MjbenchInputError  # noqa: E402
 from mjbench.fast.laws import kernel_agents  # noqa: E402
 from mjbench.laws.api import Command, Law, LogField  # noqa: E402
@@ -70,7 +71,7 @@ def _scenario(case: str, extra=()):
 
 
 def _dispatcher(scenario, compiled: bool, plant=None, laws=None):
-    plant = plant or build_plant(scenario)
+    plant = plant or build_plant(plant_parts(scenario))
     graph = communication_graph(scenario)
     laws = make_laws(scenario) if laws is None else laws
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
@@ -174,7 +175,7 @@ def test_the_runner_takes_the_compiled_kernel_for_every_law_with_auto_and_fast()
     for case in LAWS:
         for implementation in ("auto", "fast"):
             scenario = _scenario(case, [f"controller.implementation={implementation}"])
-            plant = build_plant(scenario)
+            plant = build_plant(plant_parts(scenario))
             schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
             dispatcher = make_dispatcher(scenario, plant, communication_graph(scenario), make_laws(scenario), schedule)
             assert isinstance(dispatcher, FastNetworkDispatcher), case
@@ -237,7 +238,7 @@ def test_state_restore_rewinds_the_law(case):
     voltage) live in userdata: mj_setState of a saved state repeats the trajectory."""
     scenario = _scenario(case)
     _, probe, _ = _dispatcher(scenario, True)
-    plant = fast.plant_with_userdata(build_plant(scenario), probe.state_size)
+    plant = fast.plant_with_userdata(build_plant(plant_parts(scenario)), probe.state_size)
     del probe
     plant, dispatcher, data = _dispatcher(scenario, True, plant=plant)
     assert dispatcher.state_in_userdata
@@ -317,7 +318,7 @@ class AgentSubclass(DistributedAdaptiveAgent):
 
 def test_the_kernel_refuses_a_subclass_of_a_built_in_law_and_an_unknown_law():
     scenario = _scenario("sigma_mod")
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     graph = communication_graph(scenario)
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
     for cls, label in ((TunedSigmaModificationLaw, "sigma_mod"), (UnknownLaw, "my_unknown_law")):
@@ -340,7 +341,7 @@ def test_the_kernel_refuses_a_subclass_of_a_built_in_law_and_an_unknown_law():
     compiled, reason = kernel_agents(mixed)
     assert compiled is None and "agent3" in reason
     # a bare agent of a subclass is refused too; the built-in ones are all accepted
-    bare = make_agents(scenario)
+    bare = make_agents(plant_parts(scenario), gain_settings(scenario))
     assert kernel_agents(bare)[0] == bare
     odd = dict(bare, agent2=AgentSubclass.__new__(AgentSubclass))
     odd["agent2"].__dict__.update(bare["agent2"].__dict__)

@@ -4,7 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjbench.control.from_scenario import communication_graph, design_report
+from mjbench.control.network_setup import design_report
+from mjbench.scenario.parts import communication_graph, gain_settings, plant_parts
 from mjbench.control.graph import random_spanning_tree, star
 from mjbench.errors import MjbenchInputError
 from mjbench.platform.builder import build_plant
@@ -41,8 +42,8 @@ def test_n_cart_scenarios_fit_build_and_pass_their_design_checks():
         s = n_cart_scenario(n, graph=graph, base=base)
         assert len(s.platform.carts) == n
         assert [c.pendulum for c in s.platform.carts][:3] == ["long", "none", "medium"][:n]
-        assert not design_report(s).violations()
-        plant = build_plant(s)
+        assert not design_report(communication_graph(s), plant_parts(s), gain_settings(s)).violations()
+        plant = build_plant(plant_parts(s))
         assert plant.model.nu == n
         assert communication_graph(s).satisfies_assumption4
     three = n_cart_scenario(3, base=base)
@@ -53,7 +54,7 @@ def test_n_cart_scenarios_fit_build_and_pass_their_design_checks():
 
 
 def test_fast_controller_matches_reference_on_a_random_six_cart_network():
-    from mjbench.control.from_scenario import make_agents
+    from mjbench.control.network_setup import make_agents
     from mjbench.sim.callbacks import control_callback
     from mjbench.sim.dispatcher import AdaptationSchedule, NetworkDispatcher
 
@@ -62,8 +63,8 @@ def test_fast_controller_matches_reference_on_a_random_six_cart_network():
     scenario = n_cart_scenario(6, graph="random", base=base, seed=3, extra_edges=4)
     out = []
     for cls in (NetworkDispatcher, fast.FastNetworkDispatcher):
-        plant = build_plant(scenario)
-        d = cls(scenario, plant, communication_graph(scenario), make_agents(scenario), AdaptationSchedule("on"))
+        plant = build_plant(plant_parts(scenario))
+        d = cls(scenario, plant, communication_graph(scenario), make_agents(plant_parts(scenario), gain_settings(scenario)), AdaptationSchedule("on"))
         data = plant.make_data()
         d.start(data)
         rows = []

@@ -18,6 +18,7 @@ from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario_text
 from mjbench.sim.dispatcher import TickRecord
 from mjbench.runner import RunContext, RunStatus
+from mjbench.scenario.parts import plant_parts
 
 NO_CABLE = "cable: {stiffness_n_per_m: 0.0, damping_n_s_per_m: 0.0, dry_friction_n: 0.0}"
 NO_FRICTION = "friction: {coulomb_n: 0.0, static_n: 0.0}"
@@ -31,7 +32,7 @@ platform:
 uncertainty:
 """ + "".join(f"  {line}\n" for line in uncertainty.strip().splitlines())
     scenario = load_scenario_text(text)
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     return scenario, plant, plant.carts[0]
 
 
@@ -65,7 +66,7 @@ def test_forces_are_those_of_the_step_that_follows():
     from mjbench.scenario import load_scenario
 
     scenario = load_scenario("scenarios/paper.yaml")
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     model, data = plant.model, plant.make_data()
     forces = AppliedForces(plant, scenario)
     for step in range(1500):
@@ -149,7 +150,7 @@ platform:
 graph: {preset: none, edges: [[a, b]], leader_edges: [a]}
 """
     scenario = load_scenario_text(text).nominal()
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     model, data = plant.model, plant.make_data()
     names = ("a", "b")
     a, b = (plant.cart(n).actuator for n in names)

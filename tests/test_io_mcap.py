@@ -27,6 +27,7 @@ from mjbench.io.mcap_log import TOPIC_EVENTS, TOPIC_LEADER, TOPIC_SCENE, TOPIC_S
 from mjbench.io.replay import read_log
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario, load_scenario_text
+from mjbench.scenario.parts import plant_parts
 
 SHORT = ["--set", "duration=5", "--set", "analysis.window_start_s=1"]
 NAMES = ("agent1", "agent2", "agent3")
@@ -118,7 +119,7 @@ def test_run_writes_a_complete_log_with_every_signal(short_run):
     assert scenario == load_scenario(Path(__file__).resolve().parents[1] / "scenarios/paper.yaml", ["duration=5", "analysis.window_start_s=1"])
     assert yaml.safe_load(run["scenario_yaml"]) == yaml.safe_load((short_run / "scenario.yaml").read_text())
     logged = mujoco.MjModel.from_xml_string(attachments["plant.xml"].data.decode())
-    built = build_plant(scenario).model
+    built = build_plant(plant_parts(scenario)).model
     assert (logged.nq, logged.nv, logged.na, logged.nu) == (built.nq, built.nv, built.na, built.nu)
     np.testing.assert_array_equal(logged.key_qpos, built.key_qpos)
     np.testing.assert_array_equal(logged.actuator_gear, built.actuator_gear)

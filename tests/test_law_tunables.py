@@ -32,6 +32,7 @@ from mjbench.laws.consensus import ConsensusLaw
 from mjbench.laws.registry import _builtins, instantiate, law_tunables
 from mjbench.laws.thesis import EModificationLaw, FrictionCompensationLaw, SigmaModificationLaw, ThesisLaw
 from mjbench.scenario import load_scenario
+from mjbench.scenario.parts import gain_settings, plant_parts
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
@@ -248,7 +249,8 @@ def test_at_the_defaults_every_law_has_the_old_numbers_bit_for_bit(contexts, cls
 def test_a_short_run_at_the_defaults_equals_the_bare_table_2_1_agents():
     """The thesis law (settings at 1.0, written out) against make_agents' bare agents, the
     path that predates the law API, on the reference dispatcher: the same trajectory bit for bit."""
-    from mjbench.control.from_scenario import communication_graph, make_agents
+    from mjbench.control.network_setup import make_agents
+    from mjbench.scenario.parts import communication_graph
     from mjbench.laws.build import make_laws
     from mjbench.platform.builder import build_plant
     from mjbench.sim.callbacks import control_callback
@@ -258,8 +260,8 @@ def test_a_short_run_at_the_defaults_equals_the_bare_table_2_1_agents():
                                      "adaptation.mode=on", "controller.implementation=reference",
                                      "controller.law_settings={gamma_scale: 1, w_max_scale: 1.0, reference_time_scale: 1}"])
     runs = []
-    for laws in (make_laws(scenario), make_agents(scenario)):
-        plant = build_plant(scenario)
+    for laws in (make_laws(scenario), make_agents(plant_parts(scenario), gain_settings(scenario))):
+        plant = build_plant(plant_parts(scenario))
         schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
         dispatcher = NetworkDispatcher(scenario, plant, communication_graph(scenario), laws, schedule)
         data = plant.make_data()

@@ -16,6 +16,7 @@ from mjbench.laws import Command, Law, LawError, LogField
 from mjbench.laws.build import make_laws
 from mjbench.scenario import load_scenario
 from mjbench.runner import run_scenario
+from mjbench.scenario.parts import plant_parts
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
@@ -259,13 +260,13 @@ class Counter(Law):
 
 @pytest.mark.parametrize("law", ["consensus", "thesis"])
 def test_a_rewind_of_plant_and_controller_gives_the_same_trajectory(law):
-    from mjbench.control.from_scenario import communication_graph
+    from mjbench.scenario.parts import communication_graph
     from mjbench.platform.builder import build_plant
     from mjbench.sim.callbacks import control_callback
     from mjbench.sim.dispatcher import AdaptationSchedule, NetworkDispatcher
 
     scenario = paper("adaptation.mode=on")
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     dispatcher = NetworkDispatcher(scenario, plant, communication_graph(scenario), make_laws(scenario, law),
                                    AdaptationSchedule("on"))
     data = plant.make_data()

@@ -211,3 +211,28 @@ def test_only_public_mcap_names_are_used():
         for line, target in _imports(path):
             if target.startswith("mcap."):
                 assert not any(part.startswith("_") for part in target.split(".")[1:]), f"{module}:{line} {target}"
+
+
+def _mentions_of_the_schema(path: Path):
+    """(line, text) of every import of ``mjbench.scenario`` in a file, ``if TYPE_CHECKING:`` ones
+    included, and every use of a ``Scenario`` name."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("mjbench.scenario"):
+            yield node.lineno, f"from {node.module} import ..."
+        elif isinstance(node, ast.Import) and any(a.name.startswith("mjbench.scenario") for a in node.names):
+            yield node.lineno, "import mjbench.scenario..."
+        elif isinstance(node, ast.Name) and node.id == "Scenario":
+            yield node.lineno, "Scenario"
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and re.fullmatch(r"Scenario\b.*", node.value):
+            yield node.lineno, repr(node.value)  # a string annotation
+
+
+def test_the_platform_and_control_layers_take_plain_parts_not_the_schema():
+    """A scenario is resolved once (scenario/parts.py) into the parts these layers take: none of
+    their modules imports the schema or names the Scenario type, even for annotations."""
+    found = []
+    for module, path in _modules().items():
+        if _unit(module) in ("platform", "control"):
+            found += [f"{path.relative_to(ROOT.parent)}:{line}: {text}" for line, text in _mentions_of_the_schema(path)]
+    assert not found, "\n".join(found)

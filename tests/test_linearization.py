@@ -15,6 +15,7 @@ import pytest
 from mjbench.platform.builder import build_plant
 from mjbench.platform.design_model import design_model
 from mjbench.scenario import load_scenario_text
+from mjbench.scenario.parts import plant_parts
 
 STEP = 1e-5
 
@@ -58,7 +59,7 @@ platform:
 @pytest.mark.parametrize("pendulum", ["long", "none", "medium"])
 def test_nominal_plant_linearizes_to_design_model(pendulum):
     scenario = _single_cart(pendulum)
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     cart = scenario.platform.carts[0]
     expected = design_model(cart.cart_parameters(), scenario.platform.motor.parameters(), cart.pendulum_parameters())
     A, B = _linearize(plant)
@@ -71,7 +72,7 @@ def test_motor_efficiencies_and_unequal_constants_still_match():
     """The dcmotor mapping carries eta_g eta_m and K_t != K_m exactly (builder docstring)."""
     motor = "motor: {gearbox_efficiency: 0.9, motor_efficiency: 0.69, torque_constant_nm_per_a: 0.009, back_emf_constant_v_s_per_rad: 0.007}"
     scenario = _single_cart("medium", motor)
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     cart = scenario.platform.carts[0]
     expected = design_model(cart.cart_parameters(), scenario.platform.motor.parameters(), cart.pendulum_parameters())
     A, B = _linearize(plant)
@@ -82,7 +83,7 @@ def test_motor_efficiencies_and_unequal_constants_still_match():
 def test_three_cart_plant_is_block_diagonal_design_model():
     text = f"physics: {{timestep_s: {STEP}, integrator: Euler}}\ncontrol: {{period_s: {STEP}}}\n"
     scenario = load_scenario_text(text).nominal()
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     A, B = _linearize(plant)
     nv = plant.model.nv
     motor = scenario.platform.motor.parameters()

@@ -11,6 +11,7 @@ import pytest
 from mjbench.adverse.monitors import RunMonitor
 from mjbench.platform.builder import build_plant
 from mjbench.scenario.loader import load_scenario
+from mjbench.scenario.parts import plant_parts
 
 NAMES = ("agent1", "agent2", "agent3")
 
@@ -18,7 +19,7 @@ NAMES = ("agent1", "agent2", "agent3")
 @pytest.fixture
 def setup(repo_root):
     scenario = load_scenario(f"{repo_root}/scenarios/paper.yaml")
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     data = plant.make_data()
     mujoco.mj_forward(plant.model, data)
     monitor = RunMonitor(plant, NAMES, scenario.safety, scenario.platform.motor.voltage_limit_v)

@@ -21,6 +21,7 @@ from mjbench.platform.builder import build_plant
 from mjbench.platform.design_model import design_model
 from mjbench.platform.parameters import CART_ENCODER_M_PER_COUNT
 from mjbench.scenario import Scenario, load_scenario, load_scenario_text
+from mjbench.scenario.parts import plant_parts
 
 REPO = Path(__file__).resolve().parents[1]
 NO_CABLE = "cable: {stiffness_n_per_m: 0.0, damping_n_s_per_m: 0.0, dry_friction_n: 0.0}"
@@ -42,7 +43,7 @@ platform:
     scenario = load_scenario_text(text)
     if uncertainty is None:
         scenario = scenario.nominal()
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     return scenario, plant, plant.carts[0]
 
 
@@ -83,7 +84,7 @@ def test_pendulum_falls_at_design_model_unstable_eigenvalue(pendulum):
     scenario = load_scenario_text(
         f"platform: {{carts: [{{name: a, position_m: 0.0, pendulum: {pendulum}, initial_angle_rad: 1.0e-3}}]}}"
     ).nominal()
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     model, cart = plant.model, plant.carts[0]
     data = plant.make_data()
     config = scenario.platform.carts[0]
@@ -400,7 +401,7 @@ def test_carts_driven_together_touch_and_do_not_pass():
     scenario = load_scenario_text(
         "platform: {carts: [{name: a, position_m: -0.2, pendulum: none}, {name: b, position_m: 0.2, pendulum: none}]}"
     ).nominal()
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     a, b = plant.carts
     data = plant.make_data()
     data.ctrl[a.actuator] = 10.0
@@ -427,7 +428,7 @@ def test_default_scenario_is_bit_deterministic():
     voltages = np.random.default_rng(20190101).uniform(-10.0, 10.0, size=(2000, 3))
 
     def simulate():
-        plant = build_plant(Scenario())
+        plant = build_plant(plant_parts(Scenario()))
         model = plant.model
         data = plant.make_data()
         assert model.nu == 3
@@ -465,7 +466,7 @@ def test_every_shipped_scenario_is_found():
 @pytest.mark.parametrize("path", SCENARIO_FILES, ids=[str(p.relative_to(REPO / "scenarios")) for p in SCENARIO_FILES])
 def test_scenario_file_loads_and_builds(path):
     scenario = load_scenario(path)
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     assert len(plant.carts) == len(scenario.platform.carts)
     data = plant.make_data()
     for _ in range(10):

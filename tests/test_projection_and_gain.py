@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjbench.control.from_scenario import communication_graph, make_agents
+from mjbench.control.network_setup import make_agents
+from mjbench.scenario.parts import communication_graph, gain_settings, plant_parts
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario
 from mjbench.sim.dispatcher import AdaptationSchedule, NetworkDispatcher
@@ -66,9 +67,9 @@ def _network(implementation):
         cls = fast_path_or_skip("the compiled controller needs a C compiler").FastNetworkDispatcher
     else:
         cls = NetworkDispatcher
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
-    dispatcher = cls(scenario, plant, communication_graph(scenario), make_agents(scenario), schedule)
+    dispatcher = cls(scenario, plant, communication_graph(scenario), make_agents(plant_parts(scenario), gain_settings(scenario)), schedule)
     data = plant.make_data()
     dispatcher.start(data)
     return scenario, plant, dispatcher, data
@@ -84,7 +85,7 @@ def _drive_one_tick(implementation, z_of, W_of):
     """One control tick at t = 0 from x_r = 0, z_r = 0, z = z_of(name), What = W_of(name) and the
     plant at STATES; returns {name: (What after, e_PB, Y, What before)} for the pendulum agents."""
     scenario, plant, dispatcher, data = _network(implementation)
-    design = make_agents(scenario)
+    design = make_agents(plant_parts(scenario), gain_settings(scenario))
     names = list(dispatcher.names)
     carts = {cart.name: cart for cart in plant.carts}
     setup = {}

@@ -32,7 +32,7 @@ from mcap.records import Message, MessageIndex
 from mcap.stream_reader import StreamReader
 from mcap_ros2._dynamic import generate_dynamic
 
-from mjbench.control.from_scenario import communication_graph
+from mjbench.scenario.parts import communication_graph, plant_parts
 from mjbench.io.cdr import Field, MessageLayout, msg_field_name
 from mjbench.io.forces import AppliedForces
 from mjbench.io.mcap_log import _dumps, _SceneBuilder, to_ns, to_ns_many
@@ -55,7 +55,7 @@ def _stepped(law: str, seconds: float = 3.0, *, extra=()):
     """A fast-dispatcher run with the kernel's full log and a Python Recorder(full=True) on the
     same ticks; returns (kernel store, recorder, plant, live forces at each record)."""
     scenario = load_scenario(REPO / "scenarios" / "paper.yaml", [*SHORT, f"duration={seconds}", f"controller.law={law}", *extra])
-    plant, graph = build_plant(scenario), communication_graph(scenario)
+    plant, graph = build_plant(plant_parts(scenario)), communication_graph(scenario)
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
     dispatcher = runner.make_dispatcher(scenario, plant, graph, make_laws(scenario, None), schedule)
     if not hasattr(dispatcher, "attach_log"):
@@ -114,7 +114,7 @@ def test_forces_from_the_recorded_state_equal_those_of_the_live_data():
 
 def test_the_scene_template_gives_the_dictionary_paths_bytes():
     scenario = load_scenario(REPO / "scenarios" / "paper.yaml")
-    plant = build_plant(scenario)
+    plant = build_plant(plant_parts(scenario))
     data = plant.make_data()
     data.qpos[:] = np.random.default_rng(3).normal(size=plant.model.nq) * 0.1
     mujoco.mj_forward(plant.model, data)

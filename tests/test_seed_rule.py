@@ -12,6 +12,7 @@ import pytest
 from mjbench.batch import with_seed as batch_with_seed
 from mjbench.scenario import load_scenario
 from mjbench.scenario.seeding import with_seed
+from mjbench.scenario.parts import plant_parts
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
@@ -77,7 +78,7 @@ def _dm_env_angles(base, seed, jitter: float, episodes: int = 1) -> list[float]:
     from mjbench.envs.dm_env_platform import PlatformPhysics, TrackingTask
     from mjbench.platform.builder import build_plant
 
-    physics = PlatformPhysics.from_xml_string(build_plant(base).to_xml())
+    physics = PlatformPhysics.from_xml_string(build_plant(plant_parts(base)).to_xml())
     task = TrackingTask(base, random=seed, angle_perturbation_rad=jitter)
     for _ in range(episodes):
         task.initialize_episode(physics)  # what the environment's reset() calls

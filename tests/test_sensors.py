@@ -8,6 +8,7 @@ from hypothesis import given, strategies as st
 
 from mjbench.platform.parameters import CART_ENCODER_M_PER_COUNT, PENDULUM_ENCODER_RAD_PER_COUNT
 from mjbench.platform.sensors import DerivativeFilter, quantize
+from mjbench.scenario.parts import plant_parts, sensor_parts
 from fast_path import fast_path_or_skip
 
 
@@ -129,7 +130,7 @@ def test_each_sensor_channel_is_filtered_at_its_own_cutoff(order):
                  "sensors.pendulum_velocity_filter_cutoff_hz=10"]
     scenario = load_scenario("scenarios/paper.yaml", overrides)
     period, zeta = scenario.control.period_s, scenario.sensors.velocity_filter_damping
-    sensors = CartSensors(build_plant(scenario).carts, scenario.sensors, period)
+    sensors = CartSensors(build_plant(plant_parts(scenario)).carts, sensor_parts(scenario.sensors), period)
     index = sensors.channel_index(("agent1", "agent2", "agent3"))
     carts = [channels["position"] for channels in index.values()]
     pendulums = [channels["angle"] for channels in index.values() if "angle" in channels]
@@ -156,11 +157,11 @@ def test_a_bare_channel_count_is_refused_when_the_cutoffs_differ():
     from mjbench.platform.sensors import velocity_filter
     from mjbench.scenario.schema import SensorConfig
 
-    same = velocity_filter(SensorConfig(), 1e-3, 3)
+    same = velocity_filter(sensor_parts(SensorConfig()), 1e-3, 3)
     assert same.cutoff_hz == [10.0] * 3
     with pytest.raises(ValueError, match="differ"):
-        velocity_filter(SensorConfig(cart_velocity_filter_cutoff_hz=50.0), 1e-3, 3)
-    assert velocity_filter(SensorConfig(cart_velocity_filter_cutoff_hz=50.0), 1e-3, ["pendulum", "cart"]).cutoff_hz == [10.0, 50.0]
+        velocity_filter(sensor_parts(SensorConfig(cart_velocity_filter_cutoff_hz=50.0)), 1e-3, 3)
+    assert velocity_filter(sensor_parts(SensorConfig(cart_velocity_filter_cutoff_hz=50.0)), 1e-3, ["pendulum", "cart"]).cutoff_hz == [10.0, 50.0]
 
 
 def test_the_default_filter_is_quanser_s_ip02_set_up():

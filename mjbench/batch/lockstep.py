@@ -84,7 +84,7 @@ class Lockstep:
     """
 
     def __init__(self, scenarios, *, law=None, check_design: bool = True):
-        from mjbench.control.from_scenario import communication_graph
+        from mjbench.scenario.parts import resolve
         from mjbench.laws.build import agent_contexts, make_laws
         from mjbench.platform.builder import build_plant
 
@@ -135,10 +135,11 @@ class Lockstep:
         self.lib = load_kernel()
         plants: dict[str, object] = {}
         self.plants = []
-        for s in scenarios:
+        resolved_runs = [resolve(s) for s in scenarios]  # each run's plain parts, once
+        for s, resolved in zip(scenarios, resolved_runs):
             key = _plant_key(s)
             if key not in plants:
-                plants[key] = build_plant(s)
+                plants[key] = build_plant(resolved.plant)
             self.plants.append(plants[key])
         check_equal_sizes(self.plants)
         self.names = tuple(laws)
@@ -146,8 +147,8 @@ class Lockstep:
         self.contexts = [contexts[name] for name in self.names]
         externals = [ExternalAgent(c, float(law.initial_message())) for c, law in zip(self.contexts, self.laws)]
         self.params: list[NetworkParams] = []
-        for s, plant in zip(scenarios, self.plants):
-            graph = communication_graph(s)
+        for s, plant, resolved in zip(scenarios, self.plants, resolved_runs):
+            graph = resolved.graph
             if tuple(graph.names) != self.names:
                 raise MjbenchInputError(f"scenario {s.name!r}: its agents {tuple(graph.names)} are not run 0's {self.names}")
             schedule = AdaptationSchedule(s.adaptation.mode, s.adaptation.switch_time_s)

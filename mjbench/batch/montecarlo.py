@@ -34,7 +34,8 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from mjbench.control.from_scenario import communication_graph, make_agents
+from mjbench.control.network_setup import make_agents
+from mjbench.scenario.parts import resolve
 from mjbench.errors import MjbenchInputError
 from mjbench.fast.build import function_address, load_kernel
 from mjbench.fast.dispatcher import plant_with_userdata, series_from_log
@@ -165,21 +166,22 @@ class MonteCarlo:
         # plants (shared where equal), controllers, state sizes
         plants: dict[str, object] = {}
         run_plants = []
-        for s in scenarios:
+        resolved_runs = [resolve(s) for s in scenarios]  # each run's plain parts, once
+        for s, resolved in zip(scenarios, resolved_runs):
             key = _plant_key(s)
             if key not in plants:
-                plants[key] = build_plant(s)
+                plants[key] = build_plant(resolved.plant)
             run_plants.append(plants[key])
         self.params: list[NetworkParams] = []
         self.agents = []
-        for s, plant in zip(scenarios, run_plants):
+        for s, plant, resolved in zip(scenarios, run_plants, resolved_runs):
             if s.controller.law != "thesis" or s.controller.law_settings:
                 raise MjbenchInputError(
                     f"scenario {s.name!r}: mujoco.batch Monte Carlo runs the thesis law only (controller.law: "
                     f"{s.controller.law}); run other laws with run_scenario, compare or a sweep"
                 )
-            graph = communication_graph(s)
-            agents = make_agents(s)
+            graph = resolved.graph
+            agents = make_agents(resolved.plant, resolved.gains)
             ordered = [agents[name] for name in graph.names]
             schedule = AdaptationSchedule(s.adaptation.mode, s.adaptation.switch_time_s)
             self.params.append(NetworkParams(s, plant, graph, ordered, schedule, self.lib.mjb_maxq()))

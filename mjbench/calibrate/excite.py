@@ -114,13 +114,14 @@ def simulate_profile(scenario, profile: Profile, *, noise_position_m: float = 0.
 
     from mjbench.platform.builder import build_plant
     from mjbench.platform.sensors import CartSensors, quantize
+    from mjbench.scenario.parts import plant_parts, sensor_parts
 
     plant_scenario = hanging_scenario(scenario)
-    plant = build_plant(plant_scenario)
+    plant = build_plant(plant_parts(plant_scenario))
     model, data = plant.model, plant.make_data()
     period = scenario.control.period_s
     substeps = int(round(period / scenario.physics.timestep_s))
-    sensors = CartSensors(plant.carts, scenario.sensors, period)
+    sensors = CartSensors(plant.carts, sensor_parts(scenario.sensors), period)
     sensors.reset(data)
     limit = float(scenario.platform.motor.voltage_limit_v)
     ticks = int(profile.time_s[-1] / period) + 1

@@ -32,6 +32,7 @@ import numpy as np
 from mjbench.calibrate.parameters import FitKey, current_value, with_values
 from mjbench.calibrate.segments import CartSegments, cut_segments
 from mjbench.platform.builder import build_plant
+from mjbench.scenario.parts import plant_parts
 
 FD_STEP = 1e-3  # finite-difference step of the scaled variable (relative to the parameter's scale)
 PRIOR_WEIGHT = 0.1  # a weak pull to the initial values (per unit of scaled variable): it settles the
@@ -71,7 +72,7 @@ class CartProblem:
     @classmethod
     def build(cls, scenario, cart: str, keys: list[FitKey], log, length_s: float, max_segments: int | None = None):
         single = single_cart_scenario(scenario, cart)
-        plant = build_plant(single)
+        plant = build_plant(plant_parts(single))
         index = plant.carts[0]
         segments = cut_segments(log.time_s, log.carts[cart], index, scenario.physics.timestep_s, length_s,
                                 plant.model.nq, plant.model.nv, max_segments)
@@ -106,7 +107,7 @@ class CartProblem:
         return with_values(self.scenario, values)
 
     def model_at(self, x: np.ndarray) -> mujoco.MjModel:
-        return build_plant(single_cart_scenario(self.scenario_at(x), self.cart)).model
+        return build_plant(plant_parts(single_cart_scenario(self.scenario_at(x), self.cart))).model
 
     # --- simulation -------------------------------------------------------------------------
     def simulate(self, columns: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:

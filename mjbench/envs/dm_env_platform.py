@@ -50,6 +50,7 @@ from dm_env import specs
 from mjbench.platform.builder import build_plant
 from mjbench.platform.sensors import DerivativeFilter, SecondOrderDerivativeFilter, quantize
 from mjbench.platform.sensors import velocity_filter as make_velocity_filter
+from mjbench.scenario.parts import plant_parts, sensor_parts
 from mjbench.scenario.schema import Scenario
 from mjbench.scenario.seeding import start_angle_offsets
 from mjbench.sim.leader import Leader
@@ -239,7 +240,7 @@ class TrackingTask(control.Task):
         if key < 0:
             raise ValueError(
                 f"the model has no keyframe {INITIAL_KEYFRAME!r}; build the physics from "
-                "mjbench.platform.builder.build_plant(scenario).to_xml()"
+                "mjbench.platform.builder.build_plant(mjbench.scenario.parts.plant_parts(scenario)).to_xml()"
             )
         physics.reset(keyframe_id=key)
         jitter = self._angle_perturbation_rad
@@ -252,7 +253,7 @@ class TrackingTask(control.Task):
                 physics.named.data.qpos[f"{name}/hinge"] += self._random.uniform(-jitter, jitter)
         self._leader = Leader(self._scenario.leader, self._scenario.control.period_s)
         self._control_step = 0
-        sensors = self._scenario.sensors
+        sensors = sensor_parts(self._scenario.sensors)
         self._velocity_filters = {}
         self._filtered_velocities = {}
         for name in self._agents:
@@ -405,7 +406,7 @@ def load(
         ValueError: when ``control.period_s`` is not a whole multiple of ``physics.timestep_s``
             (before any Environment is built) or ``time_limit`` is not positive.
     """
-    physics = PlatformPhysics.from_xml_string(build_plant(scenario).to_xml())
+    physics = PlatformPhysics.from_xml_string(build_plant(plant_parts(scenario)).to_xml())
     task = TrackingTask(scenario, random=random)
     return control.Environment(
         physics, task, **_environment_timing(scenario, physics, time_limit), **(environment_kwargs or {})

@@ -110,7 +110,7 @@ except ImportError as error:  # pragma: no cover - the optional extra
     ) from error
 
 from mjbench.adverse.monitors import Event
-from mjbench.control.from_scenario import communication_graph
+from mjbench.scenario.parts import communication_graph, plant_parts
 from mjbench.envs.episode_scenario import resolve_scenario
 from mjbench.laws.api import AdaptationSchedule, AgentContext, Inputs, Law
 from mjbench.laws.build import agent_contexts
@@ -268,7 +268,7 @@ class CartsParallelEnv(ParallelEnv):
         return self.action_spaces[agent]
 
     def _state_size(self) -> int:
-        model = build_plant(self.scenario).model
+        model = build_plant(plant_parts(self.scenario)).model
         return 2 + model.nq + model.nv + model.na
 
     def state(self) -> np.ndarray:
@@ -296,7 +296,7 @@ class CartsParallelEnv(ParallelEnv):
         scenario = with_seed(self.scenario, episode_seed, self.initial_angle_jitter_rad)
         self.episode_scenario = scenario
         options = dict(options or {})
-        plant = build_plant(scenario)
+        plant = build_plant(plant_parts(scenario))
         graph = communication_graph(scenario)
         laws = {}
         for name, context in self.contexts.items():

@@ -43,6 +43,7 @@ from mjbench.fast.build import ABI, FastPathUnavailable, load_kernel
 from mjbench.fast.laws import AGENT_STATES, EXTERNAL, L1, LAW_KINDS, LEAKY, THESIS_FAMILY, law_kind
 from mjbench.control.agent_law import DistributedAdaptiveAgent, bias_and_state
 from mjbench.platform.sensors import CartSensors, SecondOrderDerivativeFilter, quantize, velocity_filter
+from mjbench.scenario.parts import sensor_parts
 from mjbench.sim.leader import Leader
 
 _i, _d, _p, _ll = ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_longlong
@@ -255,7 +256,7 @@ class NetworkParams:
         carts = [plant.cart(name) for name in names]
         # sensor channels exactly as CartSensors orders them
         qpos_adr, dof_adr, resolution, kinds, chan0 = [], [], [], [], []
-        cfg = scenario.sensors
+        cfg = sensor_parts(scenario.sensors)
         for cart in carts:
             chan0.append(len(qpos_adr))
             qpos_adr.append(cart.slide_qpos)

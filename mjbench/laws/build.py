@@ -1,7 +1,7 @@
 """Build one law instance per agent from a scenario: contexts from the nominal design.
 
 The context of agent i (:class:`~mjbench.laws.api.AgentContext`) is made from what
-:mod:`mjbench.control.from_scenario` designs: the nominal model (eq. 2.22-2.24), the gains
+:mod:`mjbench.control.network_setup` designs: the nominal model (eq. 2.22-2.24), the gains
 (Table 2.4, overrides or LQR), the graph's in-neighbours, weights and leader link. Each agent
 gets a deep copy of one configured prototype, so nothing leaks between agents or runs.
 """
@@ -33,15 +33,18 @@ def law_prototype(scenario, law=None) -> Law:
     raise LawError(f"law: expected a law name, a Law subclass or a Law instance, got {type(law).__name__}")
 
 
-def agent_contexts(scenario, *, information: str = "local") -> dict:
-    """One AgentContext per agent, in cart order."""
-    from mjbench.control.from_scenario import agent_setups, communication_graph
+def agent_contexts(scenario, *, information: str = "local", resolved=None) -> dict:
+    """One AgentContext per agent, in cart order. ``resolved``: the scenario's
+    :class:`~mjbench.scenario.parts.ScenarioParts` when the caller has them (else made here)."""
+    from mjbench.control.network_setup import agent_setups
+    from mjbench.scenario.parts import resolve
     from mjbench.laws.api import AdaptationSchedule
 
-    graph = communication_graph(scenario)
-    setups = agent_setups(scenario)
+    parts = resolved or resolve(scenario)
+    graph = parts.graph
+    setups = agent_setups(parts.plant, parts.gains)
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
-    force_per_volt = scenario.platform.motor.parameters().force_per_volt_n
+    force_per_volt = parts.plant.motor.force_per_volt_n
     names = tuple(graph.names)
     models = tuple((s.model.A, s.model.B, s.model.C) for s in (setups[n] for n in names))
     contexts = {}
@@ -82,15 +85,16 @@ def _frozen(array) -> np.ndarray:
     return out
 
 
-def make_laws(scenario, law=None) -> dict[str, Law]:
-    """Set-up law instances by agent name (graph order); see :func:`law_prototype`."""
+def make_laws(scenario, law=None, *, resolved=None) -> dict[str, Law]:
+    """Set-up law instances by agent name (graph order); see :func:`law_prototype`.
+    ``resolved``: the scenario's parts when the caller has them (:func:`mjbench.scenario.parts.resolve`)."""
     prototype = law_prototype(scenario, law)
     name = getattr(type(prototype), "name", "") or type(prototype).__name__
     information = getattr(type(prototype), "information", "local")
     if information not in ("local", "global"):
         raise LawError(f"law {name!r}: information must be 'local' or 'global', got {information!r}")
     laws = {}
-    for agent, context in agent_contexts(scenario, information=information).items():
+    for agent, context in agent_contexts(scenario, information=information, resolved=resolved).items():
         instance = copy.deepcopy(prototype)
         try:
             instance.setup(context)

@@ -1,8 +1,9 @@
-"""Build the true plant, a MuJoCo model of N carts on one track, from a scenario.
+"""Build the true plant, a MuJoCo model of N carts on one track, from its plain parts.
 
 One MJCF file per part (``models/track.xml``, ``cart.xml``, ``pendulum.xml``); every
 variant (number of carts, which pendulum, which uncertainty) is assembled here with
-``mujoco.MjSpec`` attachments. Every number is set from the scenario's parameters.
+``mujoco.MjSpec`` attachments. Every number is set from the :class:`~mjbench.platform.parts.PlantParts`
+a scenario resolves into (:func:`mjbench.scenario.parts.plant_parts`).
 
 Mapping of the thesis' motor model onto MuJoCo 4's ``dcmotor`` (docs/platform.md):
 the actuator acts on the slide joint with ``gear = K_g / r_mp`` (rad/m), so the force on
@@ -24,15 +25,12 @@ Unmodeled uncertainty (off in the nominal plant):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import mujoco
 
 from mjbench.platform.parameters import MotorParameters
+from mjbench.platform.parts import CableParts, CartParts, FrictionParts, PlantParts
 from mjbench.resources import models_dir
-
-if TYPE_CHECKING:  # the scenario layer sits above this one (docs/architecture.md)
-    from mjbench.scenario.schema import CableConfig, CartConfig, FrictionConfig, Scenario
 
 STOP_HALF_THICKNESS_M = 0.01
 CART_BODY_HALF_HEIGHT_M = 0.035
@@ -117,12 +115,12 @@ class Plant:
         return self.spec.to_xml()
 
 
-def lugre_motor_side(friction: FrictionConfig, gear_rad_per_m: float) -> list[float]:
+def lugre_motor_side(friction: FrictionParts, gear_rad_per_m: float) -> list[float]:
     """dcmotor ``lugre`` = [stiffness, damping, coulomb, static, stribeck] in motor-side units."""
     g = gear_rad_per_m
     return [
         friction.bristle_stiffness_n_per_m / g**2,
-        friction.bristle_damping / g**2,
+        friction.bristle_damping_n_s_per_m / g**2,
         friction.coulomb_n / g,
         friction.static_n / g,
         friction.stribeck_velocity_m_s * g,
@@ -137,63 +135,58 @@ def dcmotor_constants(motor: MotorParameters) -> tuple[list[float], float]:
     return [k, k], resistance
 
 
-def build_spec(scenario: Scenario) -> mujoco.MjSpec:
-    """Assemble the MjSpec of the plant the scenario describes (not yet compiled)."""
+def build_spec(parts: PlantParts) -> mujoco.MjSpec:
+    """Assemble the MjSpec of the plant ``parts`` describe (not yet compiled)."""
     folder = models_dir()
     track = mujoco.MjSpec.from_file(str(folder / "track.xml"))
-    track.modelname = f"mjbench_{scenario.name}"
-    _configure_physics(track, scenario)
-    _configure_track(track, scenario.platform.track_length_m)
-    motor = scenario.platform.motor.parameters()
-    for cart in scenario.platform.carts:
+    track.modelname = f"mjbench_{parts.name}"
+    _configure_physics(track, parts)
+    _configure_track(track, parts.track_length_m)
+    for cart in parts.carts:
         cart_spec = mujoco.MjSpec.from_file(str(folder / "cart.xml"))
         cart_spec.default.name = "cart"
-        _configure_cart(
-            cart_spec,
-            cart,
-            motor,
-            scenario.uncertainty.friction_for(cart.name),
-        )
+        _configure_cart(cart_spec, cart, parts.motor)
         frame = track.worldbody.add_frame(pos=[cart.position_m, 0.0, 0.0])
         track.attach(cart_spec, frame=frame, prefix=f"{cart.name}/")
-        pendulum = cart.pendulum_parameters()
+        pendulum = cart.pendulum
         if pendulum is not None:
             pendulum_spec = mujoco.MjSpec.from_file(str(folder / "pendulum.xml"))
             _configure_pendulum(pendulum_spec, pendulum)
             pendulum_spec.default.name = "pendulum"  # distinct from the cart's "main" class after prefixing
             track.attach(pendulum_spec, site=track.site(f"{cart.name}/pivot"), prefix=f"{cart.name}/")
-        cable = scenario.uncertainty.cable_for(cart.name)
-        if cable is not None:
-            _add_cable(track, cart, cable)
+        if cart.cable is not None:
+            _add_cable(track, cart, cart.cable)
     return track
 
 
-def build_plant(scenario: Scenario) -> Plant:
-    """Compile the plant and resolve every part's indices by name."""
-    spec = build_spec(scenario)
+def build_plant(parts: PlantParts) -> Plant:
+    """Compile the plant ``parts`` describe and resolve every part's indices by name.
+
+    From a scenario: ``build_plant(plant_parts(scenario))`` (:mod:`mjbench.scenario.parts`)."""
+    spec = build_spec(parts)
     model = spec.compile()
     # the initial state as a keyframe, so that the saved MJCF carries it too
     qpos0 = model.qpos0.copy()
-    for cart in scenario.platform.carts:
-        if cart.pendulum_parameters() is not None:
+    for cart in parts.carts:
+        if cart.pendulum is not None:
             qpos0[model.joint(f"{cart.name}/hinge").qposadr[0]] = cart.initial_angle_rad
     spec.add_key(name="initial", qpos=qpos0.tolist(), time=0.0)
     model = spec.compile()
-    carts = tuple(_index_cart(model, cart) for cart in scenario.platform.carts)
+    carts = tuple(_index_cart(model, cart) for cart in parts.carts)
     stops = (model.geom("stop_left").id, model.geom("stop_right").id)
     return Plant(model=model, spec=spec, carts=carts, stop_geoms=stops)
 
 
-def _configure_physics(spec: mujoco.MjSpec, scenario: Scenario) -> None:
+def _configure_physics(spec: mujoco.MjSpec, parts: PlantParts) -> None:
     integrators = {
         "Euler": mujoco.mjtIntegrator.mjINT_EULER,
         "RK4": mujoco.mjtIntegrator.mjINT_RK4,
         "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
         "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
     }
-    spec.option.timestep = scenario.physics.timestep_s
-    spec.option.integrator = integrators[scenario.physics.integrator]
-    spec.option.gravity = [0.0, 0.0, -scenario.physics.gravity_m_s2]
+    spec.option.timestep = parts.timestep_s
+    spec.option.integrator = integrators[parts.integrator]
+    spec.option.gravity = [0.0, 0.0, -parts.gravity_m_s2]
 
 
 def _configure_track(spec: mujoco.MjSpec, length_m: float) -> None:
@@ -209,13 +202,8 @@ def _configure_track(spec: mujoco.MjSpec, length_m: float) -> None:
     camera.pos = [0.0, -distance, 0.45]
 
 
-def _configure_cart(
-    spec: mujoco.MjSpec,
-    cart: CartConfig,
-    motor: MotorParameters,
-    friction: FrictionConfig | None,
-) -> None:
-    params = cart.cart_parameters()
+def _configure_cart(spec: mujoco.MjSpec, cart: CartParts, motor: MotorParameters) -> None:
+    params, friction = cart.cart, cart.friction
     spec.joint("slide").damping = [params.viscous_damping_n_s_per_m, 0.0, 0.0]
     body = spec.geom("body")
     body.size = [0.5 * params.length_m, body.size[1], CART_BODY_HALF_HEIGHT_M]
@@ -244,7 +232,7 @@ def _configure_pendulum(spec: mujoco.MjSpec, pendulum) -> None:
     spec.site("tip").pos = [0.0, 0.0, pendulum.length_m]
 
 
-def _add_cable(spec: mujoco.MjSpec, cart: CartConfig, cable: CableConfig) -> None:
+def _add_cable(spec: mujoco.MjSpec, cart: CartParts, cable: CableParts) -> None:
     tendon = spec.add_tendon(name=f"{cart.name}/cable")
     tendon.wrap_joint(f"{cart.name}/slide", 1.0)
     tendon.stiffness = [cable.stiffness_n_per_m, 0.0, 0.0]
@@ -258,10 +246,10 @@ def _add_cable(spec: mujoco.MjSpec, cart: CartConfig, cable: CableConfig) -> Non
     tendon.springlength = [rest, rest]
 
 
-def _index_cart(model: mujoco.MjModel, cart: CartConfig) -> CartIndex:
+def _index_cart(model: mujoco.MjModel, cart: CartParts) -> CartIndex:
     slide = model.joint(f"{cart.name}/slide")
     actuator = model.actuator(f"{cart.name}/motor")
-    has_pendulum = cart.pendulum_parameters() is not None
+    has_pendulum = cart.pendulum is not None
     hinge = model.joint(f"{cart.name}/hinge") if has_pendulum else None
     friction_act = int(model.actuator_actadr[actuator.id]) if model.actuator_actnum[actuator.id] > 0 else None
     tendon_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, f"{cart.name}/cable")

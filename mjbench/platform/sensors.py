@@ -20,7 +20,8 @@ The controller never reads MuJoCo's exact state. Each control period it receives
 
   Each channel (a cart position or a pendulum angle) has its own w_c: the sensors'
   ``cart_velocity_filter_cutoff_hz`` / ``pendulum_velocity_filter_cutoff_hz``, or the common
-  ``velocity_filter_cutoff_hz`` (:func:`channel_cutoffs_hz`).
+  ``velocity_filter_cutoff_hz``, resolved into :class:`~mjbench.platform.parts.SensorParts`
+  (:func:`channel_cutoffs_hz`).
 
 With ``ideal: true`` (the nominal plant) the exact positions and velocities pass through.
 """
@@ -32,6 +33,8 @@ import operator
 import struct
 
 import numpy as np
+
+from mjbench.platform.parts import SensorParts
 
 
 def quantize(value: np.ndarray | float, resolution: float) -> np.ndarray:
@@ -173,24 +176,24 @@ def _per_channel(cutoff_hz, size: int) -> list[float]:
     return cutoffs
 
 
-def channel_cutoffs_hz(config, channels) -> list[float]:
-    """Each channel's filter cutoff f_c (Hz) from a ``SensorConfig``.
+def channel_cutoffs_hz(config: SensorParts, channels) -> list[float]:
+    """Each channel's filter cutoff f_c (Hz).
 
     ``channels``: the channels' kinds in order, each ``"cart"`` (a cart position) or
     ``"pendulum"`` (a pendulum angle).
     """
-    return [config.channel_cutoff_hz(kind) for kind in channels]
+    return [config.cutoff_hz(kind) for kind in channels]
 
 
-def velocity_filter(config, period_s: float, channels):
-    """The scenario's velocity filter (``SensorConfig``): first or second order, one cutoff per channel.
+def velocity_filter(config: SensorParts, period_s: float, channels):
+    """The sensors' velocity filter: first or second order, one cutoff per channel.
 
     ``channels``: the channels' kinds in order (``"cart"`` or ``"pendulum"``, see
     :func:`channel_cutoffs_hz`). A bare count is accepted only when the cart and pendulum
     cutoffs are the same (it cannot tell the channels apart).
     """
     if isinstance(channels, (int, np.integer)):
-        common = {config.channel_cutoff_hz("cart"), config.channel_cutoff_hz("pendulum")}
+        common = {config.cart_cutoff_hz, config.pendulum_cutoff_hz}
         if len(common) != 1:
             raise ValueError(
                 "the cart and pendulum velocity-filter cutoffs differ: pass the channels' kinds "
@@ -216,11 +219,12 @@ class CartSensors:
 
     Args:
         carts: the plant's :class:`~mjbench.platform.builder.CartIndex` entries.
-        config: the scenario's :class:`~mjbench.scenario.schema.SensorConfig`.
+        config: the sensors' :class:`~mjbench.platform.parts.SensorParts`
+            (:func:`mjbench.scenario.parts.sensor_parts` of a scenario).
         period_s: the control period (s), the filters' sample time.
     """
 
-    def __init__(self, carts, config, period_s: float):
+    def __init__(self, carts, config: SensorParts, period_s: float):
         self.ideal = config.ideal
         position_qpos, velocity_dofs, resolutions, kinds, slices = [], [], [], [], []
         for cart in carts:

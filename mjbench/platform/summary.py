@@ -2,44 +2,41 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from mjbench.platform.builder import Plant
 from mjbench.platform.design_model import design_model
-
-if TYPE_CHECKING:  # the scenario layer sits above this one (docs/architecture.md)
-    from mjbench.scenario.schema import Scenario
+from mjbench.platform.parts import PlantParts, SensorParts
 
 
-def plant_summary(scenario: Scenario, plant: Plant) -> str:
-    """Model sizes, timing, and per cart: pendulum, mass, friction, cable, design-model poles."""
+def plant_summary(parts: PlantParts, sensors: SensorParts, control_period_s: float, plant: Plant) -> str:
+    """Model sizes, timing, and per cart: pendulum, mass, friction, cable, design-model poles.
+
+    ``parts``/``sensors``: what ``plant`` was built from; ``control_period_s``: T (s)."""
     m = plant.model
+    substeps = int(round(control_period_s / parts.timestep_s))
     lines = [
-        f"scenario {scenario.name!r}: {len(plant.carts)} carts on a {scenario.platform.track_length_m:.3f} m track"
-        + (" (nominal plant: no friction, no cable, ideal sensors)" if not scenario.uncertainty.enabled else ""),
+        f"scenario {parts.name!r}: {len(plant.carts)} carts on a {parts.track_length_m:.3f} m track"
+        + (" (nominal plant: no friction, no cable, ideal sensors)" if not parts.uncertain else ""),
         f"  MuJoCo model: nq={m.nq} nv={m.nv} na={m.na} nu={m.nu} ntendon={m.ntendon}; "
-        f"timestep {m.opt.timestep * 1e3:g} ms ({scenario.physics.integrator}), "
-        f"control every {scenario.control.period_s * 1e3:g} ms ({scenario.control_substeps} substeps)",
-        f"  sensors: {'ideal' if scenario.sensors.ideal else 'quantized encoders'}"
+        f"timestep {m.opt.timestep * 1e3:g} ms ({parts.integrator}), "
+        f"control every {control_period_s * 1e3:g} ms ({substeps} substeps)",
+        f"  sensors: {'ideal' if sensors.ideal else 'quantized encoders'}"
         + (
             ""
-            if scenario.sensors.ideal
-            else f" ({scenario.sensors.cart_encoder_m_per_count * 1e6:.4f} um, "
-            f"{scenario.sensors.pendulum_encoder_rad_per_count:.3e} rad per count), "
-            f"velocity filter {_velocity_filter_text(scenario.sensors)}"
+            if sensors.ideal
+            else f" ({sensors.cart_encoder_m_per_count * 1e6:.4f} um, "
+            f"{sensors.pendulum_encoder_rad_per_count:.3e} rad per count), "
+            f"velocity filter {_velocity_filter_text(sensors)}"
         ),
     ]
-    motor = scenario.platform.motor.parameters()
-    for cart_config, index in zip(scenario.platform.carts, plant.carts):
-        pendulum = cart_config.pendulum_parameters()
-        model = design_model(cart_config.cart_parameters(), motor, pendulum, scenario.physics.gravity_m_s2)
+    for cart, index in zip(parts.carts, plant.carts):
+        pendulum = cart.pendulum
+        model = design_model(cart.cart, parts.motor, pendulum, parts.gravity_m_s2)
         poles = np.linalg.eigvals(model.A)
-        friction = scenario.uncertainty.friction_for(cart_config.name)
-        cable = scenario.uncertainty.cable_for(cart_config.name)
+        friction, cable = cart.friction, cart.cable
         lines.append(
-            f"  {cart_config.name}: start {cart_config.position_m:+.3f} m, cart {cart_config.mass_kg:g} kg, "
+            f"  {cart.name}: start {cart.position_m:+.3f} m, cart {cart.cart.mass_kg:g} kg, "
             + (f"pendulum {pendulum.name} ({pendulum.mass_kg:g} kg, L {pendulum.length_m:g} m)" if pendulum else "no pendulum")
         )
         lines.append(
@@ -68,9 +65,9 @@ def _format_pole(value: complex) -> str:
     return f"{value.real:.4g}{value.imag:+.4g}j"
 
 
-def _velocity_filter_text(sensors) -> str:
+def _velocity_filter_text(sensors: SensorParts) -> str:
     """E.g. "2nd order 10 Hz, zeta 0.9" or "1st order cart 50 Hz / pendulum 10 Hz"."""
-    cart, pendulum = sensors.channel_cutoff_hz("cart"), sensors.channel_cutoff_hz("pendulum")
+    cart, pendulum = sensors.cart_cutoff_hz, sensors.pendulum_cutoff_hz
     cutoffs = f"{cart:g} Hz" if cart == pendulum else f"cart {cart:g} Hz / pendulum {pendulum:g} Hz"
     if sensors.velocity_filter_order == 2:
         return f"2nd order {cutoffs}, zeta {sensors.velocity_filter_damping:g}"

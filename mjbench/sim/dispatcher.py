@@ -35,6 +35,7 @@ from mjbench.control.ordered import norm
 from mjbench.laws.api import AdaptationSchedule, Command, Inputs, LawError, check_command, law_label  # noqa: F401 (AdaptationSchedule: also imported from here)
 from mjbench.platform.builder import Plant
 from mjbench.platform.sensors import CartSensors, picker
+from mjbench.scenario.parts import sensor_parts
 from mjbench.scenario.schema import Scenario
 from mjbench.sim.leader import Leader
 
@@ -88,7 +89,7 @@ class NetworkDispatcher:
         self.voltage_limit_v = scenario.platform.motor.voltage_limit_v
         self.actuators = np.array([plant.cart(name).actuator for name in self.names])
         cart_order = [plant.cart(name) for name in self.names]
-        self.sensors = CartSensors(cart_order, scenario.sensors, self.period_s)
+        self.sensors = CartSensors(cart_order, sensor_parts(scenario.sensors), self.period_s)
         self.leader = Leader(scenario.leader, self.period_s)
         self.faults = faults
         if faults is None and scenario.faults:

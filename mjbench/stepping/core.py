@@ -21,9 +21,10 @@ from typing import Callable, Sequence
 import mujoco
 
 from mjbench.adverse.monitors import Event
-from mjbench.control.from_scenario import communication_graph, design_report
+from mjbench.control.network_setup import design_report
 from mjbench.errors import MjbenchInputError
 from mjbench.platform.builder import build_plant
+from mjbench.scenario.parts import ScenarioParts, resolve
 from mjbench.sim.dispatcher import AdaptationSchedule, NetworkDispatcher
 from mjbench.sim.metrics import TimeSeries
 from mjbench.stepping.protocols import Dispatcher, Sink
@@ -31,9 +32,12 @@ from mjbench.stepping.status import RunContext, RunStatus
 from mjbench.stepping.watch import RunWatch, fault_events
 
 
-def check_design(scenario) -> dict:
-    """The design report; refuse a scenario that violates a check unless ``design.force``."""
-    report = design_report(scenario)
+def check_design(scenario, resolved: ScenarioParts | None = None) -> dict:
+    """The design report; refuse a scenario that violates a check unless ``design.force``.
+
+    ``resolved``: the scenario's parts when the caller has them (:func:`~mjbench.scenario.parts.resolve`)."""
+    resolved = resolved or resolve(scenario)
+    report = design_report(resolved.graph, resolved.plant, resolved.gains)
     violations = report.violations()
     if violations and not scenario.design.force:
         raise MjbenchInputError(
@@ -117,10 +121,11 @@ def prepare_run(scenario, law=None) -> RunParts:
     from mjbench.laws.api import law_label
     from mjbench.laws.build import make_laws
 
-    design = check_design(scenario)
-    plant = build_plant(scenario)
-    graph = communication_graph(scenario)
-    agents = make_laws(scenario, law)
+    resolved = resolve(scenario)  # the plain parts the platform and control layers take
+    design = check_design(scenario, resolved)
+    plant = build_plant(resolved.plant)
+    graph = resolved.graph
+    agents = make_laws(scenario, law, resolved=resolved)
     first = next(iter(agents.values()))
     schedule = AdaptationSchedule(scenario.adaptation.mode, scenario.adaptation.switch_time_s)
     dispatcher = make_dispatcher(scenario, plant, graph, agents, schedule)

@@ -139,10 +139,11 @@ def _batch_key(scenario, sizes_of: dict) -> str:
     """Runs with equal keys can share a batch (see :class:`mjbench.batch.MonteCarlo`)."""
     from mjbench.batch.montecarlo import _plant_key
     from mjbench.platform.builder import build_plant
+    from mjbench.scenario.parts import plant_parts
 
     plant_key = _plant_key(scenario)
     if plant_key not in sizes_of:
-        m = build_plant(scenario).model
+        m = build_plant(plant_parts(scenario)).model
         sizes_of[plant_key] = (m.nq, m.nv, m.nu, m.na, m.nbody, m.ngeom, m.njnt, m.ntendon, m.nsensor)
     return json.dumps([scenario.duration, scenario.physics.timestep_s, scenario.control.period_s,
                        scenario.outputs.record_period_s, scenario.safety.check_period_s, sizes_of[plant_key]])
