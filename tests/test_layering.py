@@ -26,6 +26,7 @@ LAYERS = (
     ("adverse",),      # fault kinds, the reference fault injector, run monitors
     ("platform",),     # physical parameters, design model, MjSpec plant, sensors
     ("control",),      # graph, design checks, projection, the Table 2.1 agent
+    ("safety",),       # the CBF safety filter between a law and its actuator (plain parts, no schema)
     ("scenario",),     # the schema (its defaults from platform, its graph checks from control)
     ("laws",),         # the law API, registry and built-in laws
     ("sim",),          # leader, reference dispatcher, recorder, metrics
@@ -228,11 +229,11 @@ def _mentions_of_the_schema(path: Path):
             yield node.lineno, repr(node.value)  # a string annotation
 
 
-def test_the_platform_and_control_layers_take_plain_parts_not_the_schema():
+def test_the_platform_control_and_safety_layers_take_plain_parts_not_the_schema():
     """A scenario is resolved once (scenario/parts.py) into the parts these layers take: none of
     their modules imports the schema or names the Scenario type, even for annotations."""
     found = []
     for module, path in _modules().items():
-        if _unit(module) in ("platform", "control"):
+        if _unit(module) in ("platform", "control", "safety"):
             found += [f"{path.relative_to(ROOT.parent)}:{line}: {text}" for line, text in _mentions_of_the_schema(path)]
     assert not found, "\n".join(found)

@@ -180,6 +180,12 @@ class MonteCarlo:
                     f"scenario {s.name!r}: mujoco.batch Monte Carlo runs the thesis law only (controller.law: "
                     f"{s.controller.law}); run other laws with run_scenario, compare or a sweep"
                 )
+            if s.safety.filter.kind != "none":
+                raise MjbenchInputError(
+                    f"scenario {s.name!r}: the compiled controller of a mujoco.batch Monte Carlo has no safety "
+                    "filter (safety.filter.kind: cbf); run it with run_scenario, compare or a sweep, which step "
+                    "the reference controller with the filter"
+                )
             graph = resolved.graph
             agents = make_agents(resolved.plant, resolved.gains)
             ordered = [agents[name] for name in graph.names]

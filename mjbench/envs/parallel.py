@@ -148,7 +148,7 @@ class ExternalPolicyLaw(Law):
 class SplitDispatcher(NetworkDispatcher):
     """The reference dispatcher with its tick split in two: :meth:`observe` (steps 1-2 of
     :meth:`NetworkDispatcher.tick`: readings, sensor faults, sent messages, link faults) and
-    :meth:`act` (steps 3-4 without the law: actuator faults, the clip, ``data.ctrl``, the
+    :meth:`act` (steps 3-4 without the law: the safety filter, actuator faults, the clip, ``data.ctrl``, the
     messages, the leader): the observation is the tick's own ``read_and_send`` and ``deliver``,
     in the same order, so the random faults draw the same numbers. Never installed as ``mjcb_control``: the environment calls it."""
 
@@ -170,7 +170,8 @@ class SplitDispatcher(NetworkDispatcher):
         """Apply the commanded voltages of the observed tick; returns the applied ones (V)."""
         tick, t, measurements, y0 = self._observed
         faults = self.faults
-        voltages = commanded if faults is None else faults.actuate(t, np.array(commanded)).tolist()
+        filtered = commanded if self.safety_filter is None else self.safety_filter.apply(t, data, measurements, commanded)
+        voltages = filtered if faults is None else faults.actuate(t, np.array(filtered)).tolist()
         limit = self.voltage_limit_v
         ctrl = data.ctrl
         applied = []

@@ -372,6 +372,7 @@ class FastNetworkDispatcher(_CallbackProto):
         self.params = NetworkParams(scenario, plant, graph, self._laws, self.adaptation, self._lib.mjb_maxq())
         self.leader_gains = [1 if kind == LAW_KINDS["lqr_centralized"] else graph.leader_gain(name)
                              for kind, name in zip(self.params.kinds, self.names)]
+        self.safety_filter = None  # the kernel has no safety filter (make_dispatcher picks the reference one)
         self.faults = None  # the fault events so far, as the reference's FaultInjector has them
         if scenario.faults:
             from mjbench.fast.faults import FaultEventsSoFar

@@ -166,6 +166,40 @@ FAULT_MODELS = _check_models(_MODELS)
 Fault = Annotated[Union[tuple(FAULT_MODELS.values())], Field(discriminator="kind")]
 
 
+class RangeSensorConfig(Strict):
+    """The track's own distance sensor between each pair of adjacent carts (independent of the
+    carts' encoders and of the network): a reading is the gap between the two cart bodies plus
+    Gaussian noise, quantized; its rate comes from a first-order derivative filter."""
+
+    resolution_m: PositiveFloat = 1.0e-4
+    noise_std_m: NonNegativeFloat = 0.0
+    rate_filter_cutoff_hz: PositiveFloat = 10.0
+
+
+class SafetyFilterConfig(Strict):
+    """A safety filter between every law and its actuator (:mod:`mjbench.safety`).
+
+    ``kind: cbf``: the exponential control barrier function filter of docs/safety.md keeps each
+    cart ``end_margin_m`` off the end stops (from its own encoder readings) and, when
+    ``spacing_m`` is set, that far from the carts beside it on the track (from ``range_sensor``).
+    ``class_k_gain_per_s`` is alpha of h'' + 2 alpha h' + alpha^2 h >= 0 (1/s)."""
+
+    kind: Literal["none", "cbf"] = "none"
+    end_margin_m: NonNegativeFloat = 0.02
+    spacing_m: NonNegativeFloat | None = None
+    class_k_gain_per_s: PositiveFloat = 4.0
+    range_sensor: RangeSensorConfig | None = None
+
+    @model_validator(mode="after")
+    def _sensed(self):
+        if self.kind == "cbf" and self.spacing_m is not None and self.range_sensor is None:
+            raise ValueError(
+                "safety.filter.spacing_m needs the distance between adjacent carts, which this plant has no "
+                "sensor for: add safety.filter.range_sensor: {} (the track's range sensor) or drop spacing_m"
+            )
+        return self
+
+
 class SafetyConfig(Strict):
     """Run monitors. Each detection is an event (log and metrics.json). On a failure listed in
     ``failures``, ``on_failure: stop`` ends the run cleanly there; ``continue`` goes on.
@@ -176,3 +210,4 @@ class SafetyConfig(Strict):
     pendulum_limit_rad: Annotated[float, Field(gt=0.0, le=math.pi)] = PENDULUM_LIMIT_RAD
     saturation_duration_s: PositiveFloat = 1.0
     check_period_s: PositiveFloat = 0.01
+    filter: SafetyFilterConfig = SafetyFilterConfig()

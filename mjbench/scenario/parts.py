@@ -17,6 +17,8 @@ from mjbench.control.parts import GainOverride, GainSettings
 from mjbench.errors import MjbenchInputError
 from mjbench.platform import parameters as P
 from mjbench.platform.parts import CableParts, CartParts, FrictionParts, PlantParts, SensorParts
+from mjbench.safety.parts import FilterParts, RangeSensorParts
+from mjbench.scenario.adverse_schema import SafetyFilterConfig
 from mjbench.scenario.schema import CableConfig, CartConfig, FrictionConfig, Scenario, SensorConfig
 
 
@@ -35,6 +37,7 @@ class ScenarioParts:
     graph: CommunicationGraph
     gains: GainSettings
     control_period_s: float
+    safety_filter: FilterParts | None = None
 
 
 def resolve(scenario: Scenario) -> ScenarioParts:
@@ -45,6 +48,7 @@ def resolve(scenario: Scenario) -> ScenarioParts:
         graph=communication_graph(scenario),
         gains=gain_settings(scenario),
         control_period_s=float(scenario.control.period_s),
+        safety_filter=filter_parts(scenario.safety.filter),
     )
 
 
@@ -89,6 +93,21 @@ def _cart_parts(cart: CartConfig, friction: FrictionConfig | None, cable: CableC
             damping_n_s_per_m=cable.damping_n_s_per_m,
             dry_friction_n=cable.dry_friction_n,
             neutral_position_m=cable.neutral_position_m,
+        ),
+    )
+
+
+def filter_parts(config: SafetyFilterConfig) -> FilterParts | None:
+    """The safety filter's parts (``safety.filter``), or None for ``kind: none``."""
+    if config.kind == "none":
+        return None
+    sensor = config.range_sensor
+    return FilterParts(
+        end_margin_m=float(config.end_margin_m),
+        spacing_m=None if config.spacing_m is None else float(config.spacing_m),
+        class_k_gain_per_s=float(config.class_k_gain_per_s),
+        range_sensor=None if sensor is None else RangeSensorParts(
+            float(sensor.resolution_m), float(sensor.noise_std_m), float(sensor.rate_filter_cutoff_hz)
         ),
     )
 

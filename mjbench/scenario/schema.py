@@ -315,6 +315,7 @@ class Scenario(Strict):
         if unknown:
             raise ValueError(f"graph names unknown agents {unknown}; the carts are {sorted(names)}")
         self._check_faults(self._check_graph())
+        self._check_safety_filter()
         unknown = sorted(set(self.controller.agents) - names)
         if unknown:
             raise ValueError(f"controller.agents names unknown carts {unknown}; the carts are {sorted(names)}")
@@ -368,6 +369,32 @@ class Scenario(Strict):
                     )
             if fault.end_s is not None and fault.start_s >= self.duration:
                 raise ValueError(f"{where}: starts at {fault.start_s} s, after the run ends ({self.duration} s)")
+
+    def _check_safety_filter(self) -> None:
+        """The filter's margins must leave every cart room on the track, and each cart must start
+        inside the set the filter keeps (else it starts in violation and the first tick jerks)."""
+        chosen = self.safety.filter
+        if chosen.kind == "none":
+            return
+        half = 0.5 * self.platform.track_length_m
+        for cart in self.platform.carts:
+            low = -half + chosen.end_margin_m + 0.5 * cart.length_m
+            if not low < cart.position_m < -low:
+                raise ValueError(
+                    f"safety.filter.end_margin_m ({chosen.end_margin_m} m) does not fit the track for {cart.name!r}: "
+                    f"its {cart.length_m} m body at {cart.position_m} m must lie that far inside the end stops at "
+                    f"+/-{half} m; lower end_margin_m"
+                )
+        if chosen.spacing_m is None:
+            return
+        ordered = sorted(self.platform.carts, key=lambda c: c.position_m)
+        for left, right in zip(ordered[:-1], ordered[1:]):
+            gap = right.position_m - left.position_m - 0.5 * (left.length_m + right.length_m)
+            if gap <= chosen.spacing_m:
+                raise ValueError(
+                    f"safety.filter.spacing_m ({chosen.spacing_m} m) does not fit the track: {left.name!r} and "
+                    f"{right.name!r} start {gap:.4g} m apart; lower spacing_m or move the carts apart"
+                )
 
     @property
     def analysis_window_s(self) -> tuple[float, float]:

@@ -12,8 +12,9 @@ Installed as ``mjcb_control`` (see :mod:`mjbench.sim.callbacks`). MuJoCo calls i
    ``information = "global"`` (labelled centralized) also gets every agent's readings;
 3. each law's ``step(inputs)`` returns its voltage (Table 2.1: u = -K1 x - K2 z - What^T
    sigma(x), eq. 2.17) and its next message; its own states move to t + T inside ``step``;
-4. the actuator faults, the +/-10 V DAC clip, and the voltages are written to the motors and
-   held until the next tick; the leader advances to t + T.
+4. the safety filter (``safety.filter``, :mod:`mjbench.safety`), the actuator faults, the
+   +/-10 V DAC clip, and the voltages are written to the motors and held until the next
+   tick; the leader advances to t + T.
 
 The laws are :class:`mjbench.laws.Law` objects (:mod:`mjbench.laws.api` has the contract).
 An exception inside a law, or a return value of the wrong type, becomes a
@@ -35,7 +36,7 @@ from mjbench.control.ordered import norm
 from mjbench.laws.api import AdaptationSchedule, Command, Inputs, LawError, check_command, law_label  # noqa: F401 (AdaptationSchedule: also imported from here)
 from mjbench.platform.builder import Plant
 from mjbench.platform.sensors import CartSensors, picker
-from mjbench.scenario.parts import sensor_parts
+from mjbench.scenario.parts import filter_parts, plant_parts, sensor_parts
 from mjbench.scenario.schema import Scenario
 from mjbench.sim.leader import Leader
 
@@ -91,6 +92,7 @@ class NetworkDispatcher:
         cart_order = [plant.cart(name) for name in self.names]
         self.sensors = CartSensors(cart_order, sensor_parts(scenario.sensors), self.period_s)
         self.leader = Leader(scenario.leader, self.period_s)
+        self.safety_filter = safety_filter(scenario, cart_order, self.period_s)
         self.faults = faults
         if faults is None and scenario.faults:
             from mjbench.adverse.faults import FaultInjector
@@ -168,6 +170,8 @@ class NetworkDispatcher:
     def start(self, data) -> None:
         """Reset the sensors at the initial positions; call after the plant's reset, before stepping."""
         self.sensors.reset(data)
+        if self.safety_filter is not None:
+            self.safety_filter.reset(data)
         self.last_tick = -1
 
     # --- save and restore with the plant ---------------------------------------------
@@ -181,6 +185,7 @@ class NetworkDispatcher:
             "sensors": copy.deepcopy(self.sensors.filter.__dict__),
             "leader": copy.deepcopy(self.leader.__dict__),
             "faults": copy.deepcopy(self.faults.__dict__) if self.faults is not None else None,
+            "safety_filter": copy.deepcopy(self.safety_filter.__dict__) if self.safety_filter is not None else None,
             "messages": list(self.messages),
             "last_tick": self.last_tick,
             "latest": self.latest,
@@ -196,6 +201,8 @@ class NetworkDispatcher:
         self.leader.__dict__.update(copy.deepcopy(state["leader"]))
         if self.faults is not None and state["faults"] is not None:
             self.faults.__dict__.update(copy.deepcopy(state["faults"]))
+        if self.safety_filter is not None and state.get("safety_filter") is not None:
+            self.safety_filter.__dict__.update(copy.deepcopy(state["safety_filter"]))
         self.messages = list(state["messages"])
         self.last_tick = state["last_tick"]
         self.latest = state["latest"]
@@ -264,7 +271,8 @@ class NetworkDispatcher:
             commanded.append(voltage)
             outgoing.append(message)
             references.append(math.nan if reference is None else reference)
-        voltages = commanded if faults is None else faults.actuate(t, np.array(commanded)).tolist()
+        filtered = commanded if self.safety_filter is None else self.safety_filter.apply(t, data, measurements, commanded)
+        voltages = filtered if faults is None else faults.actuate(t, np.array(filtered)).tolist()
         limit = self.voltage_limit_v
         ctrl = self._ctrl[1] if self._ctrl[0] is data else self._ctrl_view(data)
         applied = []
@@ -279,6 +287,18 @@ class NetworkDispatcher:
         self.leader.advance(t)
         if self.on_tick is not None:
             self.on_tick(self)
+
+
+def safety_filter(scenario: Scenario, carts, period_s: float):
+    """The scenario's safety filter (``safety.filter``) over ``carts`` (the plant's cart
+    indices in agent order), or None for ``kind: none``."""
+    chosen = filter_parts(scenario.safety.filter)
+    if chosen is None:
+        return None
+    from mjbench.safety.cbf import CbfSafetyFilter
+
+    return CbfSafetyFilter(chosen, plant_parts(scenario), carts, period_s, scenario.platform.motor.voltage_limit_v,
+                           scenario.seed)
 
 
 # _new_tuple(Inputs, fields) is Inputs(*fields) without the named tuple's Python-level __new__

@@ -59,6 +59,13 @@ def make_dispatcher(scenario, plant, graph, agents, schedule) -> Dispatcher:
     choice = scenario.controller.implementation
     if choice == "reference":
         return NetworkDispatcher(scenario, plant, graph, agents, schedule)
+    if scenario.safety.filter.kind != "none":
+        if choice == "fast":
+            raise MjbenchInputError(
+                "controller.implementation: fast: the compiled controller has no safety filter; "
+                "use implementation: auto or reference with safety.filter"
+            )
+        return NetworkDispatcher(scenario, plant, graph, agents, schedule)
     from mjbench.fast.laws import kernel_agents
 
     compiled, reason = kernel_agents(agents)
@@ -168,6 +175,7 @@ class RunCore:
         self.check_every = max(1, int(round(scenario.safety.check_period_s / scenario.physics.timestep_s)))
         self.steps = 0
         self._faults_forwarded = 0
+        self._filter_forwarded = 0
         self.context = RunContext(scenario, parts.plant, self.dispatcher.names, parts.design, scenario.record_every,
                                   tuple(self.dispatcher.agents), parts.law, parts.law_settings)
 
@@ -212,6 +220,10 @@ class RunCore:
             fresh = fault_events(faults)[self._faults_forwarded:]
             self._faults_forwarded += len(fresh)
             self._tell(fresh)
+        chosen = self.dispatcher.safety_filter
+        if chosen is not None and len(chosen.events) > self._filter_forwarded:
+            self._tell(chosen.events[self._filter_forwarded:])
+            self._filter_forwarded = len(chosen.events)
         self._tell(new)
         return new
 
@@ -234,8 +246,11 @@ class RunCore:
         series = self.series()
         reached = float(self.data.time)
         scheduled = scheduled_events(self.scenario, series, reached)
-        metrics, events = self.watch.summary(series, status, reached, fault_events(self.dispatcher.faults),
-                                             scheduled=scheduled)
+        chosen = self.dispatcher.safety_filter
+        found = fault_events(self.dispatcher.faults) + (list(chosen.events) if chosen is not None else [])
+        metrics, events = self.watch.summary(series, status, reached, found, scheduled=scheduled)
+        if chosen is not None:
+            metrics["safety_filter"] = chosen.report()
         return series, metrics, events, scheduled
 
     def close(self, status: RunStatus, scheduled: Sequence[Event] = ()) -> None:

@@ -51,6 +51,17 @@ class RecordStore(Protocol):
 
 
 @runtime_checkable
+class SafetyFilter(Protocol):
+    """What a run reads of its safety filter (:class:`mjbench.safety.CbfSafetyFilter`): the
+    ``safety_filter_active`` events so far (one per episode of action, in the order found) and
+    the report of what it did (metrics.json's ``safety_filter``)."""
+
+    events: Sequence[Event]
+
+    def report(self) -> dict: ...
+
+
+@runtime_checkable
 class Dispatcher(Protocol):
     """The controller of every agent, called as ``mjcb_control`` (``__call__(model, data)``).
 
@@ -61,12 +72,15 @@ class Dispatcher(Protocol):
         faults: the fault events so far, or None without faults.
         interrupted: set when a Ctrl-C reached a hook the C callback called (the run stops
             at the next chunk).
+        safety_filter: the safety filter between the laws and the actuators
+            (:class:`SafetyFilter`), or None without one.
     """
 
     names: tuple[str, ...]
     agents: Sequence
     faults: FaultLog | None
     interrupted: bool
+    safety_filter: "SafetyFilter | None"
 
     def __call__(self, model, data) -> None: ...
 

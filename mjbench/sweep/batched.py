@@ -111,8 +111,8 @@ def is_lockstep(group: list) -> bool:
 def _path_of(scenario) -> str:
     """"thesis" (mujoco.batch can run it), "lockstep" (a vectorized law), or "" (the processes)."""
     controller = scenario.controller
-    if controller.implementation == "reference":
-        return ""
+    if controller.implementation == "reference" or scenario.safety.filter.kind != "none":
+        return ""  # the compiled kernel has no safety filter: each such run alone, on the reference path
     if controller.law == "thesis" and not controller.law_settings:
         return "thesis"
     if controller.implementation != "auto":

@@ -1,0 +1,57 @@
+"""The plain parts a safety filter is built from (resolved from a scenario's ``safety.filter``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class RangeSensorParts:
+    """The track's distance sensor between two adjacent carts (one per pair, independent of the
+    carts' encoders and of the network messages).
+
+    A reading is the gap between the two cart bodies (m) plus zero-mean Gaussian noise of
+    standard deviation ``noise_std_m`` (m), quantized to ``resolution_m`` (m); its rate (m/s)
+    is the first-order derivative filter of :class:`mjbench.platform.sensors.DerivativeFilter`
+    with corner ``rate_filter_cutoff_hz`` (Hz) applied to the readings.
+    """
+
+    resolution_m: float
+    noise_std_m: float
+    rate_filter_cutoff_hz: float
+
+
+@dataclass(frozen=True)
+class FilterParts:
+    """A control barrier function filter's settings.
+
+    Attributes:
+        end_margin_m: the distance each cart body keeps from the end stops (m).
+        spacing_m: the distance each pair of adjacent cart bodies keeps (m), or None (no
+            spacing constraint: then no range sensor is needed).
+        class_k_gain_per_s: alpha (1/s), the double pole of the exponential CBF condition
+            h'' + 2 alpha h' + alpha^2 h >= 0.
+        range_sensor: the range sensor's settings, or None.
+        episode_gap_s: two actions of the filter closer than this (s) are one episode (one
+            ``safety_filter_active`` event).
+    """
+
+    end_margin_m: float
+    spacing_m: float | None
+    class_k_gain_per_s: float
+    range_sensor: RangeSensorParts | None
+    episode_gap_s: float = 0.1
+
+    def settings(self) -> dict:
+        """The settings as plain values (metrics.json)."""
+        return {
+            "end_margin_m": self.end_margin_m,
+            "spacing_m": self.spacing_m,
+            "class_k_gain_per_s": self.class_k_gain_per_s,
+            "range_sensor": None if self.range_sensor is None else {
+                "resolution_m": self.range_sensor.resolution_m,
+                "noise_std_m": self.range_sensor.noise_std_m,
+                "rate_filter_cutoff_hz": self.range_sensor.rate_filter_cutoff_hz,
+            },
+            "episode_gap_s": self.episode_gap_s,
+        }
