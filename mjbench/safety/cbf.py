@@ -1,4 +1,4 @@
-"""An exponential control barrier function (CBF) filter per agent: end stops and spacing.
+"""A control barrier function (CBF) safety filter per agent: end stops and spacing.
 
 Each control tick, agent i's law asks for the voltage u_law. The filter returns the voltage
 closest to it that satisfies every barrier condition below, derived from the agent's own
@@ -8,38 +8,46 @@ closest to it that satisfies every barrier condition below, derived from the age
     a_i = f_i(s_i) + b_i(s_i) u,   b_i > 0   (m/s^2)
 
 with s_i the agent's own readings ([x, theta, xdot, thetadot] or [x, xdot], after sensor
-faults: a frozen encoder blinds the end-stop constraints of that cart). A position
-constraint h(x) >= 0 has relative degree 2 in u, so the filter uses the exponential CBF
-(Nguyen and Sreenath, ACC 2016; Ames et al., ECC 2019 tutorial, Sec. IV) with both poles at
--alpha:
+faults: a frozen encoder blinds the end-stop constraints of that cart).
 
-    h'' + 2 alpha h' + alpha^2 h >= 0,
+A distance d >= 0 to a boundary (m) has relative degree 2 in u; the filter uses the
+braking-distance barrier of Ames et al.'s adaptive cruise control example (IEEE TAC 2017,
+Sec. V: the "force-feasible" barrier), which has relative degree 1 and accounts for what the
+actuator can do: with the closing speed w = -d' (m/s) and a braking deceleration a_b (m/s^2)
+that the voltage limit can always produce,
 
-which keeps h >= 0 for the nominal model when h(0) >= 0 and h'(0) >= -alpha h(0).
+    h = d - max(w, 0)^2 / (2 a_b),       condition  h' >= -alpha h      (alpha in 1/s).
+
+For w <= 0 (not closing) the condition holds without constraining u. For w > 0, with the
+closing acceleration w' (m/s^2), h' = -w - (w / a_b) w', so the condition reads
+
+    w' <= A(d, w) = a_b (alpha h - w) / w.
+
+A is very large far from the boundary, so the filter leaves the law alone until the cart
+must start braking to stop at the margin, and then asks for at most a_b of deceleration
+(the filter stays feasible within the voltage limit; Ames et al.'s h_F argument).
 
 * End stops. x_i = start_i + reading, the cart body's half-length l_i / 2, the track's
-  half-length L / 2 and the margin m: h_R = (L/2 - m - l_i/2) - x_i, h_L = x_i + (L/2 - m - l_i/2):
+  half-length L / 2 and the margin m: d_R = (L/2 - m - l_i/2) - x_i with w = xdot_i, and
+  d_L = x_i + (L/2 - m - l_i/2) with w = -xdot_i:
 
-      u <= (alpha^2 h_R - 2 alpha xdot_i - f_i) / b_i,
-      u >= (-alpha^2 h_L - 2 alpha xdot_i - f_i) / b_i.
+      a_i <= A(d_R, xdot_i),    a_i >= -A(d_L, -xdot_i).
 
 * Spacing to the carts beside it on the track (by position, not the communication graph),
-  from the track's range sensor between each adjacent pair: gap d (m) and its filtered rate
-  d' (m/s), h = d - s_min. The pair's condition h'' + 2 alpha h' + alpha^2 h >= 0 is split in
-  half between the two carts (Wang, Ames and Egerstedt, IEEE TRO 2017), so each enforces its
-  half without knowing the other's command: with the neighbour on the right,
-
-      a_i <= (alpha^2 h + 2 alpha d') / 2,
-
-  and with the neighbour on the left, a_i >= -(alpha^2 h + 2 alpha d') / 2.
+  from the track's range sensor between each adjacent pair: gap g (m) and its filtered rate
+  g' (m/s), d = g - s_min, w = -g'. Both carts brake, so the pair's barrier uses 2 a_b, and
+  its condition w' <= 2 a_b (alpha h - w) / w is split in half between the two carts (Wang,
+  Ames and Egerstedt, IEEE TRO 2017), so that each enforces its half without knowing the
+  other's command: with the neighbour on the right a_i <= a_b (alpha h - w) / w, with the
+  neighbour on the left a_i >= -a_b (alpha h - w) / w.
 
 The minimal change is the 1-D quadratic program min (u - u_law)^2 subject to
-lo <= u <= hi and |u| <= V (the voltage limit), whose solution is the clip of u_law to
-[lo, hi], then to [-V, V]. When the barrier bounds conflict (lo > hi: squeezed between
-two carts, or a constraint already violated) the filter takes the midpoint (lo + hi) / 2,
-which violates both by the same amount. A NaN command or reading passes unchanged (the run's
-watch stops the run on it). Where no bound binds, the law's voltage passes as the same
-Python float: a run the filter never acts on is the same bit for bit as without it.
+lo <= (a_i - f_i) / b_i <= hi and |u| <= V (the voltage limit), whose solution is the clip of
+u_law to [lo, hi], then to [-V, V]. When the barrier bounds conflict (lo > hi: squeezed
+between two carts) the filter takes the midpoint (lo + hi) / 2, which violates both by the
+same amount. A NaN command or reading passes unchanged (the run's watch stops the run on it).
+Where no bound binds, the law's voltage passes as the same Python float: a run the filter
+never acts on is the same bit for bit as without it.
 
 The filter does not prevent a pendulum from falling (no angle constraint): docs/safety.md.
 
@@ -47,8 +55,9 @@ References: A. D. Ames, X. Xu, J. W. Grizzle, P. Tabuada, "Control Barrier Funct
 Quadratic Programs for Safety Critical Systems", IEEE TAC 62(8), 2017; A. D. Ames et al.,
 "Control Barrier Functions: Theory and Applications", ECC 2019; Q. Nguyen, K. Sreenath,
 "Exponential Control Barrier Functions for Enforcing High Relative-Degree Safety-Critical
-Constraints", ACC 2016; L. Wang, A. D. Ames, M. Egerstedt, "Safety Barrier Certificates for
-Collisions-Free Multirobot Systems", IEEE TRO 33(3), 2017.
+Constraints", ACC 2016 (the higher-order alternative, docs/safety.md); L. Wang, A. D. Ames,
+M. Egerstedt, "Safety Barrier Certificates for Collisions-Free Multirobot Systems", IEEE TRO
+33(3), 2017.
 """
 
 from __future__ import annotations
@@ -105,8 +114,8 @@ class CbfSafetyFilter:
         self.names = tuple(cart.name for cart in carts)
         self.period_s = float(period_s)
         self.voltage_limit_v = float(voltage_limit_v)
-        alpha = float(parts.class_k_gain_per_s)
-        self.k0, self.k1 = alpha * alpha, 2.0 * alpha
+        self.alpha = float(parts.class_k_gain_per_s)
+        self.brake = float(parts.braking_m_s2)
         by_name = {cart.name: cart for cart in plant.carts}
         half_track = 0.5 * plant.track_length_m
         self.models, self.velocity_index = [], []
@@ -193,28 +202,31 @@ class CbfSafetyFilter:
             self.gap_rates_m_s = self.rate_filter.update_floats(self.gaps_m)
         self.ticks += 1
         out = list(commanded)
-        k0, k1, limit = self.k0, self.k1, self.voltage_limit_v
+        limit = self.voltage_limit_v
         for k, u in enumerate(commanded):
             self._margins(k, x_true, true_gaps)
             s = readings[k]
             f, b = self.models[k].coefficients(s)
             x = self.starts[k] + float(s[0])
             v = float(s[self.velocity_index[k]])
-            if not (math.isfinite(u) and math.isfinite(f) and math.isfinite(x)):
+            if not (math.isfinite(u) and math.isfinite(f) and math.isfinite(x) and math.isfinite(v)):
                 self.active[k] = False
                 continue
-            hi = (k0 * (self.upper_x[k] - x) - k1 * v - f) / b
-            lo = (-k0 * (x + self.upper_x[k]) - k1 * v - f) / b
-            hi_name, lo_name = 0, 1
+            hi, lo = math.inf, -math.inf
+            hi_name = lo_name = 0
+            if v > 0.0:
+                hi = (self._allowed(self.upper_x[k] - x, v, self.brake) - f) / b
+            elif v < 0.0:
+                lo, lo_name = (-self._allowed(x + self.upper_x[k], -v, self.brake) - f) / b, 1
             if self.spacing:
                 p = self.right_pair[k]
-                if p is not None:
-                    bound = (0.5 * (k0 * (self.gaps_m[p] - self.parts.spacing_m) + k1 * self.gap_rates_m_s[p]) - f) / b
+                if p is not None and self.gap_rates_m_s[p] < 0.0:
+                    bound = (self._pair_allowed(p) - f) / b
                     if bound < hi:
                         hi, hi_name = bound, 2
                 p = self.left_pair[k]
-                if p is not None:
-                    bound = (-0.5 * (k0 * (self.gaps_m[p] - self.parts.spacing_m) + k1 * self.gap_rates_m_s[p]) - f) / b
+                if p is not None and self.gap_rates_m_s[p] < 0.0:
+                    bound = (-self._pair_allowed(p) - f) / b
                     if bound > lo:
                         lo, lo_name = bound, 3
             clipped = -limit if u < -limit else limit if u > limit else u
@@ -235,6 +247,17 @@ class CbfSafetyFilter:
             out[k] = target
             self._acted(k, t, abs(target - clipped), which)
         return out
+
+    def _allowed(self, d: float, w: float, brake: float) -> float:
+        """A(d, w) = a_b (alpha h - w) / w with h = d - w^2 / (2 a_b): the largest closing
+        acceleration (m/s^2) the barrier allows at distance d (m) and closing speed w > 0 (m/s)."""
+        h = d - w * w / (2.0 * brake)
+        return brake * (self.alpha * h - w) / w
+
+    def _pair_allowed(self, p: int) -> float:
+        """Each cart's half of pair p's allowed closing acceleration (m/s^2): the pair brakes at 2 a_b."""
+        w = -self.gap_rates_m_s[p]
+        return 0.5 * self._allowed(self.gaps_m[p] - self.parts.spacing_m, w, 2.0 * self.brake)
 
     def _margins(self, k: int, x_true: list[float], true_gaps: list[float]) -> None:
         half = self.half_lengths[k]

@@ -29,8 +29,9 @@ class FilterParts:
         end_margin_m: the distance each cart body keeps from the end stops (m).
         spacing_m: the distance each pair of adjacent cart bodies keeps (m), or None (no
             spacing constraint: then no range sensor is needed).
-        class_k_gain_per_s: alpha (1/s), the double pole of the exponential CBF condition
-            h'' + 2 alpha h' + alpha^2 h >= 0.
+        class_k_gain_per_s: alpha (1/s) of the barrier condition h' >= -alpha h.
+        braking_m_s2: a_b (m/s^2), the deceleration the barrier plans to stop with (each cart;
+            a pair closes at most at 2 a_b).
         range_sensor: the range sensor's settings, or None.
         episode_gap_s: two actions of the filter closer than this (s) are one episode (one
             ``safety_filter_active`` event).
@@ -39,6 +40,7 @@ class FilterParts:
     end_margin_m: float
     spacing_m: float | None
     class_k_gain_per_s: float
+    braking_m_s2: float
     range_sensor: RangeSensorParts | None
     episode_gap_s: float = 0.1
 
@@ -48,6 +50,7 @@ class FilterParts:
             "end_margin_m": self.end_margin_m,
             "spacing_m": self.spacing_m,
             "class_k_gain_per_s": self.class_k_gain_per_s,
+            "braking_m_s2": self.braking_m_s2,
             "range_sensor": None if self.range_sensor is None else {
                 "resolution_m": self.range_sensor.resolution_m,
                 "noise_std_m": self.range_sensor.noise_std_m,

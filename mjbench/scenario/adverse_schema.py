@@ -179,15 +179,17 @@ class RangeSensorConfig(Strict):
 class SafetyFilterConfig(Strict):
     """A safety filter between every law and its actuator (:mod:`mjbench.safety`).
 
-    ``kind: cbf``: the exponential control barrier function filter of docs/safety.md keeps each
-    cart ``end_margin_m`` off the end stops (from its own encoder readings) and, when
+    ``kind: cbf``: the braking-distance control barrier function filter of docs/safety.md keeps
+    each cart ``end_margin_m`` off the end stops (from its own encoder readings) and, when
     ``spacing_m`` is set, that far from the carts beside it on the track (from ``range_sensor``).
-    ``class_k_gain_per_s`` is alpha of h'' + 2 alpha h' + alpha^2 h >= 0 (1/s)."""
+    ``class_k_gain_per_s`` is alpha of h' >= -alpha h (1/s); ``braking_m_s2`` the deceleration
+    it plans to stop with (m/s^2; the voltage limit must be able to give it)."""
 
     kind: Literal["none", "cbf"] = "none"
     end_margin_m: NonNegativeFloat = 0.02
     spacing_m: NonNegativeFloat | None = None
-    class_k_gain_per_s: PositiveFloat = 4.0
+    class_k_gain_per_s: PositiveFloat = 10.0
+    braking_m_s2: PositiveFloat = 2.0
     range_sensor: RangeSensorConfig | None = None
 
     @model_validator(mode="after")

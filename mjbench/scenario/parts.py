@@ -106,6 +106,7 @@ def filter_parts(config: SafetyFilterConfig) -> FilterParts | None:
         end_margin_m=float(config.end_margin_m),
         spacing_m=None if config.spacing_m is None else float(config.spacing_m),
         class_k_gain_per_s=float(config.class_k_gain_per_s),
+        braking_m_s2=float(config.braking_m_s2),
         range_sensor=None if sensor is None else RangeSensorParts(
             float(sensor.resolution_m), float(sensor.noise_std_m), float(sensor.rate_filter_cutoff_hz)
         ),

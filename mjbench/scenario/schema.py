@@ -385,6 +385,7 @@ class Scenario(Strict):
                     f"its {cart.length_m} m body at {cart.position_m} m must lie that far inside the end stops at "
                     f"+/-{half} m; lower end_margin_m"
                 )
+        self._check_braking(chosen.braking_m_s2)
         if chosen.spacing_m is None:
             return
         ordered = sorted(self.platform.carts, key=lambda c: c.position_m)
@@ -394,6 +395,24 @@ class Scenario(Strict):
                 raise ValueError(
                     f"safety.filter.spacing_m ({chosen.spacing_m} m) does not fit the track: {left.name!r} and "
                     f"{right.name!r} start {gap:.4g} m apart; lower spacing_m or move the carts apart"
+                )
+
+    def _check_braking(self, braking_m_s2: float) -> None:
+        """The filter plans to stop at a_b = ``braking_m_s2``: the voltage limit must give every cart
+        more than that at rest, upright (b V on the nominal model), or the filter cannot keep its promise."""
+        from mjbench.safety.model import CartAcceleration
+        from mjbench.scenario.parts import plant_parts
+
+        plant = plant_parts(self)
+        limit = self.platform.motor.voltage_limit_v
+        for cart in plant.carts:
+            model = CartAcceleration(cart.cart, plant.motor, cart.pendulum, plant.gravity_m_s2)
+            at_rest = [0.0, 0.0, 0.0, 0.0] if cart.pendulum is not None else [0.0, 0.0]
+            most = model.coefficients(at_rest)[1] * limit
+            if braking_m_s2 >= most:
+                raise ValueError(
+                    f"safety.filter.braking_m_s2 ({braking_m_s2} m/s^2) is more than the voltage limit can brake "
+                    f"{cart.name!r} at ({most:.3g} m/s^2 at {limit} V); lower braking_m_s2"
                 )
 
     @property
