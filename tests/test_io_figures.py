@@ -312,3 +312,24 @@ def test_the_fixed_layout_keeps_titles_labels_and_legend_apart(drawn):
         for ax in figure.axes:
             if ax.get_title():
                 assert ax.title.get_window_extent(renderer).y1 <= suptitle.y0 + 1, name  # no overlap
+
+
+def test_the_safety_filters_episodes_are_shaded_on_their_agents_rows_only(tmp_path):
+    from mjbench.io.report import figure_events
+
+    series = synthetic(None)
+    metrics = {"events": [], "safety_filter": {"episodes": [
+        {"agent": "agent1", "start_s": 5.0, "end_s": 9.0, "constraint": "right_stop"}]}}
+    events = figure_events(metrics)
+    assert events == [{"kind": "safety_filter_episode", "time_s": 5.0, "end_s": 9.0, "agent": "agent1",
+                       "detail": "right_stop"}]
+    plain = write_figures({"run": series}, tmp_path / "plain", title="t")
+    marked = write_figures({"run": series}, tmp_path / "marked", title="t", events={"run": events})
+    a = np.asarray(Image.open(plain[0]).convert("RGB"), dtype=int)
+    b = np.asarray(Image.open(marked[0]).convert("RGB"), dtype=int)
+    changed = np.abs(a - b).sum(axis=2) > 30
+    rows = np.nonzero(changed.any(axis=1))[0]
+    height = a.shape[0]
+    plot_rows = rows[rows < 0.85 * height]
+    assert plot_rows.size and plot_rows.max() < 0.45 * height  # only the first (agent1) panel changed
+    assert figure_events({"events": []}) == []

@@ -222,7 +222,8 @@ def test_every_summary_item_says_how_its_interval_was_made():
     board = board_of({"law": [run(0.8), run(0.9), run(0.7, events={"pendulum_limit": 1})]})
     summary = board["laws"]["law"]["summary"]
     assert list(summary) == list(lb.LAW_KEYS + lb.SUMMARY_KEYS)
-    assert {key: item["interval"] for key, item in summary.items()} == lb.INTERVALS
+    assert {key: item["interval"] for key, item in summary.items()} == {
+        k: v for k, v in lb.INTERVALS.items() if k not in lb.SAFETY_KEYS}  # no filter: no safety columns
     assert lb.INTERVALS["rms_tracking_error_ratio"] == "student_t" and lb.INTERVALS["failed_run_fraction"] == "wilson"
     t = summary["rms_tracking_error_ratio"]  # mean +/- t_{0.975, 2} s / sqrt(3) of 0.8, 0.9, 0.7
     half = 4.302652729911275 * 0.1 / math.sqrt(3)
@@ -278,3 +279,27 @@ def test_an_old_board_without_ranks_is_ordered_by_tracking():
     for entry in board["laws"].values():
         del entry["rank"]
     assert lb.ranked(board) == ["risky", "safe", "base"]
+
+
+def test_runs_behind_the_safety_filter_get_its_columns_and_others_do_not():
+    from mjbench.sweep.outcome import finished_outcome
+
+    report = {"interventions_episodes": 3, "agents": {
+        "agent1": {"interventions_time_s": 0.5, "interventions_integral_v_s": 0.2, "min_end_margin_m": 0.1, "min_spacing_m": 0.05},
+        "agent2": {"interventions_time_s": 0.25, "interventions_integral_v_s": 0.1, "min_end_margin_m": 0.3, "min_spacing_m": 0.04}}}
+    outcome = finished_outcome({"window_s": [0, 1], "agents": {}, "safety_filter": report},
+                               {"state": "completed", "reason": "", "time_s": 1.0}, 10)
+    assert outcome["safety_filter"] == {"interventions_time_s": 0.75, "interventions_integral_v_s": pytest.approx(0.3),
+                                        "interventions_episodes": 3, "min_end_margin_m": 0.1, "min_spacing_m": 0.04}
+    assert "safety_filter" not in finished_outcome({"window_s": [0, 1], "agents": {}},
+                                                   {"state": "completed", "reason": "", "time_s": 1.0}, 10)
+    filtered = [dict(run(0.8), safety_filter={"interventions_time_s": t, "interventions_integral_v_s": 2 * t})
+                for t in (1.0, 2.0, 3.0)]
+    board = board_of({"law": filtered})
+    item = board["laws"]["law"]["summary"]["safety_interventions_time_s"]
+    assert item["mean"] == pytest.approx(2.0) and item["n"] == 3 and item["interval"] == "student_t"
+    assert board["laws"]["law"]["summary"]["safety_interventions_integral_v_s"]["mean"] == pytest.approx(4.0)
+    assert "filter active [s]" in lb.leaderboard_markdown(board)
+    assert "safety_interventions_time_s_mean" in lb.leaderboard_csv(board)
+    plain = board_of({"law": [run(0.8), run(0.9)]})
+    assert "filter active" not in lb.leaderboard_markdown(plain) and "safety" not in lb.leaderboard_csv(plain)

@@ -331,3 +331,35 @@ def test_where_the_filter_never_acts_the_run_is_the_same_bit_for_bit():
     plain = {k: v for k, v in on.metrics.items() if k != "safety_filter"}
     assert plain == off.metrics
     assert on.events == off.events
+
+
+TIGHT = ["safety.filter.kind=cbf", "safety.filter.end_margin_m=0.14", "safety.filter.spacing_m=0.19",
+         "safety.filter.range_sensor={}"]
+
+
+def test_mjbench_run_writes_what_the_filter_did_to_metrics_the_log_the_figures_and_the_report(tmp_path):
+    """Margins so tight (1-2 cm of room at the start) that the filter acts on the paper law."""
+    import json
+    import subprocess
+    import sys
+
+    from mjbench.io.html_report import build_report
+    from mjbench.io.replay import read_log
+
+    settings = [f"--set={s}" for s in ["duration=4"] + SHORT + TIGHT]
+    done = subprocess.run([sys.executable, "-m", "mjbench.cli", "run", "paper", *settings, "--out", str(tmp_path / "run")],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    report = metrics["safety_filter"]
+    assert report["interventions_time_s"] > 0 and report["interventions_episodes"] >= 2
+    active = [e for e in metrics["events"] if e["kind"] == "safety_filter_active"]
+    assert len(active) == report["interventions_episodes"]
+    assert {e["constraint"] for e in report["episodes"]} >= {"right_stop"}
+    assert "safety_filter_active" in done.stdout
+    log = read_log(tmp_path / "run" / "run.mcap")
+    assert [{k: v for k, v in e.items() if k != "source"} for e in log.events if e["kind"] == "safety_filter_active"] == active
+    html = build_report(tmp_path / "run").html
+    assert 'id="safety-filter"' in html
+    worst = min(a["min_end_margin_m"] for a in report["agents"].values())
+    assert f"{worst * 100:.4f}" in html

@@ -147,6 +147,14 @@ def _shade(ax, series: TimeSeries) -> None:
 
 
 FAULT_COLOR = "#d62728"
+SAFETY_COLOR = "#9467bd"
+
+
+def safety_windows(events) -> list[tuple[float, float, str]]:
+    """(start, end, agent) of every episode of the safety filter's action: the
+    ``safety_filter_episode`` entries :func:`mjbench.io.report.figure_events` adds to a run's events."""
+    return [(float(e["time_s"]), float(e["end_s"]), str(e.get("agent", ""))) for e in events or ()
+            if e.get("kind") == "safety_filter_episode"]
 
 
 def _fault_agent(target: str) -> str:
@@ -184,6 +192,9 @@ def _mark(ax, series: TimeSeries, events, agent: str) -> None:
     for a, b, who, _ in fault_windows(events, end):
         if who == agent:
             ax.axvspan(a, b, facecolor=FAULT_COLOR, alpha=0.07, hatch="///", edgecolor=FAULT_COLOR, lw=0, zorder=0)
+    for a, b, who in safety_windows(events):
+        if who == agent:
+            ax.axvspan(a, b, facecolor=SAFETY_COLOR, alpha=0.18, lw=0, zorder=0)
     times = [t for t, agents in _monitor_events(events) if agent in agents or not agents]
     if times:
         ax.plot(times, [0.97] * len(times), ls="none", marker="v", ms=4, color=FAULT_COLOR,
@@ -198,6 +209,8 @@ def _event_handles(events_by_arm: dict) -> list:
     if any(fault_windows(events, 0.0) for events in events_by_arm.values()):
         handles.append(Patch(facecolor=FAULT_COLOR, alpha=0.25, hatch="///", edgecolor=FAULT_COLOR,
                              label="a fault acts on this agent"))
+    if any(safety_windows(events) for events in events_by_arm.values()):
+        handles.append(Patch(facecolor=SAFETY_COLOR, alpha=0.35, label="the safety filter changed the law's voltage"))
     if any(_monitor_events(events) for events in events_by_arm.values()):
         handles.append(Line2D([], [], ls="none", marker="v", ms=4, color=FAULT_COLOR, label="run event (metrics.json)"))
     return handles

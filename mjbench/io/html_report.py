@@ -65,6 +65,8 @@ SUITE_TITLES = {  # mjbench.suite.leaderboard.TITLES (not imported: the suite si
     "control_energy_v2_s": "energy [V^2 s]",
     "saturated_fraction": "saturated",
     "monitor_failures": "failures",
+    "safety_interventions_time_s": "filter active [s]",
+    "safety_interventions_integral_v_s": "filter int|du| [V s]",
 }
 FIGURE_ORDER = ("leaderboard", "tradeoff", "history", "rms_bars", "tracking", "angles", "voltages", "weight_norms", "law_fields", "reference_")
 IMAGE_TYPES = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".svg": "image/svg+xml"}
@@ -283,7 +285,36 @@ def _metrics_section(metrics_by_arm: dict) -> str:
             '<p class="note">RMS over the analysis window'
             + ("; a ratio row (in italics) is the arm's RMS over the first arm's" if len(metrics_by_arm) > 1 else "")
             + ". Click a header to sort.</p>"
-            f"{_law_fields(metrics_by_arm)}</section>")
+            f"{_law_fields(metrics_by_arm)}{_safety_filter_table(metrics_by_arm)}</section>")
+
+
+SAFETY_COLUMNS = (
+    ("interventions_time_s", "time active [s]", 1.0),
+    ("interventions_fraction", "fraction active", 1.0),
+    ("interventions_integral_v_s", "int |du| [V s]", 1.0),
+    ("interventions_max_change_v", "max |du| [V]", 1.0),
+    ("interventions_episodes", "episodes", 1.0),
+    ("infeasible_time_s", "squeezed [s]", 1.0),
+    ("min_end_margin_m", "min end margin [cm]", 100.0),
+    ("min_spacing_m", "min spacing [cm]", 100.0),
+)
+
+
+def _safety_filter_table(metrics_by_arm: dict) -> str:
+    """What the safety filter did, per arm and agent (metrics.json's ``safety_filter``)."""
+    rows = []
+    for arm, metrics in metrics_by_arm.items():
+        report = metrics.get("safety_filter") or {}
+        for agent, values in (report.get("agents") or {}).items():
+            rows.append("<tr>" + _cell(agent, agent) + _cell(arm, arm)
+                        + "".join(_cell(_number(values.get(key), scale), values.get(key)) for key, _, scale in SAFETY_COLUMNS)
+                        + "</tr>")
+    if not rows:
+        return ""
+    table = _table(["agent", "arm"] + [title for _, title, _ in SAFETY_COLUMNS], rows, table_id="safety-filter",
+                   sortable=True, caption="the safety filter (safety.filter): how much it changed the laws' voltages")
+    return (f'<h3 id="safety-filter-title">Safety filter</h3>{table}<p class="note">du = the filtered voltage minus '
+            "the law's; margins are the true ones (between the cart bodies and to the end stops), over the whole run.</p>")
 
 
 def _law_fields(metrics_by_arm: dict) -> str:
@@ -519,7 +550,7 @@ def _mean_ratio(law_agents: dict, base_agents: dict, key: str) -> float | None:
 
 def leaderboard_rows(board: dict) -> tuple[list[str], list[str]]:
     """(headers, rows) of the leaderboard, by rank (:func:`ranked_laws`)."""
-    keys = list(next(iter(board["laws"].values())).get("summary", {}))
+    keys = list(dict.fromkeys(k for entry in board["laws"].values() for k in entry.get("summary", {})))
     headers = ["rank", "law", "information"] + [SUITE_TITLES.get(k, k) for k in keys] + ["runs"]
     rows = []
     with_ranks = _has_ranks(board)

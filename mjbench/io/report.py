@@ -50,7 +50,17 @@ def write_run(out: Path, result, *, figures: bool = True) -> list[Path]:
     if not figures:
         return []
     return write_run_figures(out / "figures", {"run": result.series}, result.scenario,
-                             events={"run": result.metrics.get("events", [])})
+                             events={"run": figure_events(result.metrics)})
+
+
+def figure_events(metrics: dict) -> list[dict]:
+    """A run's events (metrics.json) for its figures, with one ``safety_filter_episode``
+    ({time_s, end_s, agent, detail}) per episode of the safety filter's action
+    (``metrics["safety_filter"]["episodes"]``), which the figures shade."""
+    episodes = (metrics.get("safety_filter") or {}).get("episodes") or []
+    return list(metrics.get("events", [])) + [
+        {"kind": "safety_filter_episode", "time_s": e["start_s"], "end_s": e["end_s"], "agent": e["agent"],
+         "detail": e["constraint"]} for e in episodes]
 
 
 def metrics_with_fields(metrics: dict, series) -> dict:
@@ -92,7 +102,7 @@ def write_comparison(out: Path, results: dict, *, figures: bool = True, arms_wri
 
         scenario = next(iter(results.values())).scenario
         files += write_run_figures(out / "figures", {arm: r.series for arm, r in results.items()}, scenario,
-                                   events={arm: r.metrics.get("events", []) for arm, r in results.items()})
+                                   events={arm: figure_events(r.metrics) for arm, r in results.items()})
         files.append(write_rms_bars({arm: r.metrics for arm, r in results.items()}, out / "figures" / "rms_bars.png", title=scenario.name))
     return files
 

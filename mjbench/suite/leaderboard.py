@@ -10,6 +10,9 @@ and seed (default: Table 2.1 without adaptation, ``adaptive_off``):
 * ``rms_pendulum_angle_ratio``   mean over pendulum agents of RMS(theta_i) / baseline's
 * ``control_energy_v2_s``        sum over agents of int u_i^2 dt over the analysis window
 * ``saturated_fraction``         mean over agents of the fraction of samples at the DAC limit
+* ``safety_interventions_time_s``       with the safety filter on (``safety.filter``): its time active,
+* ``safety_interventions_integral_v_s`` summed over agents (s), and the integral of |u_filtered - u_law| (V s);
+                                 None without a filter, and then the columns are left out
 * ``monitor_failures``           pendulum-limit, end-stop and cart-contact events of the run
                                  (count, :data:`FAILURE_EVENTS`), plus 1 if the run did not
                                  complete (stopped, diverged, failed)
@@ -47,6 +50,7 @@ from mjbench.sweep.summary import interval
 
 SUMMARY_KEYS = ("rms_tracking_error_ratio", "rms_reference_error_ratio", "rms_pendulum_angle_ratio",
                 "control_energy_v2_s", "saturated_fraction", "monitor_failures")
+SAFETY_KEYS = ("safety_interventions_time_s", "safety_interventions_integral_v_s")  # None without a filter
 LAW_KEYS = ("score", "failed_run_fraction")  # per law, from the runs' summaries (module docstring)
 FAILURE_EVENTS = ONSET_KINDS
 BOOTSTRAP_RESAMPLES = 2000
@@ -61,6 +65,8 @@ INTERVALS = {
     "control_energy_v2_s": "student_t",
     "saturated_fraction": "bootstrap",
     "monitor_failures": "bootstrap",
+    "safety_interventions_time_s": "student_t",
+    "safety_interventions_integral_v_s": "student_t",
 }
 INTERVAL_TEXT = {
     "student_t": "Student-t 95 % interval of the mean",
@@ -77,6 +83,8 @@ TITLES = {
     "control_energy_v2_s": "energy [V^2 s]",
     "saturated_fraction": "saturated",
     "monitor_failures": "failures",
+    "safety_interventions_time_s": "filter active [s]",
+    "safety_interventions_integral_v_s": "filter int|du| [V s]",
 }
 
 
@@ -143,7 +151,16 @@ def law_summary(run_summaries: list[dict]) -> dict:
            "failed_run_fraction": wilson_interval(failed, len(run_summaries))}
     for key in SUMMARY_KEYS:
         out[key] = INTERVAL_FUNCTIONS[INTERVALS[key]]([s[key] for s in run_summaries])
+    for key in SAFETY_KEYS:
+        values = [s.get(key) for s in run_summaries]
+        if any(v is not None for v in values):
+            out[key] = INTERVAL_FUNCTIONS[INTERVALS[key]](values)
     return out
+
+
+def _safety_keys(board: dict) -> tuple[str, ...]:
+    """The safety-filter columns, where some law's runs had the filter on."""
+    return tuple(k for k in SAFETY_KEYS if any(k in entry["summary"] for entry in board["laws"].values()))
 
 
 def _mean(values) -> float | None:
@@ -166,6 +183,10 @@ def run_summary(record: dict, base: dict | None) -> dict:
     failures = sum(int(events.get(kind, 0)) for kind in FAILURE_EVENTS) + (0 if record.get("status") == "ok" else 1)
     out = {key: None for key in SUMMARY_KEYS}
     out["monitor_failures"] = float(failures)
+    totals = record.get("safety_filter")
+    if totals:
+        out["safety_interventions_time_s"] = totals["interventions_time_s"]
+        out["safety_interventions_integral_v_s"] = totals["interventions_integral_v_s"]
     metrics = record.get("metrics") if record.get("status") in ("ok", "stopped") else None
     if not metrics:
         return out
@@ -298,6 +319,8 @@ def interval_notes(board: dict) -> str:
     """One line: how each column's interval was made."""
     by_kind: dict[str, list[str]] = {}
     for key, kind in INTERVALS.items():
+        if key in SAFETY_KEYS and key not in _safety_keys(board):
+            continue
         by_kind.setdefault(kind, []).append(TITLES[key])
     return "intervals (95 %): " + "; ".join(f"{', '.join(titles)}: {INTERVAL_TEXT[kind]}" for kind, titles in by_kind.items())
 
@@ -305,14 +328,17 @@ def interval_notes(board: dict) -> str:
 def leaderboard_markdown(board: dict) -> str:
     """The summary as a Markdown table, by rank; centralized laws are marked; under it the rank
     rule and how each column's interval was made."""
-    head = ["rank", "law", TITLES["score"], TITLES["failed_run_fraction"]] + [TITLES[k] for k in SUMMARY_KEYS] + ["runs"]
+    extra = _safety_keys(board)
+    head = (["rank", "law", TITLES["score"], TITLES["failed_run_fraction"]] + [TITLES[k] for k in SUMMARY_KEYS + extra]
+            + ["runs"])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for label in ranked(board):
         entry = board["laws"][label]
         tag = " (centralized)" if entry["information"] == "global" else ""
         s = entry["summary"]
         cells = ([str(entry["rank"]), f"{label}{tag}", _cell(s, "score"), _failed_cell(s["failed_run_fraction"])]
-                 + [_cell(s, k, digits=_digits(k)) for k in SUMMARY_KEYS] + [str(s["monitor_failures"]["n"])])
+                 + [_cell(s, k, digits=_digits(k)) if k in s else "-" for k in SUMMARY_KEYS + extra]
+                 + [str(s["monitor_failures"]["n"])])
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", board.get("rank_rule", RANK_RULE_TEXT) + f"; score: {board.get('objective', OBJECTIVE_TEXT)}.", "",
               interval_notes(board) + "."]
@@ -320,7 +346,7 @@ def leaderboard_markdown(board: dict) -> str:
 
 
 def leaderboard_csv(board: dict) -> str:
-    keys = LAW_KEYS + SUMMARY_KEYS
+    keys = LAW_KEYS + SUMMARY_KEYS + _safety_keys(board)
     columns = ["rank", "law", "law_name", "information"] + [f"{k}_{part}" for k in keys for part in ("mean", "low", "high", "n")]
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
@@ -329,7 +355,7 @@ def leaderboard_csv(board: dict) -> str:
         entry = board["laws"][label]
         row = [str(entry["rank"]), label, entry["law"], entry["information"]]
         for key in keys:
-            item = entry["summary"][key]
+            item = entry["summary"].get(key) or {"mean": None, "ci95": None, "n": 0}
             low, high = item["ci95"] if item["ci95"] is not None else (None, None)
             row += ["" if v is None else repr(v) for v in (item["mean"], low, high)] + [str(item["n"])]
         writer.writerow(row)

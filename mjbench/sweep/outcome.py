@@ -19,9 +19,31 @@ def finished_outcome(metrics_object: dict, ended: dict, steps: int) -> dict:
         status, error = "diverged", "non-finite metrics: " + ", ".join(bad[:4]) + (" ..." if len(bad) > 4 else "")
     else:
         status, error = "ok", ""
-    return dict(status=status, error=error, metrics=metrics, ended=ended,
-                events=dict(Counter(e["kind"] for e in metrics_object.get("events", []))),
-                sim_time_s=ended["time_s"], steps=steps)
+    out = dict(status=status, error=error, metrics=metrics, ended=ended,
+               events=dict(Counter(e["kind"] for e in metrics_object.get("events", []))),
+               sim_time_s=ended["time_s"], steps=steps)
+    chosen = metrics_object.get("safety_filter")
+    if chosen:
+        out["safety_filter"] = safety_filter_totals(chosen)
+    return out
+
+
+def safety_filter_totals(report: dict) -> dict:
+    """A run's safety-filter totals over its agents (from metrics.json's ``safety_filter``):
+    ``interventions_time_s`` (s, summed over agents), ``interventions_integral_v_s`` (V s),
+    ``interventions_episodes`` and the smallest ``min_end_margin_m`` / ``min_spacing_m`` (m)."""
+    agents = report.get("agents") or {}
+
+    def smallest(key):
+        values = [a[key] for a in agents.values() if a.get(key) is not None]
+        return min(values) if values else None
+    return {
+        "interventions_time_s": float(sum(a["interventions_time_s"] for a in agents.values())),
+        "interventions_integral_v_s": float(sum(a["interventions_integral_v_s"] for a in agents.values())),
+        "interventions_episodes": int(report.get("interventions_episodes", 0)),
+        "min_end_margin_m": smallest("min_end_margin_m"),
+        "min_spacing_m": smallest("min_spacing_m"),
+    }
 
 
 def _finite_or_none(metrics: dict) -> tuple[dict, list[str]]:
