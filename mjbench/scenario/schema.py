@@ -401,13 +401,13 @@ class Scenario(Strict):
         """The filter plans to stop at a_b = ``braking_m_s2``: the voltage limit must give every cart
         more than that at rest, upright (b V on the nominal model), or the filter cannot keep its promise."""
         from mjbench.safety.model import CartAcceleration
-        from mjbench.scenario.parts import plant_parts
 
-        plant = plant_parts(self)
-        limit = self.platform.motor.voltage_limit_v
-        for cart in plant.carts:
-            model = CartAcceleration(cart.cart, plant.motor, cart.pendulum, plant.gravity_m_s2)
-            at_rest = [0.0, 0.0, 0.0, 0.0] if cart.pendulum is not None else [0.0, 0.0]
+        motor = P.MotorParameters(**self.platform.motor.model_dump())
+        limit = motor.voltage_limit_v
+        for cart in self.platform.carts:
+            pendulum = cart.pendulum_parameters()
+            model = CartAcceleration(cart.cart_parameters(), motor, pendulum, self.physics.gravity_m_s2)
+            at_rest = [0.0, 0.0, 0.0, 0.0] if pendulum is not None else [0.0, 0.0]
             most = model.coefficients(at_rest)[1] * limit
             if braking_m_s2 >= most:
                 raise ValueError(
