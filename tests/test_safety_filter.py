@@ -5,6 +5,7 @@ for bit with the filter on and off; what it reports."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from types import SimpleNamespace
@@ -363,3 +364,69 @@ def test_mjbench_run_writes_what_the_filter_did_to_metrics_the_log_the_figures_a
     assert 'id="safety-filter"' in html
     worst = min(a["min_end_margin_m"] for a in report["agents"].values())
     assert f"{worst * 100:.4f}" in html
+
+
+@pytest.mark.parametrize("filtered", [False, True])
+def test_the_learning_environment_runs_its_policy_behind_the_filter(filtered):
+    """A policy that asks for 3 V everywhere: into the stop and the neighbours, unless the filter stops it."""
+    pytest.importorskip("pettingzoo")
+    from mjbench.envs import parallel_env
+
+    overrides = SHORT + (FILTER if filtered else [])
+    env = parallel_env("paper", duration_s=4.0, overrides=overrides, on_failure="continue")
+    env.reset(seed=0)
+    events, infos = [], {}
+    while env.agents:
+        _, _, _, _, infos = env.step({name: np.array([3.0]) for name in env.agents})
+        events += next(iter(infos.values()))["events"]
+    kinds = {e["kind"] for e in events}
+    metrics = next(iter(infos.values()))["metrics"]
+    if not filtered:
+        assert "stop_contact" in kinds and "cart_contact" in kinds and "safety_filter" not in metrics
+        return
+    assert "stop_contact" not in kinds and "cart_contact" not in kinds
+    assert "safety_filter_active" in kinds
+    report = metrics["safety_filter"]
+    assert report["interventions_time_s"] > 0 and report["interventions_episodes"] == sum(
+        e["kind"] == "safety_filter_active" for e in events)
+
+
+def test_the_run_log_carries_the_filtered_voltage_where_a_filter_ran(tmp_path):
+    """/agents/NAME's u_filtered_v: the law's voltage where the filter let it pass, the bound where it acted."""
+    from mjbench.io import McapSink, read_log
+
+    scenario = load_scenario(PAPER, ["duration=4", "controller.implementation=reference"] + SHORT + TIGHT)
+    result = run_scenario(scenario, progress=False, sinks=(McapSink(tmp_path / "run.mcap"),))
+    log = read_log(tmp_path / "run.mcap")
+    episodes = result.metrics["safety_filter"]["episodes"]
+    assert episodes
+    for k, name in enumerate(result.series.agents):
+        signals = log.agent_signals[name]
+        law, filtered, t = signals["u_commanded_v"], signals["u_filtered_v"], signals["time_s"]
+        inside = np.zeros(t.shape, dtype=bool)
+        for e in episodes:
+            if e["agent"] == name:
+                inside |= (t >= e["start_s"] - 1e-9) & (t < e["end_s"] - 1e-9)
+        assert np.array_equal(filtered[~inside], law[~inside])  # passed unchanged outside the episodes
+        if name == "agent3":
+            assert np.any(filtered[inside] != law[inside])
+    plain = run_scenario(load_scenario(PAPER, ["duration=2", "controller.implementation=reference"] + SHORT),
+                         progress=False, sinks=(McapSink(tmp_path / "plain.mcap"),))
+    assert "u_filtered_v" not in read_log(tmp_path / "plain.mcap").agent_signals["agent1"] and plain.steps
+
+
+def test_the_foxglove_layout_plots_the_filter_where_the_log_has_it(tmp_path):
+    from mjbench.io import McapSink
+    from mjbench.io.foxglove_layout import log_fields, run_layout
+
+    scenario = load_scenario(PAPER, ["duration=1.5", "analysis.window_start_s=0.5", "controller.implementation=reference"] + TIGHT)
+    run_scenario(scenario, progress=False, sinks=(McapSink(tmp_path / "run.mcap"),))
+    fields = log_fields(tmp_path / "run.mcap")
+    layout = run_layout(fields)
+    panel = layout["configById"]["Plot!safety_filter"]
+    paths = [p["value"] for p in panel["paths"]]
+    assert "/agents/agent3.u_filtered_v" in paths and "/agents/agent3.u_commanded_v" in paths
+    for path in paths:  # every series names a field the log's schema has
+        topic, field = path.rsplit(".", 1)
+        assert field in fields[topic]
+    assert "Plot!safety_filter" in json.dumps(layout["layout"])

@@ -171,6 +171,7 @@ class SplitDispatcher(NetworkDispatcher):
         tick, t, measurements, y0 = self._observed
         faults = self.faults
         filtered = commanded if self.safety_filter is None else self.safety_filter.apply(t, data, measurements, commanded)
+        self.filtered_voltages = filtered
         voltages = filtered if faults is None else faults.actuate(t, np.array(filtered)).tolist()
         limit = self.voltage_limit_v
         ctrl = data.ctrl

@@ -10,6 +10,8 @@ own channels and message schemas, so it fits any scenario (any number of agents,
 * a **Plot** of ``w_hat_norm`` (||What_i||, V) of every agent whose law logs it, with the
   projection bound ``w_max`` dashed;
 * a **Plot** of the applied voltages ``u_v`` (V) and one of the pendulum angles ``theta_rad``;
+* behind the safety filter (docs/safety.md), a **Plot** of each agent's law voltage
+  ``u_commanded_v`` and the filtered one ``u_filtered_v`` (V): where they part, the filter acted;
 * a **3D** panel showing ``/scene`` (``foxglove.SceneUpdate``: rail, stops, carts, rods,
   the leader's targets) in the ``world`` frame;
 * a **Log** panel on ``/log`` (``foxglove.Log``: the events) and **Raw Messages** on
@@ -108,6 +110,14 @@ def run_layout(fields: dict[str, set[str]]) -> dict:
     config["Plot!angles"] = _plot("pendulum angle (rad)", [_series(f"/agents/{n}.theta_rad", n) for n in agents
                                                             if "theta_rad" in fields[f"/agents/{n}"]])
     summary_panels += ["Plot!voltages", "Plot!angles"]
+    filtered = [n for n in agents if "u_filtered_v" in fields[f"/agents/{n}"]]
+    if filtered:
+        series = []
+        for n in filtered:
+            series += [_series(f"/agents/{n}.u_commanded_v", f"{n} law", lineStyle="dashed"),
+                       _series(f"/agents/{n}.u_filtered_v", f"{n} filtered")]
+        config["Plot!safety_filter"] = _plot("safety filter: the law's voltage and the filtered one (V)", series)
+        summary_panels.append("Plot!safety_filter")
     side = []
     if "/scene" in fields:
         config["3D!scene"] = {"foxglovePanelTitle": "the carts (/scene)", "followTf": "world",

@@ -502,7 +502,7 @@ _AGENT_TAIL = (
     Field("cable_n", "float64", comment="cable force on the cart: spring + damper + dry drag (N, +x)"),
     Field("adaptation_on", "bool", comment="adaptive augmentation active"),
 )
-_BASE_KEYS = {f.name for f in _AGENT_HEAD + _AGENT_TAIL}
+_BASE_KEYS = {f.name for f in _AGENT_HEAD + _AGENT_TAIL} | {"u_filtered_v"}
 
 
 def law_field_keys(fields) -> dict[str, str]:
@@ -520,9 +520,15 @@ def law_field_keys(fields) -> dict[str, str]:
     return keys
 
 
-def agent_layout(fields, widths: dict[str, int], n_measured: int) -> MessageLayout:
+FILTERED_FIELD = Field("u_filtered_v", "float64",
+                       comment="voltage after the safety filter, before the actuator faults and the limit (V); "
+                               "u_commanded_v where the filter did not act")
+
+
+def agent_layout(fields, widths: dict[str, int], n_measured: int, *, filtered: bool = False) -> MessageLayout:
     """The ``/agents/NAME`` messages of one agent: the plant's and the dispatcher's signals plus
-    its law's declared fields (``widths``: their sizes; 1 is a float64, else float64[])."""
+    its law's declared fields (``widths``: their sizes; 1 is a float64, else float64[]); with
+    ``filtered`` (a run behind the safety filter) also ``u_filtered_v``."""
     keys = law_field_keys(fields)
     law = []
     for f in fields:
@@ -532,7 +538,8 @@ def agent_layout(fields, widths: dict[str, int], n_measured: int) -> MessageLayo
         law.append(Field(keys[f.name], "float64" if scalar else "float64[]", 0 if scalar else width,
                          comment=f"law field {f.name}: {f.description}{unit}".replace("\n", " ")))
     tail = (Field("x_measured", "float64[]", n_measured, _AGENT_TAIL[0].comment),) + _AGENT_TAIL[1:]
-    return MessageLayout(AGENT_TYPE, list(_AGENT_HEAD) + law + list(tail))
+    head = list(_AGENT_HEAD) + ([FILTERED_FIELD] if filtered else [])
+    return MessageLayout(AGENT_TYPE, head + law + list(tail))
 
 
 def leader_layout() -> MessageLayout:
@@ -622,7 +629,10 @@ class McapSink:
         self._field_keys = law_field_keys(self._law_fields)
         measured = [int(getattr(getattr(law, "context", None), "n_states", 0) or getattr(law, "n_states", 0) or 0)
                     for law in laws] if laws else [0] * len(names)
-        self._agent_layouts = [agent_layout(self._law_fields, widths[k], measured[k]) for k in range(len(names))]
+        chosen = getattr(getattr(scenario, "safety", None), "filter", None)
+        self._filtered = chosen is not None and chosen.kind != "none"
+        self._agent_layouts = [agent_layout(self._law_fields, widths[k], measured[k], filtered=self._filtered)
+                               for k in range(len(names))]
         self._leader_layout = leader_layout()
         self._state_layout = state_layout(plant.model)
 
@@ -765,6 +775,9 @@ class McapSink:
                 "u_commanded_v": block.commanded_voltage_v[:, k], "x_measured": block.measurements[k],
                 "friction_n": friction[:, k], "cable_n": cable[:, k], "adaptation_on": block.adaptation_on,
             }
+            if self._filtered:
+                filtered = block.filtered_voltage_v
+                values["u_filtered_v"] = np.full(T, np.nan) if filtered is None else filtered[:, k]
             law_values = block.fields[k] if block.fields else {}
             for f in self._law_fields:
                 value = law_values.get(f.name)

@@ -54,6 +54,7 @@ class TickRecord:
     adaptation_on: bool = False
     commanded_voltages_v: np.ndarray | None = None
     messages: np.ndarray | None = None
+    filtered_voltages_v: np.ndarray | None = None  # after the safety filter (None without one)
 
 
 class NetworkDispatcher:
@@ -93,6 +94,7 @@ class NetworkDispatcher:
         self.sensors = CartSensors(cart_order, sensor_parts(scenario.sensors), self.period_s)
         self.leader = Leader(scenario.leader, self.period_s)
         self.safety_filter = safety_filter(scenario, cart_order, self.period_s)
+        self.filtered_voltages = [0.0] * len(self.names)  # the latest tick's voltages after the filter (V)
         self.faults = faults
         if faults is None and scenario.faults:
             from mjbench.adverse.faults import FaultInjector
@@ -152,8 +154,9 @@ class NetworkDispatcher:
         if self._latest is None:
             t, measurements, references, y0, applied, adaptation_on, commanded, messages = self._latest_values
             rows = np.array((commanded, applied, references, messages))
+            filtered = None if self.safety_filter is None else np.array(self.filtered_voltages, dtype=float)
             self._latest = TickRecord(t, measurements, rows[2], y0, self.leader.command(t), rows[1], adaptation_on,
-                                      rows[0], rows[3])
+                                      rows[0], rows[3], filtered)
         return self._latest
 
     def commanded_voltages(self):
@@ -272,6 +275,7 @@ class NetworkDispatcher:
             outgoing.append(message)
             references.append(math.nan if reference is None else reference)
         filtered = commanded if self.safety_filter is None else self.safety_filter.apply(t, data, measurements, commanded)
+        self.filtered_voltages = filtered
         voltages = filtered if faults is None else faults.actuate(t, np.array(filtered)).tolist()
         limit = self.voltage_limit_v
         ctrl = self._ctrl[1] if self._ctrl[0] is data else self._ctrl_view(data)

@@ -42,6 +42,8 @@ class RecordBlock:
         measurements: per agent (T, n_i), the state its law measured (after sensor faults).
         fields: per agent {field name: (T,) or (T, k)}, the law's declared fields
             (:attr:`mjbench.laws.Law.fields`; NaN where the law gave no value).
+        filtered_voltage_v: (T, N) the voltage after the safety filter, before the actuator
+            faults and the limit (V), or None for a run without a filter (``safety.filter``).
         physics_state: (T, 1 + nq + nv + na + nv + nu): MuJoCo's state at the tick (inside
             ``mjcb_control``: ctrl holds the new voltages) as ``mj_getState`` gives it for
             PHYSICS_STATE_SPEC (time, qpos, qvel, act, qacc_warmstart, ctrl): enough to re-run the
@@ -65,6 +67,7 @@ class RecordBlock:
     nq: int
     nv: int
     na: int
+    filtered_voltage_v: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -183,6 +186,9 @@ class Recorder:
                 self._field_plan.append((law, f.name, key))
         if self.full:
             latest = dispatcher.latest
+            if getattr(dispatcher, "safety_filter", None) is not None:  # the filter's output, for the run log
+                self._shapes["filtered_voltage_v"] = (len(self.names),)
+                self._arrays["filtered_voltage_v"] = np.zeros((self._capacity, len(self.names)))
             self._measurements = [np.full((self._capacity, np.asarray(m).size), np.nan) for m in latest.measurements] \
                 if latest.measurements else [np.zeros((self._capacity, 0)) for _ in self.names]
 
@@ -224,6 +230,8 @@ class Recorder:
         if self.full:
             commanded = getattr(latest, "commanded_voltages_v", None)
             a["commanded_voltage_v"][k] = latest.voltages_v if commanded is None else commanded
+            if "filtered_voltage_v" in a:
+                a["filtered_voltage_v"][k] = latest.filtered_voltages_v
             for column, measured in enumerate(latest.measurements or ()):
                 self._measurements[column][k] = np.asarray(measured, dtype=float).reshape(-1)
             mujoco.mj_getState(self._model, data, a["physics_state"][k], self._spec)
@@ -241,7 +249,7 @@ class Recorder:
             a["time_s"][cut], a["leader_output_m"][cut], a["command_m"][cut], a["adaptation_on"][cut], a["output_m"][cut],
             a["reference_output_m"][cut], a["angle_rad"][cut], a["voltage_v"][cut], a["commanded_voltage_v"][cut],
             a["weight_norm"][cut], measurements, fields, a["physics_state"][cut], self._model.nq, self._model.nv,
-            self._model.na,
+            self._model.na, a["filtered_voltage_v"][cut] if "filtered_voltage_v" in a else None,
         )
 
     def series(self) -> TimeSeries:
