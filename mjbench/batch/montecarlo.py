@@ -182,9 +182,9 @@ class MonteCarlo:
                 )
             if s.safety.filter.kind != "none":
                 raise MjbenchInputError(
-                    f"scenario {s.name!r}: the compiled controller of a mujoco.batch Monte Carlo has no safety "
-                    "filter (safety.filter.kind: cbf); run it with run_scenario, compare or a sweep, which step "
-                    "the reference controller with the filter"
+                    f"scenario {s.name!r}: a mujoco.batch Monte Carlo does not report the safety filter "
+                    "(safety.filter.kind: cbf: no safety_filter_active events, no metrics safety_filter); run it "
+                    "with run_scenario, compare or a sweep, which run the filter and report it"
                 )
             graph = resolved.graph
             agents = make_agents(resolved.plant, resolved.gains)

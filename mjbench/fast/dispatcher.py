@@ -22,6 +22,9 @@ the C function directly; the bindings then never enter Python for it. Calling
   each agent's state in the kernel (:class:`AgentStateView`: the law's ``fields`` and ``log()``,
   and its states: ``xr``, ``zr``, ``z``, ``W_hat``, ``y_ref`` for the thesis family, ``z``,
   ``r`` for consensus, ``z`` (all N) for lqr_centralized), as the reference.
+* ``safety_filter``: None, or with ``safety.filter.kind: cbf`` the kernel's filter as a
+  :class:`KernelSafetyFilter` (``events``, ``report()``: the reference filter's, bit for bit;
+  range-sensor noise is not implemented, :func:`mjbench.stepping.core.make_dispatcher` refuses it).
 * ``on_tick``: a Python hook called from the C callback after a tick (through a ctypes
   callback, ~1-2 us). To keep the loop fast it runs only on ticks ``k`` with
   ``k % on_tick_every == 0``; ``on_tick_every`` defaults to the scenario's record interval
@@ -51,7 +54,7 @@ import numpy as np
 
 from mjbench.fast.build import function_address, load_kernel
 from mjbench.fast.laws import AGENT_STATES, L1, LAW_KINDS
-from mjbench.fast.layout import InstanceStruct, NetworkParams, log_columns, reference_agent
+from mjbench.fast.layout import FA, FILTER_AGENT, FILTER_RECORD, InstanceStruct, NetworkParams, log_columns, reference_agent
 from mjbench.sim.dispatcher import AdaptationSchedule, TickRecord
 from mjbench.sim.metrics import TimeSeries
 from mjbench.sim.recorder import RecordBlock
@@ -318,6 +321,131 @@ class AgentStateView:
         return values
 
 
+class KernelSafetyFilter:
+    """The kernel's CBF safety filter (kernel.c ``safety_filter``) as the stepping core sees a
+    :class:`~mjbench.safety.cbf.CbfSafetyFilter`: ``events`` (the ``safety_filter_active``
+    events so far) and ``report()`` (metrics.json's ``safety_filter``), the same as the
+    reference's.
+
+    The kernel keeps the counters and each agent's open episode in the state, and one record
+    per episode start in a ring of the state; reading ``events`` or ``report()`` drains the new
+    records. A state set back (``mj_setState`` of an earlier userdata) drops the records after
+    it. The report is built by the reference filter's own ``report()`` from the kernel's numbers.
+
+    Args:
+        params: the network's parameters (their ``safety_template``, ``filter_layout``).
+        state: returns the live state vector (a run's userdata row or the dispatcher's buffer).
+    """
+
+    def __init__(self, params, state):
+        self._params = params
+        self._state = state
+        self._template = params.safety_template
+        self._layout = params.filter_layout
+        self.names = self._template.names
+        self.period_s = self._template.period_s
+        self._records: list[tuple] = []  # (t, agent, constraint, change, previous episode's last active time)
+        self._events: list = []
+
+    def _drain(self) -> np.ndarray:
+        from mjbench.adverse.monitors import Event
+
+        s = self._state()
+        lay = self._layout
+        written = int(s[lay.off + 1])
+        # the state set back (mj_setState, a fresh start): keep the records it still holds, the
+        # newest of them checked against the ring (a different trajectory wrote different ones)
+        kept = min(len(self._records), written)
+        oldest = max(0, written - lay.capacity)
+        while kept > oldest and not _same_record(self._ring(s, kept - 1), self._records[kept - 1]):
+            kept -= 1
+        del self._records[kept:]
+        del self._events[kept:]
+        if written - len(self._records) > lay.capacity:
+            raise RuntimeError(
+                f"the safety filter's kernel ring ({lay.capacity} episode records) overflowed between two reads: "
+                "read the dispatcher's safety_filter.events more often"
+            )
+        T = self._template
+        for j in range(len(self._records), written):
+            record = self._ring(s, j)
+            self._records.append(record)
+            t, k, which, change, _ = record
+            k, which = int(k), int(which)
+            name = T._constraint_name(k, which)
+            self._events.append(Event(round(t, 9), "safety_filter_active", self.names[k],
+                                      f"{name} bound: the law's voltage changed by {change:.3f} V"))
+        return s
+
+    def _ring(self, s: np.ndarray, j: int) -> tuple:
+        base = self._layout.ring + (j % self._layout.capacity) * FILTER_RECORD
+        return tuple(float(v) for v in s[base : base + FILTER_RECORD])
+
+    def reset(self) -> None:
+        """Forget the records read (the dispatcher's ``start``: a fresh run)."""
+        self._records.clear()
+        self._events.clear()
+
+    @property
+    def events(self) -> list:
+        """The ``safety_filter_active`` events so far (one per episode, in the order found)."""
+        self._drain()
+        return list(self._events)
+
+    @property
+    def active(self) -> list[bool]:
+        """Whether the filter acted on each agent at the latest tick."""
+        s = self._state()
+        return [bool(s[self._layout.agent(k) + FA["active"]]) for k in range(len(self.names))]
+
+    def reference(self):
+        """A :class:`~mjbench.safety.cbf.CbfSafetyFilter` holding the kernel's counters, episodes and
+        events (a copy of the template: the same settings and names)."""
+        import copy
+
+        from mjbench.safety.cbf import SafetyEpisode
+
+        s = self._drain()
+        lay, T = self._layout, self._template
+        ref = copy.copy(T)
+        n = len(self.names)
+        slots = [s[lay.agent(k) : lay.agent(k) + FILTER_AGENT] for k in range(n)]
+        ref.ticks = int(s[lay.off])
+        ref.active_ticks = [int(a[FA["active_ticks"]]) for a in slots]
+        ref.infeasible_ticks = [int(a[FA["infeasible"]]) for a in slots]
+        ref.integral_v_s = [float(a[FA["integral"]]) for a in slots]
+        ref.max_change_v = [float(a[FA["max_change"]]) for a in slots]
+        ref.min_end_margin_m = [float(a[FA["min_end"]]) for a in slots]
+        ref.min_spacing_m = [float(a[FA["min_spacing"]]) for a in slots]
+        ref.active = [bool(a[FA["active"]]) for a in slots]
+        ref.gaps_m = [float(v) for v in s[lay.gaps : lay.gaps + lay.npair]]
+        ref.gap_rates_m_s = [float(v) for v in s[lay.rates : lay.rates + lay.npair]]
+        # the episodes: each record opens one and closes the agent's previous one (CbfSafetyFilter._close)
+        episodes, opened = [], [None] * n
+        for t, k, which, _, previous in self._records:
+            k, which = int(k), int(which)
+            if opened[k] is not None:
+                start, name = opened[k]
+                episodes.append(SafetyEpisode(self.names[k], round(start, 9), round(previous + self.period_s, 9), name))
+            opened[k] = (t, T._constraint_name(k, which))
+        ref.episodes = episodes
+        ref._open = [None if opened[k] is None or not slots[k][FA["open"]]
+                     else [opened[k][0], float(slots[k][FA["last"]]), opened[k][1]] for k in range(n)]
+        ref.events = list(self._events)
+        return ref
+
+    def all_episodes(self) -> list:
+        return self.reference().all_episodes()
+
+    def report(self) -> dict:
+        """What the filter did (:meth:`mjbench.safety.cbf.CbfSafetyFilter.report`)."""
+        return self.reference().report()
+
+
+def _same_record(a: tuple, b: tuple) -> bool:
+    return all(x == y or (x != x and y != y) for x, y in zip(a, b))  # NaN (no previous episode) equals NaN
+
+
 class FastNetworkDispatcher(_CallbackProto):
     """The compiled ``mjcb_control`` driving every agent (see the module docstring).
 
@@ -372,7 +500,9 @@ class FastNetworkDispatcher(_CallbackProto):
         self.params = NetworkParams(scenario, plant, graph, self._laws, self.adaptation, self._lib.mjb_maxq())
         self.leader_gains = [1 if kind == LAW_KINDS["lqr_centralized"] else graph.leader_gain(name)
                              for kind, name in zip(self.params.kinds, self.names)]
-        self.safety_filter = None  # the kernel has no safety filter (make_dispatcher picks the reference one)
+        # the kernel's safety filter, read from the state (None for safety.filter.kind: none)
+        self.safety_filter = (KernelSafetyFilter(self.params, lambda: self.state)
+                              if self.params.safety_template is not None else None)
         self.faults = None  # the fault events so far, as the reference's FaultInjector has them
         if scenario.faults:
             from mjbench.fast.faults import FaultEventsSoFar
@@ -428,6 +558,8 @@ class FastNetworkDispatcher(_CallbackProto):
         self._bind(data)
         self.state[:] = fresh
         self.hook_error = None
+        if self.safety_filter is not None:
+            self.safety_filter.reset()
 
     # --- the reference dispatcher's interface --------------------------------------
 

@@ -4,7 +4,8 @@
  * This is a line-by-line port of the readable reference implementation
  * (mjbench/sim/dispatcher.py NetworkDispatcher, mjbench/platform/sensors.py,
  * mjbench/control/agent_law.py, mjbench/control/projection.py, mjbench/sim/leader.py,
- * mjbench/adverse/faults.py FaultInjector; the fault tables: mjbench/fast/faults.py).
+ * mjbench/adverse/faults.py FaultInjector; the fault tables: mjbench/fast/faults.py;
+ * mjbench/safety/cbf.py CbfSafetyFilter and mjbench/safety/model.py CartAcceleration).
  * Each agent runs one law kind (mjbAgent.law; which Python class is which kind:
  * mjbench/fast/laws.py), a port of that law's step():
  *   L_THESIS           mjbench/laws/thesis.py ThesisLaw (Table 2.1, projection)
@@ -22,7 +23,8 @@
  *   L_EXTERNAL         a vectorized Python law (mjbench/laws/api.py), called from Python for many
  *                      runs at once between the two phases of each tick, mjb_lockstep_sense and
  *                      mjb_lockstep_finish (mjbench/batch/lockstep.py); it only ever runs there
- * The faults act on the readings, the messages and the voltages, whatever the law.
+ * The faults act on the readings, the messages and the voltages, whatever the law; the safety
+ * filter (mjbNet.filter) on the laws' voltages, before the actuator faults.
  * Every floating-point operation is done in the order the reference does it (its products
  * in mjbench/control/ordered.py's one order, its sums as numpy's pairwise sum), so that the
  * trajectory matches the reference bit for bit on every CPU. Compiled with
@@ -52,7 +54,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 14             /* bump when a struct below changes; the one home of the number
+#define MJB_ABI 15             /* bump when a struct below changes; the one home of the number
                                   (mjbench/fast/build.py reads it from here) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
@@ -172,6 +174,39 @@ typedef struct {
   const int* faults;   /* (nfault) indices into mjbNet.faults, scenario order */
 } mjbLink;
 
+/* The CBF safety filter (mjbench/safety/cbf.py CbfSafetyFilter; built from a reference
+ * CbfSafetyFilter's own numbers by mjbench/fast/layout.py filter_struct). Its state, from off:
+ *   [ticks, written]  gaps[npair] rates[npair]  per agent [MJB_FA]  ring[capacity x MJB_FREC]
+ * gaps / rates: the range sensors' latest readings and filtered rates (the DerivativeFilter's
+ * previous input and output); per agent (FA_*): the counters of CbfSafetyFilter and its open
+ * episode; ring: one record per episode start [t, agent, constraint, change, last active time
+ * of the agent's previous episode or NaN], record j at (j mod capacity), written = records so
+ * far (the Python side drains them: mjbench/fast/dispatcher.py KernelSafetyFilter). */
+#define MJB_FA 11
+#define MJB_FREC 5
+enum { FA_ACTIVE_TICKS = 0, FA_INFEASIBLE = 1, FA_INTEGRAL = 2, FA_MAX_CHANGE = 3, FA_MIN_END = 4, FA_MIN_SPACING = 5,
+       FA_OPEN = 6, FA_START = 7, FA_LAST = 8, FA_WHICH = 9, FA_ACTIVE = 10 };
+
+typedef struct {
+  int npair;
+  const int* pair_left;     /* (npair) agent index of each adjacent pair's left cart (track order) */
+  const int* pair_right;    /* (npair) */
+  const int* right_pair;    /* (nagent) the pair this agent is the left one of, or -1 */
+  const int* left_pair;     /* (nagent) the pair this agent is the right one of, or -1 */
+  const double* start;      /* (nagent) start position (m) */
+  const double* half_len;   /* (nagent) half the body's length (m) */
+  const double* upper_x;    /* (nagent) L/2 - margin - l/2 (m) */
+  const int* vel_index;     /* (nagent) index of xdot in the readings */
+  const double* model;      /* (nagent x 9) CartAcceleration: has_pendulum J_eq B_e b_u m l J_p B_p g */
+  const double* rate_a;     /* (npair) the range rate's DerivativeFilter: v = a v1 + b (p - p1) */
+  const double* rate_b;     /* (npair) */
+  double half_track, alpha, brake, spacing_m, resolution, episode_gap;
+  int spacing;              /* a spacing constraint (spacing_m given) */
+  int capacity;             /* records in the ring */
+  int off;                  /* state offset (above) */
+  int off_ring;             /* state offset of the ring */
+} mjbFilter;
+
 typedef struct {
   int abi;
   int nagent;
@@ -210,6 +245,8 @@ typedef struct {
   const mjbFault* faults;
   int nlink;
   const mjbLink* links;
+  /* the safety filter, or NULL (safety.filter.kind: none) */
+  const mjbFilter* filter;
 } mjbNet;
 
 typedef struct {
@@ -264,6 +301,7 @@ long long mjb_struct_size(int which) {
     case 2: return (long long)sizeof(mjbLink);
     case 3: return (long long)sizeof(mjbNet);
     case 4: return (long long)sizeof(mjbInstance);
+    case 5: return (long long)sizeof(mjbFilter);
   }
   return -1;
 }
@@ -950,6 +988,157 @@ static void tick_sense(const mjbNet* net, double* st, const mjData* d, double t,
   }
 }
 
+/* ---------------------------------------------------------------- the safety filter */
+
+/* CartAcceleration.coefficients (mjbench/safety/model.py): a = f + b u on the agent's nominal
+ * model, from its readings s ([x, theta, xdot, thetadot] or [x, xdot]), in its order. sin and cos
+ * are libm's, as Python's math.sin and math.cos. */
+static void cart_acceleration(const double* M, const double* s, double* f, double* b) {
+  double J_eq = M[1], B_e = M[2], b_u = M[3];
+  if (M[0] == 0.0) {
+    *f = -B_e * s[1] / J_eq;
+    *b = b_u / J_eq;
+    return;
+  }
+  double theta = s[1], xd = s[2], thd = s[3];
+  double m = M[4], l = M[5], J_p = M[6], B_p = M[7], g = M[8];
+  double sn = sin(theta), c = cos(theta);
+  double rod = J_p + m * l * l;
+  double D = (J_eq + m) * rod - m * m * l * l * c * c;
+  *f = (rod * (-B_e * xd - m * l * sn * thd * thd) + m * l * c * (m * g * l * sn - B_p * thd)) / D;
+  *b = rod * b_u / D;
+}
+
+/* CbfSafetyFilter._allowed: A(d, w) = a_b (alpha h - w) / w, h = d - w^2 / (2 a_b). */
+static double cbf_allowed(double alpha, double d, double w, double brake) {
+  double h = d - w * w / (2.0 * brake);
+  return brake * (alpha * h - w) / w;
+}
+
+/* CbfSafetyFilter._pair_allowed: each cart's half of pair p's allowed closing acceleration. */
+static double cbf_pair_allowed(const mjbFilter* F, const double* gaps, const double* rates, int p) {
+  double w = -rates[p];
+  return 0.5 * cbf_allowed(F->alpha, gaps[p] - F->spacing_m, w, 2.0 * F->brake);
+}
+
+/* CbfSafetyFilter._acted: the counters, and a new episode (a record) unless the agent's open one
+ * acted within episode_gap. */
+static void cbf_acted(const mjbFilter* F, double* st, int k, double t, double change, int which, double period) {
+  double* ag = st + F->off + 2 + 2 * F->npair + (size_t)k * MJB_FA;
+  ag[FA_ACTIVE] = 1.0;
+  ag[FA_ACTIVE_TICKS] = ag[FA_ACTIVE_TICKS] + 1.0;
+  ag[FA_INTEGRAL] = ag[FA_INTEGRAL] + change * period;
+  if (change > ag[FA_MAX_CHANGE]) ag[FA_MAX_CHANGE] = change;
+  if (ag[FA_OPEN] != 0.0 && t - ag[FA_LAST] <= F->episode_gap + 1e-9) {
+    ag[FA_LAST] = t;
+    return;
+  }
+  double previous_last = ag[FA_OPEN] != 0.0 ? ag[FA_LAST] : NAN;
+  ag[FA_OPEN] = 1.0;
+  ag[FA_START] = t;
+  ag[FA_LAST] = t;
+  ag[FA_WHICH] = (double)which;
+  double* written = st + F->off + 1;
+  long long j = (long long)(*written);
+  double* rec = st + F->off_ring + (size_t)(j % F->capacity) * MJB_FREC;
+  rec[0] = t;
+  rec[1] = (double)k;
+  rec[2] = (double)which;
+  rec[3] = change;
+  rec[4] = previous_last;
+  *written = (double)(j + 1);
+}
+
+/* Step 4b of the tick: CbfSafetyFilter.apply on u (the laws' voltages, in place), at t. */
+static void safety_filter(const mjbNet* net, double* st, const mjData* d, double t, double* u) {
+  const mjbFilter* F = net->filter;
+  int N = net->nagent, P = F->npair;
+  double x_true[N > 0 ? N : 1], true_gaps[P > 0 ? P : 1];
+  for (int k = 0; k < N; k++) x_true[k] = F->start[k] + d->qpos[net->slide_qpos[k]];
+  for (int p = 0; p < P; p++) {
+    int l = F->pair_left[p], r = F->pair_right[p];
+    true_gaps[p] = (x_true[r] - F->half_len[r]) - (x_true[l] + F->half_len[l]);
+  }
+  double* head = st + F->off;
+  double* gaps = head + 2;
+  double* rates = gaps + P;
+  if (F->spacing && P) {
+    double res = F->resolution;
+    for (int p = 0; p < P; p++) {
+      double g = true_gaps[p];
+      double reading = isfinite(g) ? floor(g / res + 0.5) * res : g;
+      rates[p] = F->rate_a[p] * rates[p] + F->rate_b[p] * (reading - gaps[p]); /* update_floats */
+      gaps[p] = reading;
+    }
+  }
+  head[0] = head[0] + 1.0; /* ticks */
+  double limit = net->voltage_limit;
+  for (int k = 0; k < N; k++) {
+    double* ag = rates + P + (size_t)k * MJB_FA;
+    /* _margins: the true end margin and spacing reached */
+    double margin = F->half_track - F->half_len[k] - fabs(x_true[k]);
+    if (margin < ag[FA_MIN_END]) ag[FA_MIN_END] = margin;
+    int near[2] = {F->right_pair[k], F->left_pair[k]};
+    for (int i = 0; i < 2; i++)
+      if (near[i] >= 0 && true_gaps[near[i]] < ag[FA_MIN_SPACING]) ag[FA_MIN_SPACING] = true_gaps[near[i]];
+    const double* s = st + net->agents[k].off_meas;
+    double f, b;
+    cart_acceleration(F->model + (size_t)k * 9, s, &f, &b);
+    double x = F->start[k] + s[0];
+    double v = s[F->vel_index[k]];
+    double uk = u[k];
+    if (!(isfinite(uk) && isfinite(f) && isfinite(x) && isfinite(v))) {
+      ag[FA_ACTIVE] = 0.0;
+      continue;
+    }
+    double hi = INFINITY, lo = -INFINITY;
+    int hi_name = 0, lo_name = 0;
+    if (v > 0.0) {
+      hi = (cbf_allowed(F->alpha, F->upper_x[k] - x, v, F->brake) - f) / b;
+    } else if (v < 0.0) {
+      lo = (-cbf_allowed(F->alpha, x + F->upper_x[k], -v, F->brake) - f) / b;
+      lo_name = 1;
+    }
+    if (F->spacing) {
+      int p = F->right_pair[k];
+      if (p >= 0 && rates[p] < 0.0) {
+        double bound = (cbf_pair_allowed(F, gaps, rates, p) - f) / b;
+        if (bound < hi) { hi = bound; hi_name = 2; }
+      }
+      p = F->left_pair[k];
+      if (p >= 0 && rates[p] < 0.0) {
+        double bound = (-cbf_pair_allowed(F, gaps, rates, p) - f) / b;
+        if (bound > lo) { lo = bound; lo_name = 3; }
+      }
+    }
+    double clipped = uk < -limit ? -limit : (uk > limit ? limit : uk);
+    if (lo <= clipped && clipped <= hi) {
+      ag[FA_ACTIVE] = 0.0;
+      continue;
+    }
+    double target;
+    int which;
+    if (lo > hi) {
+      target = 0.5 * (lo + hi);
+      which = 4;
+      ag[FA_INFEASIBLE] = ag[FA_INFEASIBLE] + 1.0;
+    } else if (clipped > hi) {
+      target = hi;
+      which = hi_name;
+    } else {
+      target = lo;
+      which = lo_name;
+    }
+    target = target < -limit ? -limit : (target > limit ? limit : target);
+    if (target == clipped) { /* the bound lies beyond the voltage limit */
+      ag[FA_ACTIVE] = 0.0;
+      continue;
+    }
+    u[k] = target;
+    cbf_acted(F, st, k, t, fabs(target - clipped), which, net->period);
+  }
+}
+
 /* Step 5 of the tick recorded in st (its t = tick T), from the commanded voltages ucmd and the
  * references ref in the state: the actuator faults, the clip to the DAC range, the voltages held in
  * d->ctrl, the latest record, the leader's advance from t to t + T and the log row. */
@@ -966,6 +1155,7 @@ static void tick_finish(const mjbInstance* inst, double* st, const mjModel* m, m
   /* the actuator faults, then the clip to the DAC range (np.clip keeps NaN), and hold */
   double applied[N > 0 ? N : 1];
   for (int k = 0; k < N; k++) applied[k] = ucmd[k];
+  if (net->filter) safety_filter(net, st, d, t, applied);
   if (net->nfault) actuate(net, t, applied);
   double lim = net->voltage_limit;
   for (int k = 0; k < N; k++) {

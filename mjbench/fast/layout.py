@@ -30,6 +30,9 @@ State vector of one network (doubles; :class:`StateLayout`)::
                                                  clipped, ucmd commanded, ref each law's reference_m)
     per fault: used held has_held last has_last  per faulty link: last pos history[...]
                                                  (mjbench/fast/faults.py)
+    safety filter (safety.filter.kind: cbf only): ticks written gaps[P] rates[P]
+                                                 per agent [FILTER_AGENT] ring[capacity x 5]
+                                                 (:class:`FilterLayout`, kernel.c mjbFilter)
 """
 
 from __future__ import annotations
@@ -85,8 +88,67 @@ class NetStruct(ctypes.Structure):
         ("off_prev2", _i), ("off_vel2", _i),
         ("off_rec_time", _i), ("off_rec_y0", _i), ("off_rec_cmd", _i), ("off_rec_adapt", _i),
         ("off_rec_msg", _i), ("off_rec_volt", _i), ("off_rec_ucmd", _i), ("off_rec_ref", _i),
-        ("nfault", _i), ("faults", _p), ("nlink", _i), ("links", _p),
+        ("nfault", _i), ("faults", _p), ("nlink", _i), ("links", _p), ("filter", _p),
     ]
+
+
+class FilterStruct(ctypes.Structure):
+    """kernel.c's mjbFilter: the CBF safety filter's numbers (:func:`filter_struct`)."""
+
+    _fields_ = [
+        ("npair", _i), ("pair_left", _p), ("pair_right", _p), ("right_pair", _p), ("left_pair", _p),
+        ("start", _p), ("half_len", _p), ("upper_x", _p), ("vel_index", _p), ("model", _p),
+        ("rate_a", _p), ("rate_b", _p),
+        ("half_track", _d), ("alpha", _d), ("brake", _d), ("spacing_m", _d), ("resolution", _d), ("episode_gap", _d),
+        ("spacing", _i), ("capacity", _i), ("off", _i), ("off_ring", _i),
+    ]
+
+
+# the safety filter's state (kernel.c mjbFilter): [ticks, written] gaps[P] rates[P] agents[N x FILTER_AGENT]
+# ring[capacity x FILTER_RECORD]; per agent the FA_* slots of kernel.c
+FILTER_AGENT = 11
+FILTER_RECORD = 5
+FA = {"active_ticks": 0, "infeasible": 1, "integral": 2, "max_change": 3, "min_end": 4, "min_spacing": 5,
+      "open": 6, "start": 7, "last": 8, "which": 9, "active": 10}
+
+
+@dataclass(frozen=True)
+class FilterLayout:
+    """Where the safety filter's state lies in the state vector (see ``FILTER_AGENT``)."""
+
+    off: int
+    npair: int
+    nagent: int
+    capacity: int
+
+    @property
+    def gaps(self) -> int:
+        return self.off + 2
+
+    @property
+    def rates(self) -> int:
+        return self.off + 2 + self.npair
+
+    def agent(self, k: int) -> int:
+        return self.off + 2 + 2 * self.npair + k * FILTER_AGENT
+
+    @property
+    def ring(self) -> int:
+        return self.agent(self.nagent)
+
+    @property
+    def size(self) -> int:
+        return self.ring + self.capacity * FILTER_RECORD - self.off
+
+
+def filter_capacity(scenario, n_agents: int) -> int:
+    """Records in the filter's ring: room for one episode start per agent per tick over a
+    watch period and two more (the runner, the batches drain it every ``safety.check_period_s``),
+    at least 256, at most 4096."""
+    import math
+
+    ticks = math.ceil(scenario.safety.check_period_s / scenario.control.period_s)
+    return int(min(4096, max(256, n_agents * (ticks + 2))))
 
 
 class InstanceStruct(ctypes.Structure):
@@ -99,7 +161,7 @@ def check_mirrors(lib) -> None:
     changed on one side only fails here instead of misreading memory."""
     from mjbench.fast.faults import FaultStruct, LinkStruct
 
-    for which, mirror in enumerate((AgentStruct, FaultStruct, LinkStruct, NetStruct, InstanceStruct)):
+    for which, mirror in enumerate((AgentStruct, FaultStruct, LinkStruct, NetStruct, InstanceStruct, FilterStruct)):
         size = lib.mjb_struct_size(which)
         if size != ctypes.sizeof(mirror):
             raise FastPathUnavailable(
@@ -297,6 +359,21 @@ class NetworkParams:
         check_fault_kinds(lib, self.fault_tables, scenario.faults)  # UnknownFaultKind for a kind kernel.c lacks
         self.layout = replace(self.layout, size=self.layout.size + self.fault_tables.state_size)
         self._keep.extend(self.fault_tables.keep)
+        # the safety filter: a reference CbfSafetyFilter gives its numbers; its state after the faults'
+        from mjbench.sim.dispatcher import safety_filter
+
+        self.safety_template = safety_filter(scenario, carts, period)
+        self.filter_layout = None
+        self._filter_struct = None
+        if self.safety_template is not None:
+            template = self.safety_template
+            if template.spacing and template.noise_std_m > 0.0:
+                raise ValueError("the fast controller's safety filter has no range-sensor noise "
+                                 "(safety.filter.range_sensor.noise_std_m > 0)")
+            self.filter_layout = FilterLayout(self.layout.size, len(template.pairs), len(names),
+                                              filter_capacity(scenario, len(names)))
+            self.layout = replace(self.layout, size=self.layout.size + self.filter_layout.size)
+            self._filter_struct = self._filter(template, self.filter_layout)
 
         self._agent_structs = (AgentStruct * len(names))()
         for k, (name, law, kind, cart, lay) in enumerate(zip(names, agents, self.kinds, carts, self.layout.agents)):
@@ -397,6 +474,7 @@ class NetworkParams:
         net.faults = ctypes.addressof(tables.faults) if tables.faults is not None else None
         net.nlink = len(tables.links) if tables.links is not None else 0
         net.links = ctypes.addressof(tables.links) if tables.links is not None else None
+        net.filter = ctypes.addressof(self._filter_struct) if self._filter_struct is not None else None
         self.net = net
         self.qpos_adr = np.array(qpos_adr)
         self.resolution = np.array(resolution)
@@ -434,6 +512,37 @@ class NetworkParams:
             a.st_r = self._doubles(law.r)
             a.st_equivalent = int(law.equivalent_control)
 
+    def _filter(self, template, lay: "FilterLayout") -> FilterStruct:
+        """kernel.c's mjbFilter from the reference filter's own numbers (its models, pairs, coefficients)."""
+        f = FilterStruct()
+        f.npair = lay.npair
+        f.pair_left = self._ints([left for left, _ in template.pairs])
+        f.pair_right = self._ints([right for _, right in template.pairs])
+        f.right_pair = self._ints([-1 if p is None else p for p in template.right_pair])
+        f.left_pair = self._ints([-1 if p is None else p for p in template.left_pair])
+        f.start = self._doubles(template.starts)
+        f.half_len = self._doubles(template.half_lengths)
+        f.upper_x = self._doubles(template.upper_x)
+        f.vel_index = self._ints(template.velocity_index)
+        rows = []
+        for model in template.models:
+            if model.has_pendulum:
+                rows.append([1.0, model.J_eq, model.B_e, model.b_u, model.m, model.l, model.J_p, model.B_p, model.g])
+            else:
+                rows.append([0.0, model.J_eq, model.B_e, model.b_u, 0.0, 0.0, 0.0, 0.0, 0.0])
+        f.model = self._doubles(rows)
+        f.rate_a = self._doubles(template.rate_filter.a)
+        f.rate_b = self._doubles(template.rate_filter.b)
+        f.half_track, f.alpha, f.brake = template.half_track_m, template.alpha, template.brake
+        f.spacing_m = template.parts.spacing_m if template.spacing else 0.0
+        f.resolution = template.resolution_m
+        f.episode_gap = template.parts.episode_gap_s
+        f.spacing = int(template.spacing)
+        f.capacity = lay.capacity
+        f.off = lay.off
+        f.off_ring = lay.ring
+        return f
+
     def _doubles(self, values) -> int:
         array = np.ascontiguousarray(np.array(values, dtype=np.float64).reshape(-1))
         self._keep.append(array)
@@ -464,6 +573,7 @@ class NetworkParams:
         state[L.vel : L.vel + L.nchan] = 0.0
         state[L.prev2 : L.prev2 + L.nchan] = positions  # SecondOrderDerivativeFilter.reset
         state[L.vel2 : L.vel2 + L.nchan] = 0.0
+        self._filter_initial(state, data)
         for law, kind, lay in zip(agents, self.kinds, L.agents):
             agent = reference_agent(law)
             if agent is not None:
@@ -495,3 +605,18 @@ class NetworkParams:
                 if kind != EXTERNAL:
                     state[lay.aux + 1 : lay.aux + lay.naux] = law.z
         return state
+
+    def _filter_initial(self, state: np.ndarray, data) -> None:
+        """The safety filter's state at the run's start (CbfSafetyFilter's fresh counters and
+        ``reset(data)``: the range sensors' rate filters at rest on the initial readings)."""
+        F, lay = self.safety_template, self.filter_layout
+        if F is None:
+            return
+        state[lay.off : lay.off + lay.size] = 0.0
+        if F.pairs:
+            gaps = F._read_gaps(F._true_gaps(F._true_positions(data)))
+            state[lay.gaps : lay.gaps + lay.npair] = gaps
+        for k in range(lay.nagent):
+            a = lay.agent(k)
+            state[a + FA["min_end"]] = np.inf
+            state[a + FA["min_spacing"]] = np.inf

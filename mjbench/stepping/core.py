@@ -55,15 +55,20 @@ def make_dispatcher(scenario, plant, graph, agents, schedule) -> Dispatcher:
     implements these laws exactly (:func:`mjbench.fast.laws.kernel_agents`) and builds,
     else the Python dispatcher (saying why once on stderr when the compiler is missing).
     ``fast`` refuses a law the kernel does not implement: nothing runs silently as another law.
+    The kernel runs the safety filter (``safety.filter``) too, except range-sensor noise
+    (``noise_std_m > 0`` with a spacing constraint: numpy's generator), which ``fast`` refuses
+    and ``auto`` gives to the Python dispatcher.
     """
     choice = scenario.controller.implementation
     if choice == "reference":
         return NetworkDispatcher(scenario, plant, graph, agents, schedule)
-    if scenario.safety.filter.kind != "none":
+    chosen = scenario.safety.filter
+    sensor = chosen.range_sensor
+    if chosen.kind != "none" and chosen.spacing_m is not None and sensor is not None and sensor.noise_std_m > 0:
         if choice == "fast":
             raise MjbenchInputError(
-                "controller.implementation: fast: the compiled controller has no safety filter; "
-                "use implementation: auto or reference with safety.filter"
+                "controller.implementation: fast: the compiled safety filter has no range-sensor noise "
+                "(safety.filter.range_sensor.noise_std_m > 0); use implementation: auto or reference"
             )
         return NetworkDispatcher(scenario, plant, graph, agents, schedule)
     from mjbench.fast.laws import kernel_agents
@@ -221,11 +226,13 @@ class RunCore:
             self._faults_forwarded += len(fresh)
             self._tell(fresh)
         chosen = self.dispatcher.safety_filter
+        acted: list[Event] = []
         if chosen is not None and len(chosen.events) > self._filter_forwarded:
-            self._tell(chosen.events[self._filter_forwarded:])
+            acted = list(chosen.events[self._filter_forwarded:])
             self._filter_forwarded = len(chosen.events)
+            self._tell(acted)
         self._tell(new)
-        return new
+        return acted + new  # the filter's safety_filter_active events are new events of the run too
 
     def _tell(self, events: list[Event]) -> None:
         for sink in self.sinks:

@@ -112,7 +112,9 @@ def _path_of(scenario) -> str:
     """"thesis" (mujoco.batch can run it), "lockstep" (a vectorized law), or "" (the processes)."""
     controller = scenario.controller
     if controller.implementation == "reference" or scenario.safety.filter.kind != "none":
-        return ""  # the compiled kernel has no safety filter: each such run alone, on the reference path
+        # a safety filter: each such run alone (run_scenario, on the compiled controller where it can): the
+        # batches' results (mjbench/batch/montecarlo.py monitored_result) carry no filter events or report
+        return ""
     if controller.law == "thesis" and not controller.law_settings:
         return "thesis"
     if controller.implementation != "auto":
