@@ -115,6 +115,14 @@ def _filter(spacing=None, noise=0.0, limit=10.0):
     sensor = RangeSensorParts(1e-4, noise, 10.0) if spacing is not None else None
     parts = FilterParts(MARGIN, spacing, ALPHA, BRAKE, sensor)
     chosen = CbfSafetyFilter(parts, plant, carts, 0.001, limit, seed=1)
+    apply = chosen.apply
+
+    def apply_with_the_readings_velocity(t, data, readings, commanded):
+        """The closed forms below are written with the readings' xdot as the filter's velocity
+        (its own derivative filter of the position is tested on its own)."""
+        chosen.velocity_filter.update_floats = lambda positions: [float(r[2] if len(r) == 4 else r[1]) for r in readings]
+        return apply(t, data, readings, commanded)
+    chosen.apply = apply_with_the_readings_velocity
     return chosen, plant
 
 
@@ -259,6 +267,34 @@ def test_actions_closer_than_the_gap_are_one_episode():
     assert [(e["start_s"], e["end_s"]) for e in report["episodes"]] == [(0.0, 0.101), (0.3, 0.302)]
     assert report["agents"]["agent1"]["interventions_episodes"] == 2 and len(chosen.events) == 2
     assert report["agents"]["agent1"]["interventions_time_s"] == pytest.approx(0.006)
+
+
+def test_the_filters_velocity_is_its_own_derivative_of_the_position_reading_not_the_encoders():
+    """A ramp x = 0.4 t in the position reading, a wrong xdot (0) in the readings: after the
+    50 Hz filter settles the filter uses 0.4 m/s, and its bound is the closed form with it."""
+    from mjbench.platform.sensors import DerivativeFilter
+
+    scenario = load_scenario(PAPER)
+    plant = plant_parts(scenario)
+    carts = [SimpleNamespace(name=c.name, slide_qpos=k) for k, c in enumerate(plant.carts)]
+    chosen = CbfSafetyFilter(FilterParts(MARGIN, None, ALPHA, BRAKE, None, 50.0), plant, carts, 0.001, 10.0)
+    reference = DerivativeFilter(50.0, 0.001, 3)
+    model = _model_of(scenario, 0)[0]
+    upper = 0.51 - MARGIN - 0.05
+    x0 = upper - 0.1 + 0.3  # agent1: 0.1 m from its margin at the ramp's start
+    reference.reset([x0, 0.0, 0.0])
+    for tick in range(200):
+        x = x0 + 0.4 * tick * 0.001
+        expected_v = reference.update_floats([x, 0.0, 0.0])[0]
+        s = _readings(x=x, v=0.0)
+        out = chosen.apply(tick * 0.001, _data(), s, [10.0, 0.0, 0.0])
+        assert chosen.velocities_m_s[0] == expected_v
+    assert expected_v == pytest.approx(0.4, rel=1e-3)
+    f, b = model.coefficients(s[0], expected_v)
+    d = upper - (-0.3 + x)
+    bound = (_allowed(d, expected_v) - f) / b
+    assert out[0] == (pytest.approx(bound, rel=1e-12) if bound < 10.0 else 10.0)
+    assert bound < 10.0  # it binds: 0.02 m from the margin at 0.4 m/s
 
 
 def test_the_range_sensor_quantizes_and_adds_its_own_noise():

@@ -54,7 +54,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 15             /* bump when a struct below changes; the one home of the number
+#define MJB_ABI 16             /* bump when a struct below changes; the one home of the number
                                   (mjbench/fast/build.py reads it from here) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
@@ -182,10 +182,10 @@ typedef struct {
  * episode; ring: one record per episode start [t, agent, constraint, change, last active time
  * of the agent's previous episode or NaN], record j at (j mod capacity), written = records so
  * far (the Python side drains them: mjbench/fast/dispatcher.py KernelSafetyFilter). */
-#define MJB_FA 11
+#define MJB_FA 13
 #define MJB_FREC 5
 enum { FA_ACTIVE_TICKS = 0, FA_INFEASIBLE = 1, FA_INTEGRAL = 2, FA_MAX_CHANGE = 3, FA_MIN_END = 4, FA_MIN_SPACING = 5,
-       FA_OPEN = 6, FA_START = 7, FA_LAST = 8, FA_WHICH = 9, FA_ACTIVE = 10 };
+       FA_OPEN = 6, FA_START = 7, FA_LAST = 8, FA_WHICH = 9, FA_ACTIVE = 10, FA_PREV_X = 11, FA_VEL = 12 };
 
 typedef struct {
   int npair;
@@ -200,6 +200,8 @@ typedef struct {
   const double* model;      /* (nagent x 9) CartAcceleration: has_pendulum J_eq B_e b_u m l J_p B_p g */
   const double* rate_a;     /* (npair) the range rate's DerivativeFilter: v = a v1 + b (p - p1) */
   const double* rate_b;     /* (npair) */
+  const double* vel_a;      /* (nagent) the filter's own velocity DerivativeFilter: v = a v1 + b (x - x1) */
+  const double* vel_b;      /* (nagent) */
   double half_track, alpha, brake, spacing_m, resolution, episode_gap;
   int spacing;              /* a spacing constraint (spacing_m given) */
   int capacity;             /* records in the ring */
@@ -993,14 +995,14 @@ static void tick_sense(const mjbNet* net, double* st, const mjData* d, double t,
 /* CartAcceleration.coefficients (mjbench/safety/model.py): a = f + b u on the agent's nominal
  * model, from its readings s ([x, theta, xdot, thetadot] or [x, xdot]), in its order. sin and cos
  * are libm's, as Python's math.sin and math.cos. */
-static void cart_acceleration(const double* M, const double* s, double* f, double* b) {
+static void cart_acceleration(const double* M, const double* s, double xd, double* f, double* b) {
   double J_eq = M[1], B_e = M[2], b_u = M[3];
   if (M[0] == 0.0) {
-    *f = -B_e * s[1] / J_eq;
+    *f = -B_e * xd / J_eq;
     *b = b_u / J_eq;
     return;
   }
-  double theta = s[1], xd = s[2], thd = s[3];
+  double theta = s[1], thd = s[3];
   double m = M[4], l = M[5], J_p = M[6], B_p = M[7], g = M[8];
   double sn = sin(theta), c = cos(theta);
   double rod = J_p + m * l * l;
@@ -1071,6 +1073,15 @@ static void safety_filter(const mjbNet* net, double* st, const mjData* d, double
       gaps[p] = reading;
     }
   }
+  /* the filter's own velocity of each cart: DerivativeFilter.update_floats on the position readings,
+   * at rest on the first ones */
+  for (int k = 0; k < N; k++) {
+    double* ag = rates + P + (size_t)k * MJB_FA;
+    double p = (st + net->agents[k].off_meas)[0];
+    if (head[0] == 0.0) { ag[FA_PREV_X] = p; ag[FA_VEL] = 0.0; }
+    ag[FA_VEL] = F->vel_a[k] * ag[FA_VEL] + F->vel_b[k] * (p - ag[FA_PREV_X]);
+    ag[FA_PREV_X] = p;
+  }
   head[0] = head[0] + 1.0; /* ticks */
   double limit = net->voltage_limit;
   for (int k = 0; k < N; k++) {
@@ -1082,10 +1093,10 @@ static void safety_filter(const mjbNet* net, double* st, const mjData* d, double
     for (int i = 0; i < 2; i++)
       if (near[i] >= 0 && true_gaps[near[i]] < ag[FA_MIN_SPACING]) ag[FA_MIN_SPACING] = true_gaps[near[i]];
     const double* s = st + net->agents[k].off_meas;
+    double v = ag[FA_VEL];
     double f, b;
-    cart_acceleration(F->model + (size_t)k * 9, s, &f, &b);
+    cart_acceleration(F->model + (size_t)k * 9, s, v, &f, &b);
     double x = F->start[k] + s[0];
-    double v = s[F->vel_index[k]];
     double uk = u[k];
     if (!(isfinite(uk) && isfinite(f) && isfinite(x) && isfinite(v))) {
       ag[FA_ACTIVE] = 0.0;

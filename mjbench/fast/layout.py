@@ -98,7 +98,7 @@ class FilterStruct(ctypes.Structure):
     _fields_ = [
         ("npair", _i), ("pair_left", _p), ("pair_right", _p), ("right_pair", _p), ("left_pair", _p),
         ("start", _p), ("half_len", _p), ("upper_x", _p), ("vel_index", _p), ("model", _p),
-        ("rate_a", _p), ("rate_b", _p),
+        ("rate_a", _p), ("rate_b", _p), ("vel_a", _p), ("vel_b", _p),
         ("half_track", _d), ("alpha", _d), ("brake", _d), ("spacing_m", _d), ("resolution", _d), ("episode_gap", _d),
         ("spacing", _i), ("capacity", _i), ("off", _i), ("off_ring", _i),
     ]
@@ -106,10 +106,10 @@ class FilterStruct(ctypes.Structure):
 
 # the safety filter's state (kernel.c mjbFilter): [ticks, written] gaps[P] rates[P] agents[N x FILTER_AGENT]
 # ring[capacity x FILTER_RECORD]; per agent the FA_* slots of kernel.c
-FILTER_AGENT = 11
+FILTER_AGENT = 13
 FILTER_RECORD = 5
 FA = {"active_ticks": 0, "infeasible": 1, "integral": 2, "max_change": 3, "min_end": 4, "min_spacing": 5,
-      "open": 6, "start": 7, "last": 8, "which": 9, "active": 10}
+      "open": 6, "start": 7, "last": 8, "which": 9, "active": 10, "prev_x": 11, "velocity": 12}
 
 
 @dataclass(frozen=True)
@@ -533,6 +533,8 @@ class NetworkParams:
         f.model = self._doubles(rows)
         f.rate_a = self._doubles(template.rate_filter.a)
         f.rate_b = self._doubles(template.rate_filter.b)
+        f.vel_a = self._doubles(template.velocity_filter.a)
+        f.vel_b = self._doubles(template.velocity_filter.b)
         f.half_track, f.alpha, f.brake = template.half_track_m, template.alpha, template.brake
         f.spacing_m = template.parts.spacing_m if template.spacing else 0.0
         f.resolution = template.resolution_m

@@ -8,7 +8,11 @@ closest to it that satisfies every barrier condition below, derived from the age
     a_i = f_i(s_i) + b_i(s_i) u,   b_i > 0   (m/s^2)
 
 with s_i the agent's own readings ([x, theta, xdot, thetadot] or [x, xdot], after sensor
-faults: a frozen encoder blinds the end-stop constraints of that cart).
+faults: a frozen encoder blinds the end-stop constraints of that cart), except the cart's
+velocity xdot_i: the filter differentiates the position reading itself with a first-order
+derivative filter at ``velocity_cutoff_hz`` (50 Hz: about 3 ms of lag), since the encoders'
+own velocity filter (Quanser's 10 Hz second-order one) lags about 30 ms, which at speed is
+centimetres of late braking.
 
 A distance d >= 0 to a boundary (m) has relative degree 2 in u; the filter uses the
 braking-distance barrier of Ames et al.'s adaptive cruise control example (IEEE TAC 2017,
@@ -147,6 +151,8 @@ class CbfSafetyFilter:
                                             max(1, len(self.pairs)))
         self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5AFE]))
         n = len(carts)
+        self.velocity_filter = DerivativeFilter(parts.velocity_cutoff_hz, self.period_s, n)
+        self.velocities_m_s = [0.0] * n
         self.gaps_m = [math.nan] * len(self.pairs)
         self.gap_rates_m_s = [0.0] * len(self.pairs)
         self.active_ticks = [0] * n
@@ -200,15 +206,19 @@ class CbfSafetyFilter:
         if self.spacing and self.pairs:
             self.gaps_m = self._read_gaps(true_gaps)
             self.gap_rates_m_s = self.rate_filter.update_floats(self.gaps_m)
+        positions = [float(r[0]) for r in readings]
+        if self.ticks == 0:  # at rest on the first readings (no derivative kick)
+            self.velocity_filter.reset(positions)
+        self.velocities_m_s = self.velocity_filter.update_floats(positions)
         self.ticks += 1
         out = list(commanded)
         limit = self.voltage_limit_v
         for k, u in enumerate(commanded):
             self._margins(k, x_true, true_gaps)
             s = readings[k]
-            f, b = self.models[k].coefficients(s)
+            v = self.velocities_m_s[k]
+            f, b = self.models[k].coefficients(s, v)
             x = self.starts[k] + float(s[0])
-            v = float(s[self.velocity_index[k]])
             if not (math.isfinite(u) and math.isfinite(f) and math.isfinite(x) and math.isfinite(v)):
                 self.active[k] = False
                 continue

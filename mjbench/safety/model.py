@@ -48,12 +48,15 @@ class CartAcceleration:
             self.B_p = float(pendulum.pivot_damping_n_m_s_per_rad)
             self.g = float(gravity_m_s2)
 
-    def coefficients(self, readings) -> tuple[float, float]:
+    def coefficients(self, readings, velocity: float | None = None) -> tuple[float, float]:
         """(f, b): f in m/s^2, b in m/s^2 per V, from the agent's readings ([x, theta, xdot,
-        thetadot] or [x, xdot], m, rad, m/s, rad/s)."""
+        thetadot] or [x, xdot], m, rad, m/s, rad/s); ``velocity`` (m/s), if given, replaces the
+        readings' xdot."""
         if not self.has_pendulum:
-            return -self.B_e * float(readings[1]) / self.J_eq, self.b_u / self.J_eq
-        theta, xd, thd = float(readings[1]), float(readings[2]), float(readings[3])
+            xd = float(readings[1]) if velocity is None else float(velocity)
+            return -self.B_e * xd / self.J_eq, self.b_u / self.J_eq
+        theta, thd = float(readings[1]), float(readings[3])
+        xd = float(readings[2]) if velocity is None else float(velocity)
         m, l, J_p = self.m, self.l, self.J_p
         s, c = math.sin(theta), math.cos(theta)
         rod = J_p + m * l * l

@@ -33,6 +33,9 @@ class FilterParts:
         braking_m_s2: a_b (m/s^2), the deceleration the barrier plans to stop with (each cart;
             a pair closes at most at 2 a_b).
         range_sensor: the range sensor's settings, or None.
+        velocity_cutoff_hz: the corner (Hz) of the filter's own first-order derivative filter on
+            its cart's position reading: the velocity it uses (the encoders' velocity filter lags
+            tens of ms, a late brake).
         episode_gap_s: two actions of the filter closer than this (s) are one episode (one
             ``safety_filter_active`` event).
     """
@@ -42,6 +45,7 @@ class FilterParts:
     class_k_gain_per_s: float
     braking_m_s2: float
     range_sensor: RangeSensorParts | None
+    velocity_cutoff_hz: float = 50.0
     episode_gap_s: float = 0.1
 
     def settings(self) -> dict:
@@ -56,5 +60,6 @@ class FilterParts:
                 "noise_std_m": self.range_sensor.noise_std_m,
                 "rate_filter_cutoff_hz": self.range_sensor.rate_filter_cutoff_hz,
             },
+            "velocity_cutoff_hz": self.velocity_cutoff_hz,
             "episode_gap_s": self.episode_gap_s,
         }

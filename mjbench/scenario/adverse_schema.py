@@ -183,13 +183,16 @@ class SafetyFilterConfig(Strict):
     each cart ``end_margin_m`` off the end stops (from its own encoder readings) and, when
     ``spacing_m`` is set, that far from the carts beside it on the track (from ``range_sensor``).
     ``class_k_gain_per_s`` is alpha of h' >= -alpha h (1/s); ``braking_m_s2`` the deceleration
-    it plans to stop with (m/s^2; the voltage limit must be able to give it)."""
+    it plans to stop with (m/s^2; the voltage limit must be able to give it);
+    ``velocity_cutoff_hz`` the corner of its own derivative filter on each cart's position
+    reading (Hz), the velocity it uses."""
 
     kind: Literal["none", "cbf"] = "none"
     end_margin_m: NonNegativeFloat = 0.02
     spacing_m: NonNegativeFloat | None = None
     class_k_gain_per_s: PositiveFloat = 10.0
     braking_m_s2: PositiveFloat = 2.0
+    velocity_cutoff_hz: PositiveFloat = 50.0
     range_sensor: RangeSensorConfig | None = None
 
     @model_validator(mode="after")

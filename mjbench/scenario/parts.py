@@ -107,6 +107,7 @@ def filter_parts(config: SafetyFilterConfig) -> FilterParts | None:
         spacing_m=None if config.spacing_m is None else float(config.spacing_m),
         class_k_gain_per_s=float(config.class_k_gain_per_s),
         braking_m_s2=float(config.braking_m_s2),
+        velocity_cutoff_hz=float(config.velocity_cutoff_hz),
         range_sensor=None if sensor is None else RangeSensorParts(
             float(sensor.resolution_m), float(sensor.noise_std_m), float(sensor.rate_filter_cutoff_hz)
         ),
