@@ -427,11 +427,17 @@ def test_the_learning_environment_runs_its_policy_behind_the_filter(filtered):
         e["kind"] == "safety_filter_active" for e in events)
 
 
-def test_the_run_log_carries_the_filtered_voltage_where_a_filter_ran(tmp_path):
-    """/agents/NAME's u_filtered_v: the law's voltage where the filter let it pass, the bound where it acted."""
+@pytest.mark.parametrize("implementation", ["reference", "fast"])
+def test_the_run_log_carries_the_filtered_voltage_where_a_filter_ran(tmp_path, implementation):
+    """/agents/NAME's u_filtered_v: the law's voltage where the filter let it pass, the bound where
+    it acted; the compiled controller logs the same values as the reference."""
     from mjbench.io import McapSink, read_log
 
-    scenario = load_scenario(PAPER, ["duration=4", "controller.implementation=reference"] + SHORT + TIGHT)
+    if implementation == "fast":
+        from fast_path import fast_path_or_skip
+
+        fast_path_or_skip()
+    scenario = load_scenario(PAPER, ["duration=4", f"controller.implementation={implementation}"] + SHORT + TIGHT)
     result = run_scenario(scenario, progress=False, sinks=(McapSink(tmp_path / "run.mcap"),))
     log = read_log(tmp_path / "run.mcap")
     episodes = result.metrics["safety_filter"]["episodes"]
@@ -446,6 +452,12 @@ def test_the_run_log_carries_the_filtered_voltage_where_a_filter_ran(tmp_path):
         assert np.array_equal(filtered[~inside], law[~inside])  # passed unchanged outside the episodes
         if name == "agent3":
             assert np.any(filtered[inside] != law[inside])
+    if implementation == "fast":
+        reference = load_scenario(PAPER, ["duration=4", "controller.implementation=reference"] + SHORT + TIGHT)
+        run_scenario(reference, progress=False, sinks=(McapSink(tmp_path / "reference.mcap"),))
+        other = read_log(tmp_path / "reference.mcap")
+        for name in result.series.agents:
+            assert np.array_equal(log.agent_signals[name]["u_filtered_v"], other.agent_signals[name]["u_filtered_v"])
     plain = run_scenario(load_scenario(PAPER, ["duration=2", "controller.implementation=reference"] + SHORT),
                          progress=False, sinks=(McapSink(tmp_path / "plain.mcap"),))
     assert "u_filtered_v" not in read_log(tmp_path / "plain.mcap").agent_signals["agent1"] and plain.steps
@@ -466,3 +478,38 @@ def test_the_foxglove_layout_plots_the_filter_where_the_log_has_it(tmp_path):
         topic, field = path.rsplit(".", 1)
         assert field in fields[topic]
     assert "Plot!safety_filter" in json.dumps(layout["layout"])
+
+
+STUCK = REPO / "scenarios" / "adverse" / "sensor_stuck.yaml"
+STUCK_SHORT = ["duration=40", "faults.0.start_s=5", "faults.0.end_s=30", "controller.implementation=fast"]
+
+
+@pytest.fixture(scope="module")
+def stuck():
+    """adverse/sensor_stuck shortened (agent 2's encoder frozen 5-30 s), without and with the filter."""
+    from fast_path import fast_path_or_skip
+
+    fast_path_or_skip()
+    plain = run_scenario(load_scenario(STUCK, STUCK_SHORT), progress=False)
+    filtered = run_scenario(load_scenario(STUCK, STUCK_SHORT + FILTER), progress=False)
+    return plain, filtered
+
+
+def test_with_a_frozen_encoder_the_carts_collide_without_the_filter_and_not_behind_it(stuck):
+    plain, filtered = stuck
+    assert "agent2+agent3" in _first(plain, "cart_contact")
+    assert _first(filtered, "cart_contact") == {} and _first(filtered, "stop_contact") == {}
+    report = filtered.metrics["safety_filter"]
+    assert min(a["min_spacing_m"] for a in report["agents"].values()) > 0.02  # asked: 0.03 m
+    assert {e["constraint"] for e in report["episodes"] if e["agent"] == "agent2"} >= {"spacing to agent3"}
+
+
+def test_behind_the_filter_the_pinned_neighbours_pendulum_still_falls(stuck):
+    """docs/safety.md's negative result: the filter holds the blind agent 2 off agent 3, but the
+    pair's condition is split half and half, so agent 3 is pinned and its pendulum falls (a
+    second later than the collision's fall without the filter). A filter that fixes this must
+    update docs/safety.md and the README."""
+    plain, filtered = stuck
+    assert "agent3" in _first(plain, "pendulum_limit")
+    fall = _first(filtered, "pendulum_limit").get("agent3")
+    assert fall is not None and fall > _first(plain, "pendulum_limit")["agent3"]

@@ -677,7 +677,7 @@ class FastNetworkDispatcher(_CallbackProto):
         L = self.params.layout
         N = len(self.names)
         columns = log_columns(N)
-        self._span = (L.agents[0].xr if L.agents else L.rec_time, L.ref + N) if full else None
+        self._span = (L.agents[0].xr if L.agents else L.rec_time, L.ufilt + N) if full else None
         if full:
             m = self.plant.model
             columns += (self._span[1] - self._span[0]) + 1 + m.nq + 2 * m.nv + m.na + m.nu
@@ -757,6 +757,7 @@ class KernelRecords:
         self._physics = base + (stop - self._start)  # time qpos qvel act qacc_warmstart ctrl (mj_getState's order)
         self._model = m
         self._ucmd = base + (L.ucmd - self._start)
+        self._ufilt = base + (L.ufilt - self._start)
         self._meas = [(base + a.meas - self._start, base + a.meas - self._start + a.n) for a in L.agents]
 
     @property
@@ -796,6 +797,7 @@ class KernelRecords:
             rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3] != 0.0, cols(0), cols(1), cols(2), cols(3),
             rows[:, self._ucmd : self._ucmd + N], weight_norm, tuple(rows[:, a:b] for a, b in self._meas), fields,
             rows[:, self._physics : self._physics + 1 + m.nq + 2 * m.nv + m.na + m.nu], m.nq, m.nv, m.na,
+            rows[:, self._ufilt : self._ufilt + N] if self._dispatcher.safety_filter is not None else None,
         )
 
 

@@ -54,7 +54,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 16             /* bump when a struct below changes; the one home of the number
+#define MJB_ABI 17             /* bump when a struct below changes; the one home of the number
                                   (mjbench/fast/build.py reads it from here) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
@@ -241,7 +241,7 @@ typedef struct {
   /* state layout */
   int state_size;
   int off_tick, off_y0, off_prev, off_vel, off_prev2, off_vel2;
-  int off_rec_time, off_rec_y0, off_rec_cmd, off_rec_adapt, off_rec_msg, off_rec_volt, off_rec_ucmd, off_rec_ref;
+  int off_rec_time, off_rec_y0, off_rec_cmd, off_rec_adapt, off_rec_msg, off_rec_volt, off_rec_ucmd, off_rec_ref, off_rec_ufilt;
   /* faults (nfault = 0: none) */
   int nfault;
   const mjbFault* faults;
@@ -1167,6 +1167,8 @@ static void tick_finish(const mjbInstance* inst, double* st, const mjModel* m, m
   double applied[N > 0 ? N : 1];
   for (int k = 0; k < N; k++) applied[k] = ucmd[k];
   if (net->filter) safety_filter(net, st, d, t, applied);
+  double* ufilt = st + net->off_rec_ufilt; /* the filter's output, for the run log's u_filtered_v */
+  for (int k = 0; k < N; k++) ufilt[k] = applied[k];
   if (net->nfault) actuate(net, t, applied);
   double lim = net->voltage_limit;
   for (int k = 0; k < N; k++) {

@@ -87,7 +87,7 @@ class NetStruct(ctypes.Structure):
         ("state_size", _i), ("off_tick", _i), ("off_y0", _i), ("off_prev", _i), ("off_vel", _i),
         ("off_prev2", _i), ("off_vel2", _i),
         ("off_rec_time", _i), ("off_rec_y0", _i), ("off_rec_cmd", _i), ("off_rec_adapt", _i),
-        ("off_rec_msg", _i), ("off_rec_volt", _i), ("off_rec_ucmd", _i), ("off_rec_ref", _i),
+        ("off_rec_msg", _i), ("off_rec_volt", _i), ("off_rec_ucmd", _i), ("off_rec_ref", _i), ("off_rec_ufilt", _i),
         ("nfault", _i), ("faults", _p), ("nlink", _i), ("links", _p), ("filter", _p),
     ]
 
@@ -200,6 +200,7 @@ class StateLayout:
     volt: int
     ucmd: int
     ref: int = 0
+    ufilt: int = 0
     prev2: int = 0
     vel2: int = 0
     magic: int = 0
@@ -257,9 +258,10 @@ def state_layout(sizes: list[tuple], nchan: int) -> StateLayout:
     volt = msg + N
     ucmd = volt + N
     ref = ucmd + N
-    size = ref + N
+    ufilt = ref + N  # the voltages after the safety filter (= ucmd without one), before the actuator faults
+    size = ufilt + N
     return StateLayout(size, nchan, prev, vel, tuple(agents), rec_time, rec_y0, rec_cmd, rec_adapt, msg, volt, ucmd,
-                       ref=ref, prev2=prev2, vel2=vel2)
+                       ref=ref, ufilt=ufilt, prev2=prev2, vel2=vel2)
 
 
 def log_columns(n_agents: int) -> int:
@@ -469,6 +471,7 @@ class NetworkParams:
         net.off_prev2, net.off_vel2 = L.prev2, L.vel2
         net.off_rec_time, net.off_rec_y0, net.off_rec_cmd, net.off_rec_adapt = L.rec_time, L.rec_y0, L.rec_cmd, L.rec_adapt
         net.off_rec_msg, net.off_rec_volt, net.off_rec_ucmd, net.off_rec_ref = L.msg, L.volt, L.ucmd, L.ref
+        net.off_rec_ufilt = L.ufilt
         tables = self.fault_tables
         net.nfault = len(scenario.faults)
         net.faults = ctypes.addressof(tables.faults) if tables.faults is not None else None
