@@ -156,3 +156,25 @@ def test_a_mapping_of_overrides_is_written_so_that_it_parses_back_to_the_same_va
     assert changed.duration == 10.1 + 10.2 != 20.3
     for value in (None, "1e3", "null", 0.30000000000000004, [1, "2"], True, {"a": None}):
         assert __import__("yaml").safe_load(override_text(value)) == value
+
+
+def test_a_monitored_batch_runs_and_reports_the_safety_filter_as_the_runner():
+    """Runs behind the CBF filter (tight margins: it acts on every run, with a stop on one) in one
+    mujoco.batch: each run's series, events (safety_filter_active included) and metrics
+    (safety_filter included) equal run_scenario's."""
+    base = ["duration=4", "analysis.window_start_s=1", "leader.command.start_s=0.5", "leader.command.half_period_s=1",
+            "safety.filter.kind=cbf", "safety.filter.end_margin_m=0.15", "safety.filter.spacing_m=0.19",
+            "safety.filter.range_sensor={}"]
+    cases = [[], ["safety.filter.class_k_gain_per_s=1"], ["safety.on_failure=stop", "safety.pendulum_limit_rad=0.05"]]
+    scenarios = [load_scenario("scenarios/paper.yaml", base + c) for c in cases]
+    batched = MonteCarlo(scenarios, nthread=2).run_monitored()
+    for scenario, got in zip(scenarios, batched):
+        ref = run_scenario(scenario, progress=False)
+        _same_series(ref.series, got.series)
+        assert [e.to_dict() for e in got.events] == [e.to_dict() for e in ref.events]
+        assert got.metrics["safety_filter"] == ref.metrics["safety_filter"]
+        assert got.metrics == ref.metrics
+        assert got.metrics["safety_filter"]["interventions_episodes"] >= 1
+    noisy = load_scenario("scenarios/paper.yaml", base + ["safety.filter.range_sensor.noise_std_m=0.001"])
+    with pytest.raises(MjbenchInputError, match="range-sensor noise"):
+        MonteCarlo([noisy], nthread=1)

@@ -439,3 +439,20 @@ def test_bench_takes_python_law_and_formats_its_report():
               "lockstep_groups": 1, "lockstep_left_to_workers": 0, "same_outcomes": True}
     text = format_python_law(report)
     assert "1.50x" in text and "9.00x" in text and "lockstep outcomes = alone: True" in text
+
+
+def test_runs_behind_the_safety_filter_in_lockstep_are_each_run_alone():
+    """The CBF filter (tight margins: it acts) in a lockstep group of the vectorized example: each
+    run's series, events and metrics (safety_filter included) are run_scenario's alone."""
+    from mjbench.batch.lockstep import Lockstep
+
+    example_law()
+    tight = ["safety.filter.kind=cbf", "safety.filter.end_margin_m=0.15", "safety.filter.spacing_m=0.19",
+             "safety.filter.range_sensor={}"]
+    scenarios = [paper(*LAW, *tight), paper(*LAW, *tight, "seed=2", "safety.filter.class_k_gain_per_s=1")]
+    alone = [run_scenario(s) for s in scenarios]
+    together = Lockstep(scenarios).run()
+    for a, b in zip(alone, together):
+        assert_same_series(a.series, b.series)
+        assert a.metrics == b.metrics and a.metrics["safety_filter"]["interventions_episodes"] >= 1
+        assert [e.to_dict() for e in a.events] == [e.to_dict() for e in b.events]

@@ -209,6 +209,10 @@ class Lockstep:
                    for plant, s in zip(self.plants, self.scenarios)]
         steps = np.zeros(R, dtype=int)
         running = list(range(R))
+        from mjbench.fast.dispatcher import KernelSafetyFilter
+
+        filters = [None if p.filter_layout is None else KernelSafetyFilter(p, lambda r=r: states[r])
+                   for r, p in enumerate(self.params)]
         pairs = [(plant.model, d) for plant, d in zip(self.plants, datas)]
         sense, finish, step = lib.mjb_lockstep_sense, lib.mjb_lockstep_finish, mujoco.mj_step
         substeps, check_every, n_steps = self.substeps, self.check_every, self.n_steps
@@ -252,6 +256,8 @@ class Lockstep:
             done += chunk
             if done % check_every == 0:
                 for r in tuple(running):
+                    if filters[r] is not None:
+                        filters[r].events  # drain the filter's ring every watch period
                     data = datas[r]
                     watches[r].check(round(float(data.time), 9), data, _LatestTick(self.names, states[r], self.params[r].layout))
                     if watches[r].stop_reason:
@@ -264,7 +270,8 @@ class Lockstep:
             count = 0 if tick < 0 else min(self.log_rows, tick // self.record_every + 1)
             series = series_from_log(logs[r, :count], self.names, self.law_name)
             series = dataclasses.replace(series, fields=fields.of_run(r, count), field_units=dict(fields.units))
-            results.append(monitored_result(s, p, series, watches[r], tick, float(datas[r].time), int(steps[r])))
+            results.append(monitored_result(s, p, series, watches[r], tick, float(datas[r].time), int(steps[r]),
+                                            safety_filter=filters[r]))
         return tuple(results)
 
 

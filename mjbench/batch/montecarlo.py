@@ -38,7 +38,7 @@ from mjbench.control.network_setup import make_agents
 from mjbench.scenario.parts import resolve
 from mjbench.errors import MjbenchInputError
 from mjbench.fast.build import function_address, load_kernel
-from mjbench.fast.dispatcher import plant_with_userdata, series_from_log
+from mjbench.fast.dispatcher import KernelSafetyFilter, plant_with_userdata, series_from_log
 from mjbench.fast.layout import InstanceStruct, NetworkParams, log_columns
 from mjbench.platform.builder import build_plant
 from mjbench.scenario.schema import Scenario
@@ -180,11 +180,12 @@ class MonteCarlo:
                     f"scenario {s.name!r}: mujoco.batch Monte Carlo runs the thesis law only (controller.law: "
                     f"{s.controller.law}); run other laws with run_scenario, compare or a sweep"
                 )
-            if s.safety.filter.kind != "none":
+            chosen = s.safety.filter
+            if chosen.kind != "none" and chosen.spacing_m is not None and chosen.range_sensor.noise_std_m > 0:
                 raise MjbenchInputError(
-                    f"scenario {s.name!r}: a mujoco.batch Monte Carlo does not report the safety filter "
-                    "(safety.filter.kind: cbf: no safety_filter_active events, no metrics safety_filter); run it "
-                    "with run_scenario, compare or a sweep, which run the filter and report it"
+                    f"scenario {s.name!r}: the compiled safety filter has no range-sensor noise "
+                    "(safety.filter.range_sensor.noise_std_m > 0); run it with run_scenario or a sweep "
+                    "(the reference dispatcher), or set noise_std_m: 0"
                 )
             graph = resolved.graph
             agents = make_agents(resolved.plant, resolved.gains)
@@ -248,6 +249,7 @@ class MonteCarlo:
 
             bar = tqdm(total=self.n_steps, desc=f"{self.nsim} runs", unit="step", unit_scale=True, leave=False)
         self.lib.mjb_set_batch(ctypes.addressof(self._instances), self.nsim)
+        filters = self._filters(b)
         done = 0
         start, start_cpu = time.perf_counter(), time.process_time()
         try:
@@ -263,6 +265,9 @@ class MonteCarlo:
                             status[sim] = "failed"
                             reasons[sim] = b.error(int(sim))
                     done += chunk
+                    for run_filter in filters:  # the filters' rings, drained every chunk
+                        if run_filter is not None:
+                            run_filter.events
                     finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
                     reset = b.warning[:, bad_qacc, 1] > 0
                     for sim in np.nonzero(alive & (~finite | reset))[0]:
@@ -285,8 +290,16 @@ class MonteCarlo:
             t0, t1 = s.analysis_window_s
             t1 = min(t1, float(series.time_s[-1]) if count else 0.0)
             metrics = compute_metrics(series, (t0, t1) if t1 > t0 else (0.0, t1)) if count else {}
+            if filters[k] is not None:
+                metrics["safety_filter"] = filters[k].report()
             runs.append(BatchRunResult(s, series, metrics, status[k], float(time_s[k]), reasons[k]))
         return BatchResult(tuple(runs), wall, self.n_steps, self.nthread, cpu)
+
+    def _filters(self, b) -> list:
+        """Per run, a reader of its safety filter in its state row (None for a run without one)."""
+        userdata = b.bind("userdata")
+        return [None if p.filter_layout is None else KernelSafetyFilter(p, lambda k=k: userdata[k])
+                for k, p in enumerate(self.params)]
 
     def _logged(self, k: int, userdata) -> tuple[int, TimeSeries]:
         """Run k's last control tick and its log rows so far as a TimeSeries."""
@@ -331,6 +344,7 @@ class MonteCarlo:
         steps = np.zeros(self.nsim, dtype=int)
         alive = np.ones(self.nsim, dtype=bool)
         self.lib.mjb_set_batch(ctypes.addressof(self._instances), self.nsim)
+        filters = self._filters(b)
         done = 0
         try:
             with control_callback(self._callback):
@@ -348,6 +362,9 @@ class MonteCarlo:
                     steps[stepping] += chunk
                     if chunk != check_every:
                         continue
+                    for sim in np.nonzero(stepping)[0]:  # the filters' rings, drained every watch period
+                        if filters[sim] is not None:
+                            filters[sim].events
                     # one pass over all runs; per run only where its monitor could see something new
                     rising = b.warning[:, :, 1] > seen
                     angles = np.abs(qpos[:, hinges]) > limits
@@ -375,22 +392,27 @@ class MonteCarlo:
         for k, (s, p) in enumerate(zip(self.scenarios, self.params)):
             tick, series = self._logged(k, userdata)
             results.append(monitored_result(s, p, series, watches[k], tick, float(sim_time[k]), int(steps[k]),
-                                            failed=failed[k]))
+                                            failed=failed[k], safety_filter=filters[k]))
         return tuple(results)
 
 
 def monitored_result(scenario: Scenario, params: NetworkParams, series: TimeSeries, watch, tick: int,
-                     reached_s: float, steps: int, *, failed: str = "") -> BatchRunResult:
+                     reached_s: float, steps: int, *, failed: str = "", safety_filter=None) -> BatchRunResult:
     """One run's result as the runner ends it: its status (``failed`` with MuJoCo's message
     ``failed``, else the ``watch``'s: ``stopped`` by the stop rule or ``completed``), the watch's
     events and the fault events up to its last ``tick`` (as the runner adds them), and the
-    runner's metrics object (:meth:`mjbench.stepping.watch.RunWatch.summary`)."""
+    runner's metrics object (:meth:`mjbench.stepping.watch.RunWatch.summary`); with the run's
+    ``safety_filter`` (a :class:`~mjbench.fast.dispatcher.KernelSafetyFilter` on its state row),
+    its ``safety_filter_active`` events and metrics.json's ``safety_filter``, as the runner."""
     from mjbench.adverse.monitors import Event
     from mjbench.stepping.status import RunStatus
 
     status = RunStatus("failed", reached_s, f"MuJoCo: {failed}") if failed else watch.status(reached_s)
     fault_events = [Event(e.time_s, e.kind, e.target, e.fault) for t, e in params.fault_tables.events if t <= tick]
-    metrics, ordered = watch.summary(series, status, reached_s, fault_events)
+    filter_events = list(safety_filter.events) if safety_filter is not None else []
+    metrics, ordered = watch.summary(series, status, reached_s, fault_events + filter_events)
+    if safety_filter is not None:
+        metrics["safety_filter"] = safety_filter.report()
     return BatchRunResult(scenario, series, metrics, status.state, reached_s, status.reason, ordered, steps)
 
 

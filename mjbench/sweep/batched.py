@@ -111,9 +111,10 @@ def is_lockstep(group: list) -> bool:
 def _path_of(scenario) -> str:
     """"thesis" (mujoco.batch can run it), "lockstep" (a vectorized law), or "" (the processes)."""
     controller = scenario.controller
-    if controller.implementation == "reference" or scenario.safety.filter.kind != "none":
-        # a safety filter: each such run alone (run_scenario, on the compiled controller where it can): the
-        # batches' results (mjbench/batch/montecarlo.py monitored_result) carry no filter events or report
+    chosen = scenario.safety.filter
+    noisy_filter = chosen.kind != "none" and chosen.spacing_m is not None and chosen.range_sensor.noise_std_m > 0
+    if controller.implementation == "reference" or noisy_filter:
+        # a filter with range-sensor noise runs on the reference dispatcher only (numpy's generator)
         return ""
     if controller.law == "thesis" and not controller.law_settings:
         return "thesis"
