@@ -411,3 +411,10 @@ def test_bad_arguments_are_refused_with_their_name():
         TrackingTask(Scenario(), random="seed")
     with pytest.raises(ValueError, match="angle_perturbation_rad"):
         TrackingTask(Scenario(), angle_perturbation_rad=-1.0)
+
+
+def test_a_scenario_behind_the_safety_filter_is_refused_not_run_without_it():
+    from mjbench.errors import MjbenchInputError
+
+    with pytest.raises(MjbenchInputError, match="runs no safety filter.*parallel_env"):
+        load(scenario_text("safety: {filter: {kind: cbf}}"))

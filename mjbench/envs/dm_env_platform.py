@@ -403,9 +403,18 @@ def load(
             ``flat_observation=True``); not ``n_sub_steps``, which follows from the scenario.
 
     Raises:
+        MjbenchInputError: for a scenario with a safety filter (this environment runs none; the
+            PettingZoo environment does).
         ValueError: when ``control.period_s`` is not a whole multiple of ``physics.timestep_s``
             (before any Environment is built) or ``time_limit`` is not positive.
     """
+    if scenario.safety.filter.kind != "none":
+        from mjbench.errors import MjbenchInputError
+
+        raise MjbenchInputError(
+            f"scenario {scenario.name!r}: the dm_control environment runs no safety filter (safety.filter.kind: "
+            f"{scenario.safety.filter.kind}); use mjbench.envs.parallel_env, which runs it, or set safety.filter.kind: none"
+        )
     physics = PlatformPhysics.from_xml_string(build_plant(plant_parts(scenario)).to_xml())
     task = TrackingTask(scenario, random=random)
     return control.Environment(
