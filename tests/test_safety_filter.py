@@ -245,6 +245,43 @@ def test_squeezed_between_conflicting_bounds_it_takes_the_midpoint_and_counts_it
     assert [e.detail.split(" bound")[0] for e in chosen.events if e.agent == "agent2"] == ["squeezed"], chosen.events
 
 
+def test_beside_a_neighbour_pinned_at_its_wall_a_cart_takes_the_pairs_whole_condition():
+    chosen, _ = _filter(spacing=SPACING)
+    chosen.reset(_data())
+    upper = 0.51 - MARGIN - 0.05
+    # agent3 (starts at 0.3) at its right margin, agent2 0.05 m from it and closing at 0.3 m/s
+    x3 = upper - 0.3
+    x2 = (upper - 0.05 - 0.1) - 0.0
+    chosen.rate_filter.update_floats = lambda gaps: [0.0, -0.3]
+    readings = [np.array([0.0, 0.0, 0.0, 0.0]), np.array([x2, 0.3]), np.array([x3, 0.0, 0.0, 0.0])]
+    out = chosen.apply(0.0, _data((0.0, x2, x3)), readings, [0.0, 6.0, 0.0])
+    f2, b2 = _model_of(load_scenario(PAPER), 1)[0].coefficients([x2, 0.3])
+    gap = round(0.05 / 1e-4) * 1e-4
+    whole = _allowed(gap - SPACING, 0.3, 2 * BRAKE)  # twice the half: agent3 cannot move away
+    assert out[1] == pytest.approx((whole - f2) / b2, rel=1e-9)
+
+
+def test_an_end_stop_bound_wins_over_a_spacing_bound_when_they_conflict():
+    """agent3 near its right margin moving right, agent2 closing on it fast from the left: the
+    spacing bound wants agent3 to speed away (into the stop), the stop bound to brake: it brakes."""
+    chosen, _ = _filter(spacing=SPACING)
+    chosen.reset(_data())
+    upper = 0.51 - MARGIN - 0.05
+    x3 = upper - 0.01 - 0.3  # 1 cm from its margin (not pinned)
+    chosen.rate_filter.update_floats = lambda gaps: [0.0, -1.0]
+    readings = [np.array([0.0, 0.0, 0.0, 0.0]), np.array([0.0, 0.0]), np.array([x3, 0.0, 0.3, 0.0])]
+    offsets = (0.0, 0.3 + x3 - 0.1 - 0.04, x3)  # agent2's body 4 cm behind agent3's
+    out = chosen.apply(0.0, _data(offsets), readings, [0.0, 0.0, 0.0])
+    f3, b3 = _model_of(load_scenario(PAPER), 2)[0].coefficients(readings[2], 0.3)
+    hi = (_allowed(0.01, 0.3) - f3) / b3
+    lo = (-0.5 * _allowed(round(0.04 / 1e-4) * 1e-4 - SPACING, 1.0, 2 * BRAKE) - f3) / b3
+    assert lo > hi  # the two bounds conflict
+    assert out[2] == pytest.approx(hi, rel=1e-12)
+    report = chosen.report()["agents"]["agent3"]
+    assert report["infeasible_time_s"] == pytest.approx(0.001)
+    assert [e.detail.split(" bound")[0] for e in chosen.events if e.agent == "agent3"] == ["right_stop"]
+
+
 def test_a_nan_passes_unchanged_for_the_watch_to_stop_on():
     chosen, _ = _filter()
     chosen.reset(_data())

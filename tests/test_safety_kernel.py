@@ -80,7 +80,7 @@ def test_the_filter_acts_in_these_cases(pair):
         assert {"right_stop", "spacing to agent1", "spacing to agent2"} <= constraints
         assert report["agents"]["agent2"]["infeasible_time_s"] > 0.1
     elif case == "stuck_encoder":
-        assert "squeezed" in constraints and report["interventions_episodes"] >= 3
+        assert report["interventions_episodes"] >= 3 and {"right_stop", "left_stop"} <= constraints
         assert any(e.kind == "fault_start" for e in reference.events)
     else:
         assert reference.ended["state"] == "stopped" and reference.ended["time_s"] < 2.0

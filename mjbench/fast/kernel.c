@@ -1113,12 +1113,16 @@ static void safety_filter(const mjbNet* net, double* st, const mjData* d, double
     if (F->spacing) {
       int p = F->right_pair[k];
       if (p >= 0 && rates[p] < 0.0) {
-        double bound = (cbf_pair_allowed(F, gaps, rates, p) - f) / b;
+        int j = F->pair_right[p]; /* at its right wall, the neighbour cannot give its half */
+        int pinned = F->upper_x[j] - (x + F->half_len[k] + gaps[p] + F->half_len[j]) <= 0.0;
+        double bound = ((pinned ? 2.0 : 1.0) * cbf_pair_allowed(F, gaps, rates, p) - f) / b;
         if (bound < hi) { hi = bound; hi_name = 2; }
       }
       p = F->left_pair[k];
       if (p >= 0 && rates[p] < 0.0) {
-        double bound = (-cbf_pair_allowed(F, gaps, rates, p) - f) / b;
+        int j = F->pair_left[p];
+        int pinned = (x - F->half_len[k] - gaps[p] - F->half_len[j]) + F->upper_x[j] <= 0.0;
+        double bound = (-(pinned ? 2.0 : 1.0) * cbf_pair_allowed(F, gaps, rates, p) - f) / b;
         if (bound > lo) { lo = bound; lo_name = 3; }
       }
     }
@@ -1129,7 +1133,11 @@ static void safety_filter(const mjbNet* net, double* st, const mjData* d, double
     }
     double target;
     int which;
-    if (lo > hi) {
+    if (lo > hi && (hi_name == 0) != (lo_name == 1)) { /* a stop against a spacing bound: the stop */
+      target = hi_name == 0 ? hi : lo;
+      which = hi_name == 0 ? 0 : 1;
+      ag[FA_INFEASIBLE] = ag[FA_INFEASIBLE] + 1.0;
+    } else if (lo > hi) {
       target = 0.5 * (lo + hi);
       which = 4;
       ag[FA_INFEASIBLE] = ag[FA_INFEASIBLE] + 1.0;

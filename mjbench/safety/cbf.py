@@ -43,13 +43,17 @@ must start braking to stop at the margin, and then asks for at most a_b of decel
   its condition w' <= 2 a_b (alpha h - w) / w is split in half between the two carts (Wang,
   Ames and Egerstedt, IEEE TRO 2017), so that each enforces its half without knowing the
   other's command: with the neighbour on the right a_i <= a_b (alpha h - w) / w, with the
-  neighbour on the left a_i >= -a_b (alpha h - w) / w.
+  neighbour on the left a_i >= -a_b (alpha h - w) / w. A neighbour at (or past) its own end
+  margin on the far side cannot give its half, so then this cart takes the pair's whole
+  condition (twice its half): where the neighbour is is this cart's position, the gap and the
+  two bodies.
 
 The minimal change is the 1-D quadratic program min (u - u_law)^2 subject to
 lo <= (a_i - f_i) / b_i <= hi and |u| <= V (the voltage limit), whose solution is the clip of
-u_law to [lo, hi], then to [-V, V]. When the barrier bounds conflict (lo > hi: squeezed
-between two carts) the filter takes the midpoint (lo + hi) / 2, which violates both by the
-same amount. A NaN command or reading passes unchanged (the run's watch stops the run on it).
+u_law to [lo, hi], then to [-V, V]. When the barrier bounds conflict (lo > hi) the filter
+keeps an end stop's bound over a spacing bound (the stop is a wall; the neighbour brakes too),
+and between two spacing bounds (squeezed between two carts) takes the midpoint (lo + hi) / 2,
+which violates both by the same amount; either way it counts the tick as infeasible. A NaN command or reading passes unchanged (the run's watch stops the run on it).
 Where no bound binds, the law's voltage passes as the same Python float: a run the filter
 never acts on is the same bit for bit as without it.
 
@@ -231,19 +235,27 @@ class CbfSafetyFilter:
             if self.spacing:
                 p = self.right_pair[k]
                 if p is not None and self.gap_rates_m_s[p] < 0.0:
-                    bound = (self._pair_allowed(p) - f) / b
+                    j = self.pairs[p][1]  # at its right wall, the neighbour cannot give its half
+                    pinned = self.upper_x[j] - (x + self.half_lengths[k] + self.gaps_m[p] + self.half_lengths[j]) <= 0.0
+                    bound = ((2.0 if pinned else 1.0) * self._pair_allowed(p) - f) / b
                     if bound < hi:
                         hi, hi_name = bound, 2
                 p = self.left_pair[k]
                 if p is not None and self.gap_rates_m_s[p] < 0.0:
-                    bound = (-self._pair_allowed(p) - f) / b
+                    j = self.pairs[p][0]
+                    pinned = (x - self.half_lengths[k] - self.gaps_m[p] - self.half_lengths[j]) + self.upper_x[j] <= 0.0
+                    bound = (-(2.0 if pinned else 1.0) * self._pair_allowed(p) - f) / b
                     if bound > lo:
                         lo, lo_name = bound, 3
             clipped = -limit if u < -limit else limit if u > limit else u
             if lo <= clipped <= hi:
                 self.active[k] = False
                 continue
-            if lo > hi:
+            if lo > hi and (hi_name == 0) != (lo_name == 1):
+                # an end stop against a spacing bound: the stop is a wall, the neighbour brakes too
+                target, which = (hi, 0) if hi_name == 0 else (lo, 1)
+                self.infeasible_ticks[k] += 1
+            elif lo > hi:
                 target, which = 0.5 * (lo + hi), 4
                 self.infeasible_ticks[k] += 1
             elif clipped > hi:
