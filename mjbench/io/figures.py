@@ -210,7 +210,7 @@ def _event_handles(events_by_arm: dict) -> list:
         handles.append(Patch(facecolor=FAULT_COLOR, alpha=0.25, hatch="///", edgecolor=FAULT_COLOR,
                              label="a fault acts on this agent"))
     if any(safety_windows(events) for events in events_by_arm.values()):
-        handles.append(Patch(facecolor=SAFETY_COLOR, alpha=0.35, label="the safety filter changed the law's voltage"))
+        handles.append(Patch(facecolor=SAFETY_COLOR, alpha=0.35, label="safety filter acting"))
     if any(_monitor_events(events) for events in events_by_arm.values()):
         handles.append(Line2D([], [], ls="none", marker="v", ms=4, color=FAULT_COLOR, label="run event (metrics.json)"))
     return handles
