@@ -283,7 +283,7 @@ def command_replay(args: argparse.Namespace) -> int:
 
     from mjbench.io.atomic import write_text_atomic
     from mjbench.io.replay import read_log
-    from mjbench.io.report import format_metrics_table
+    from mjbench.io.report import format_metrics_table, logged_filter_episodes
 
     log = read_log(args.log)
     out = Path(args.out) if args.out else log.path.parent / "replay"
@@ -314,7 +314,8 @@ def command_replay(args: argparse.Namespace) -> int:
     except Exception:  # a log from another mjbench version: the figures do not need the scenario
         voltage_limit = 10.0
     figures = write_figures({"run": log.series}, out / "figures", title=log.metadata.get("scenario_name", "run"),
-                            w_max=log.w_max(), voltage_limit_v=voltage_limit, events={"run": metrics["events"]})
+                            w_max=log.w_max(), voltage_limit_v=voltage_limit,
+                            events={"run": metrics["events"] + logged_filter_episodes(log.agent_signals)})
     print(format_metrics_table({"replay": metrics}))
     print(f"wrote {out}/metrics.json, events.json, timeseries.npz, scenario.yaml, plant.xml and {len(figures)} figures in {out}/figures")
     return 0

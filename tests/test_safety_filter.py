@@ -550,3 +550,21 @@ def test_behind_the_filter_the_pinned_neighbours_pendulum_still_falls(stuck):
     assert "agent3" in _first(plain, "pendulum_limit")
     fall = _first(filtered, "pendulum_limit").get("agent3")
     assert fall is not None and fall > _first(plain, "pendulum_limit")["agent3"]
+
+
+def test_replay_finds_the_filters_episodes_in_the_log_for_its_figures(tmp_path):
+    from mjbench.io import McapSink, read_log
+    from mjbench.io.report import logged_filter_episodes
+
+    scenario = load_scenario(PAPER, ["duration=4", "controller.implementation=reference"] + SHORT + TIGHT)
+    result = run_scenario(scenario, progress=False, sinks=(McapSink(tmp_path / "run.mcap"),))
+    found = logged_filter_episodes(read_log(tmp_path / "run.mcap").agent_signals)
+    episodes = result.metrics["safety_filter"]["episodes"]
+    assert found and {e["agent"] for e in found} <= {e["agent"] for e in episodes}
+    for e in found:  # every logged episode lies inside one of the run's (to a record period)
+        assert any(r["agent"] == e["agent"] and r["start_s"] - 0.01 <= e["time_s"] and e["end_s"] <= r["end_s"] + 0.02
+                   for r in episodes), e
+    assert logged_filter_episodes({"agent1": {"time_s": [0.0, 0.01], "u_commanded_v": [1.0, 2.0]}}) == []
+    split = logged_filter_episodes({"a": {"time_s": [0.0, 0.01, 0.02, 0.5, 0.51], "u_commanded_v": [0, 1, 1, 1, 1],
+                                         "u_filtered_v": [0, 0, 0, 0, 1]}})
+    assert [(e["time_s"], e["end_s"]) for e in split] == [(0.01, 0.03), (0.5, 0.51)]

@@ -63,6 +63,35 @@ def figure_events(metrics: dict) -> list[dict]:
          "detail": e["constraint"]} for e in episodes]
 
 
+def logged_filter_episodes(agent_signals: dict, gap_s: float = 0.1) -> list[dict]:
+    """The safety filter's episodes as a run log shows them (``safety_filter_episode`` entries
+    for the figures, :func:`figure_events`' form): per agent, the record instants where
+    ``u_filtered_v`` differs from ``u_commanded_v``, runs of them less than ``gap_s`` (s) apart
+    merged. At the record rate, so an episode shorter than a record period between two records is
+    not seen; a log without ``u_filtered_v`` (no filter) gives none."""
+    import numpy as np
+
+    out = []
+    for name, signals in agent_signals.items():
+        if "u_filtered_v" not in signals:
+            continue
+        t = np.asarray(signals["time_s"], dtype=float)
+        acted = t[np.asarray(signals["u_filtered_v"]) != np.asarray(signals["u_commanded_v"])]
+        if not acted.size:
+            continue
+        period = float(t[1] - t[0]) if t.size > 1 else 0.0
+        start = last = float(acted[0])
+        for value in acted[1:].tolist():
+            if value - last > gap_s + 1e-9:
+                out.append({"kind": "safety_filter_episode", "time_s": start, "end_s": last + period, "agent": name,
+                            "detail": "from the log"})
+                start = value
+            last = value
+        out.append({"kind": "safety_filter_episode", "time_s": start, "end_s": last + period, "agent": name,
+                    "detail": "from the log"})
+    return sorted(out, key=lambda e: (e["time_s"], e["agent"]))
+
+
 def metrics_with_fields(metrics: dict, series) -> dict:
     """The metrics object with the law's declared fields summarized (``law.fields``) when the
     series recorded them (:func:`mjbench.sim.metrics.law_summary`)."""
