@@ -54,7 +54,7 @@
 #include <mujoco/mujoco.h>
 
 #define MJB_MAGIC 7.0190505e6  /* userdata[0] marks a state written by mjbench */
-#define MJB_ABI 17             /* bump when a struct below changes; the one home of the number
+#define MJB_ABI 18             /* bump when a struct below changes; the one home of the number
                                   (mjbench/fast/build.py reads it from here) */
 #define MJB_MAXQ 8             /* largest n + 1 (state + integrator) per agent */
 #define MJB_PI 3.141592653589793 /* Python math.pi */
@@ -196,7 +196,6 @@ typedef struct {
   const double* start;      /* (nagent) start position (m) */
   const double* half_len;   /* (nagent) half the body's length (m) */
   const double* upper_x;    /* (nagent) L/2 - margin - l/2 (m) */
-  const int* vel_index;     /* (nagent) index of xdot in the readings */
   const double* model;      /* (nagent x 9) CartAcceleration: has_pendulum J_eq B_e b_u m l J_p B_p g */
   const double* rate_a;     /* (npair) the range rate's DerivativeFilter: v = a v1 + b (p - p1) */
   const double* rate_b;     /* (npair) */

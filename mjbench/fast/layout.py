@@ -97,7 +97,7 @@ class FilterStruct(ctypes.Structure):
 
     _fields_ = [
         ("npair", _i), ("pair_left", _p), ("pair_right", _p), ("right_pair", _p), ("left_pair", _p),
-        ("start", _p), ("half_len", _p), ("upper_x", _p), ("vel_index", _p), ("model", _p),
+        ("start", _p), ("half_len", _p), ("upper_x", _p), ("model", _p),
         ("rate_a", _p), ("rate_b", _p), ("vel_a", _p), ("vel_b", _p),
         ("half_track", _d), ("alpha", _d), ("brake", _d), ("spacing_m", _d), ("resolution", _d), ("episode_gap", _d),
         ("spacing", _i), ("capacity", _i), ("off", _i), ("off_ring", _i),
@@ -526,7 +526,6 @@ class NetworkParams:
         f.start = self._doubles(template.starts)
         f.half_len = self._doubles(template.half_lengths)
         f.upper_x = self._doubles(template.upper_x)
-        f.vel_index = self._ints(template.velocity_index)
         rows = []
         for model in template.models:
             if model.has_pendulum:

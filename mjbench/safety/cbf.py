@@ -77,7 +77,7 @@ import numpy as np
 
 from mjbench.adverse.monitors import Event
 from mjbench.platform.parts import PlantParts
-from mjbench.platform.sensors import DerivativeFilter
+from mjbench.platform.sensors import DerivativeFilter, quantize_floats
 from mjbench.safety.model import CartAcceleration
 from mjbench.safety.parts import FilterParts
 
@@ -126,12 +126,11 @@ class CbfSafetyFilter:
         self.brake = float(parts.braking_m_s2)
         by_name = {cart.name: cart for cart in plant.carts}
         half_track = 0.5 * plant.track_length_m
-        self.models, self.velocity_index = [], []
+        self.models = []
         self.starts, self.half_lengths, self.upper_x = [], [], []
         for cart in carts:
             part = by_name[cart.name]
             self.models.append(CartAcceleration(part.cart, plant.motor, part.pendulum, plant.gravity_m_s2))
-            self.velocity_index.append(2 if part.pendulum is not None else 1)
             self.starts.append(float(part.position_m))
             self.half_lengths.append(0.5 * float(part.cart.length_m))
             self.upper_x.append(half_track - parts.end_margin_m - 0.5 * float(part.cart.length_m))
@@ -195,8 +194,7 @@ class CbfSafetyFilter:
         if self.noise_std_m > 0.0:
             noise = self.rng.standard_normal(len(true_gaps)).tolist()
             true_gaps = [g + self.noise_std_m * e for g, e in zip(true_gaps, noise)]
-        r = self.resolution_m
-        return [math.floor(g / r + 0.5) * r if math.isfinite(g) else g for g in true_gaps]
+        return quantize_floats(true_gaps, [self.resolution_m] * len(true_gaps))
 
     # --- the filter ------------------------------------------------------------------
 
