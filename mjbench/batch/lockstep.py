@@ -55,7 +55,7 @@ from mjbench.batch.montecarlo import (BatchRunResult, _plant_key, check_equal_si
                                       monitored_result)
 from mjbench.errors import MjbenchInputError
 from mjbench.fast.build import load_kernel
-from mjbench.fast.dispatcher import series_from_log
+from mjbench.fast.dispatcher import KernelSafetyFilter, series_from_log
 from mjbench.fast.laws import ExternalAgent
 from mjbench.fast.layout import InstanceStruct, NetworkParams, log_columns
 from mjbench.laws.api import AdaptationSchedule, Inputs, LawError, law_label
@@ -209,8 +209,6 @@ class Lockstep:
                    for plant, s in zip(self.plants, self.scenarios)]
         steps = np.zeros(R, dtype=int)
         running = list(range(R))
-        from mjbench.fast.dispatcher import KernelSafetyFilter
-
         filters = [None if p.filter_layout is None else KernelSafetyFilter(p, lambda r=r: states[r])
                    for r, p in enumerate(self.params)]
         pairs = [(plant.model, d) for plant, d in zip(self.plants, datas)]
@@ -257,7 +255,7 @@ class Lockstep:
             if done % check_every == 0:
                 for r in tuple(running):
                     if filters[r] is not None:
-                        filters[r].events  # drain the filter's ring every watch period
+                        filters[r].drain()  # the filter's ring, every watch period
                     data = datas[r]
                     watches[r].check(round(float(data.time), 9), data, _LatestTick(self.names, states[r], self.params[r].layout))
                     if watches[r].stop_reason:

@@ -267,7 +267,7 @@ class MonteCarlo:
                     done += chunk
                     for run_filter in filters:  # the filters' rings, drained every chunk
                         if run_filter is not None:
-                            run_filter.events
+                            run_filter.drain()
                     finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
                     reset = b.warning[:, bad_qacc, 1] > 0
                     for sim in np.nonzero(alive & (~finite | reset))[0]:
@@ -364,7 +364,7 @@ class MonteCarlo:
                         continue
                     for sim in np.nonzero(stepping)[0]:  # the filters' rings, drained every watch period
                         if filters[sim] is not None:
-                            filters[sim].events
+                            filters[sim].drain()
                     # one pass over all runs; per run only where its monitor could see something new
                     rising = b.warning[:, :, 1] > seen
                     angles = np.abs(qpos[:, hinges]) > limits

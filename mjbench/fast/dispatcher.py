@@ -347,6 +347,11 @@ class KernelSafetyFilter:
         self._records: list[tuple] = []  # (t, agent, constraint, change, previous episode's last active time)
         self._events: list = []
 
+    def drain(self) -> None:
+        """Read the kernel ring's new records into ``events`` (do it at least once a watch period:
+        the ring holds :func:`mjbench.fast.layout.filter_capacity` records)."""
+        self._drain()
+
     def _drain(self) -> np.ndarray:
         from mjbench.adverse.monitors import Event
 
