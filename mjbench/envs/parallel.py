@@ -169,17 +169,7 @@ class SplitDispatcher(NetworkDispatcher):
     def act(self, data, commanded: list[float], outgoing: list[float], references: list[float]) -> list[float]:
         """Apply the commanded voltages of the observed tick; returns the applied ones (V)."""
         tick, t, measurements, y0 = self._observed
-        faults = self.faults
-        filtered = commanded if self.safety_filter is None else self.safety_filter.apply(t, data, measurements, commanded)
-        self.filtered_voltages = filtered
-        voltages = filtered if faults is None else faults.actuate(t, np.array(filtered)).tolist()
-        limit = self.voltage_limit_v
-        ctrl = data.ctrl
-        applied = []
-        for i, u in zip(self._actuator_indices, voltages):
-            u = -limit if u < -limit else limit if u > limit else u
-            applied.append(u)
-            ctrl[i] = u
+        applied = self.actuate(t, data, measurements, commanded)
         self.last_tick = tick
         self._latest = None
         self._latest_values = (t, measurements, list(references), y0, applied, False, list(commanded), tuple(self.messages))

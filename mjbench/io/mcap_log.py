@@ -502,7 +502,10 @@ _AGENT_TAIL = (
     Field("cable_n", "float64", comment="cable force on the cart: spring + damper + dry drag (N, +x)"),
     Field("adaptation_on", "bool", comment="adaptive augmentation active"),
 )
-_BASE_KEYS = {f.name for f in _AGENT_HEAD + _AGENT_TAIL} | {"u_filtered_v"}
+FILTERED_FIELD = Field("u_filtered_v", "float64",
+                       comment="voltage after the safety filter, before the actuator faults and the limit (V); "
+                               "u_commanded_v where the filter did not act")
+_BASE_KEYS = {f.name for f in _AGENT_HEAD + _AGENT_TAIL + (FILTERED_FIELD,)}
 
 
 def law_field_keys(fields) -> dict[str, str]:
@@ -518,11 +521,6 @@ def law_field_keys(fields) -> dict[str, str]:
                              "rename one of them")
         keys[f.name] = key
     return keys
-
-
-FILTERED_FIELD = Field("u_filtered_v", "float64",
-                       comment="voltage after the safety filter, before the actuator faults and the limit (V); "
-                               "u_commanded_v where the filter did not act")
 
 
 def agent_layout(fields, widths: dict[str, int], n_measured: int, *, filtered: bool = False) -> MessageLayout:

@@ -224,6 +224,24 @@ class NetworkDispatcher:
         self._ctrl = (data, data.ctrl.data)
         return self._ctrl[1]
 
+    def actuate(self, t: float, data, measurements, commanded: list[float]) -> list[float]:
+        """Steps 4-5 of :meth:`tick` after the laws: the safety filter on the laws' voltages
+        ``commanded`` (V; it reads ``measurements``, the readings after sensor faults), the
+        actuator faults, the clip to the DAC range into ``data.ctrl``; returns the applied
+        voltages (V) and keeps the filtered ones in ``filtered_voltages``."""
+        filtered = commanded if self.safety_filter is None else self.safety_filter.apply(t, data, measurements, commanded)
+        self.filtered_voltages = filtered
+        faults = self.faults
+        voltages = filtered if faults is None else faults.actuate(t, np.array(filtered)).tolist()
+        limit = self.voltage_limit_v
+        ctrl = self._ctrl[1] if self._ctrl[0] is data else self._ctrl_view(data)
+        applied = []
+        for i, u in zip(self._actuator_indices, voltages):
+            u = -limit if u < -limit else limit if u > limit else u  # np.clip's result (a NaN passes)
+            applied.append(u)
+            ctrl[i] = u
+        return applied
+
     def read_and_send(self, data, t: float):
         """Steps 1-2 of :meth:`tick` before the laws: the readings after sensor faults, the
         messages as sent after message faults, and y0. Returns (measurements, sent, y0)."""
@@ -274,16 +292,7 @@ class NetworkDispatcher:
             commanded.append(voltage)
             outgoing.append(message)
             references.append(math.nan if reference is None else reference)
-        filtered = commanded if self.safety_filter is None else self.safety_filter.apply(t, data, measurements, commanded)
-        self.filtered_voltages = filtered
-        voltages = filtered if faults is None else faults.actuate(t, np.array(filtered)).tolist()
-        limit = self.voltage_limit_v
-        ctrl = self._ctrl[1] if self._ctrl[0] is data else self._ctrl_view(data)
-        applied = []
-        for i, u in zip(self._actuator_indices, voltages):
-            u = -limit if u < -limit else limit if u > limit else u  # np.clip's result (a NaN passes)
-            applied.append(u)
-            ctrl[i] = u
+        applied = self.actuate(t, data, measurements, commanded)
         adaptation_on = any(law.adaptation_on(t) for law in self._adaptive_laws) if self._adaptive_laws else False
         self._latest = None  # the TickRecord is built from these when it is read (see ``latest``)
         self._latest_values = (t, measurements, references, y0, applied, adaptation_on, commanded, tuple(self.messages))
