@@ -118,6 +118,16 @@ def test_a_batch_of_one_shared_model_runs_every_simulation_alike():
     assert result.sim_steps_per_s > 0
 
 
+def _each_as_run_scenario(scenarios, batched) -> None:
+    """Each batched run's series, events, metrics object, steps and end equal run_scenario's."""
+    for scenario, got in zip(scenarios, batched, strict=True):
+        ref = run_scenario(scenario, progress=False)
+        _same_series(ref.series, got.series)
+        assert [e.to_dict() for e in got.events] == [e.to_dict() for e in ref.events]
+        assert got.metrics == ref.metrics and got.steps == ref.steps
+        assert (got.status, got.reason) == (ref.ended["state"], ref.ended["reason"])
+
+
 def test_monitored_batch_gives_the_runners_events_stops_and_metrics():
     """run_monitored: one run hits the right end stop, tips its pendulum past the limit and
     saturates (on_failure continue), its twin stops at the pendulum limit (on_failure stop),
@@ -130,12 +140,7 @@ def test_monitored_batch_gives_the_runners_events_stops_and_metrics():
              ["leader.command.amplitude_m=0.1"]]
     scenarios = [load_scenario("scenarios/paper.yaml", base + c) for c in cases]
     batched = MonteCarlo(scenarios, nthread=2).run_monitored()
-    for scenario, got in zip(scenarios, batched):
-        ref = run_scenario(scenario, progress=False)
-        _same_series(ref.series, got.series)
-        assert [e.to_dict() for e in got.events] == [e.to_dict() for e in ref.events]
-        assert got.metrics == ref.metrics and got.steps == ref.steps
-        assert (got.status, got.reason) == (ref.ended["state"], ref.ended["reason"])
+    _each_as_run_scenario(scenarios, batched)
     kinds = [{e.kind for e in run.events} for run in batched]
     assert {"stop_contact", "pendulum_limit", "voltage_saturation"} <= kinds[0]
     assert batched[0].status == "completed" and batched[1].status == "stopped"
@@ -168,12 +173,8 @@ def test_a_monitored_batch_runs_and_reports_the_safety_filter_as_the_runner():
     cases = [[], ["safety.filter.class_k_gain_per_s=1"], ["safety.on_failure=stop", "safety.pendulum_limit_rad=0.05"]]
     scenarios = [load_scenario("scenarios/paper.yaml", base + c) for c in cases]
     batched = MonteCarlo(scenarios, nthread=2).run_monitored()
-    for scenario, got in zip(scenarios, batched):
-        ref = run_scenario(scenario, progress=False)
-        _same_series(ref.series, got.series)
-        assert [e.to_dict() for e in got.events] == [e.to_dict() for e in ref.events]
-        assert got.metrics["safety_filter"] == ref.metrics["safety_filter"]
-        assert got.metrics == ref.metrics
+    _each_as_run_scenario(scenarios, batched)
+    for got in batched:
         assert got.metrics["safety_filter"]["interventions_episodes"] >= 1
     noisy = load_scenario("scenarios/paper.yaml", base + ["safety.filter.range_sensor.noise_std_m=0.001"])
     with pytest.raises(MjbenchInputError, match="range-sensor noise"):

@@ -175,17 +175,23 @@ def _cli(*args, cwd: Path) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=600)
 
 
-@pytest.mark.parametrize("signame", SIGNALS)
-def test_an_interrupted_sweep_resumes_without_redoing_a_recorded_run(tmp_path, signame):
+def _sweep(tmp_path: Path, *, duration_s: float) -> Path:
+    """Three paper runs of ``duration_s`` (s), one per cable stiffness."""
     shutil.copy(PAPER, tmp_path / "paper.yaml")
     sweep = tmp_path / "sweep.yaml"
-    sweep.write_text(textwrap.dedent("""\
+    sweep.write_text(textwrap.dedent(f"""\
         name: six
         base: paper.yaml
-        overrides: ["duration=20", "analysis.window_start_s=1"]
+        overrides: ["duration={duration_s:g}", "analysis.window_start_s=1"]
         axes:
-          - {key: uncertainty.cable.stiffness_n_per_m, values: [0.0, 0.5, 1.0]}
+          - {{key: uncertainty.cable.stiffness_n_per_m, values: [0.0, 0.5, 1.0]}}
         """))
+    return sweep
+
+
+@pytest.mark.parametrize("signame", SIGNALS)
+def test_an_interrupted_sweep_resumes_without_redoing_a_recorded_run(tmp_path, signame):
+    sweep = _sweep(tmp_path, duration_s=20)
     out = tmp_path / "out"
     argv = [sys.executable, "-m", "mjbench.cli", "sweep", str(sweep), "--out", str(out), "--jobs", "2", "--no-batch"]
     before = _interrupt_after_the_first_record(argv, out, signame, "mjbench sweep: interrupted; ")
@@ -231,15 +237,7 @@ def test_a_worker_killed_mid_sweep_loses_only_its_runs_and_a_resume_reruns_those
     """Workers die on SIGTERM (the runner holds it to the end of a chunk of steps): the runs in
     flight with it are recorded ``lost``, the others run on fresh workers, exit 1; a resume reruns
     only the lost ones."""
-    shutil.copy(PAPER, tmp_path / "paper.yaml")
-    sweep = tmp_path / "sweep.yaml"
-    sweep.write_text(textwrap.dedent("""\
-        name: six
-        base: paper.yaml
-        overrides: ["duration=60", "analysis.window_start_s=1"]
-        axes:
-          - {key: uncertainty.cable.stiffness_n_per_m, values: [0.0, 0.5, 1.0]}
-        """))
+    sweep = _sweep(tmp_path, duration_s=60)
     out = tmp_path / "out"
     process = _start([sys.executable, "-m", "mjbench.cli", "sweep", str(sweep), "--out", str(out), "--jobs", "2",
                       "--no-batch"], tmp_path)
