@@ -180,8 +180,7 @@ class MonteCarlo:
                     f"scenario {s.name!r}: mujoco.batch Monte Carlo runs the thesis law only (controller.law: "
                     f"{s.controller.law}); run other laws with run_scenario, compare or a sweep"
                 )
-            chosen = s.safety.filter
-            if chosen.kind != "none" and chosen.spacing_m is not None and chosen.range_sensor.noise_std_m > 0:
+            if s.safety.filter.draws_range_noise:
                 raise MjbenchInputError(
                     f"scenario {s.name!r}: the compiled safety filter has no range-sensor noise "
                     "(safety.filter.range_sensor.noise_std_m > 0); run it with run_scenario or a sweep "

@@ -195,6 +195,13 @@ class SafetyFilterConfig(Strict):
     velocity_cutoff_hz: PositiveFloat = 50.0
     range_sensor: RangeSensorConfig | None = None
 
+    @property
+    def draws_range_noise(self) -> bool:
+        """The filter's range sensors draw noise (numpy's generator): only the reference
+        dispatcher runs it, not the compiled controller or its batches."""
+        return (self.kind != "none" and self.spacing_m is not None and self.range_sensor is not None
+                and self.range_sensor.noise_std_m > 0)
+
     @model_validator(mode="after")
     def _sensed(self):
         if self.kind == "cbf" and self.spacing_m is not None and self.range_sensor is None:

@@ -62,9 +62,7 @@ def make_dispatcher(scenario, plant, graph, agents, schedule) -> Dispatcher:
     choice = scenario.controller.implementation
     if choice == "reference":
         return NetworkDispatcher(scenario, plant, graph, agents, schedule)
-    chosen = scenario.safety.filter
-    sensor = chosen.range_sensor
-    if chosen.kind != "none" and chosen.spacing_m is not None and sensor is not None and sensor.noise_std_m > 0:
+    if scenario.safety.filter.draws_range_noise:
         if choice == "fast":
             raise MjbenchInputError(
                 "controller.implementation: fast: the compiled safety filter has no range-sensor noise "

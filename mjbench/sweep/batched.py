@@ -111,9 +111,7 @@ def is_lockstep(group: list) -> bool:
 def _path_of(scenario) -> str:
     """"thesis" (mujoco.batch can run it), "lockstep" (a vectorized law), or "" (the processes)."""
     controller = scenario.controller
-    chosen = scenario.safety.filter
-    noisy_filter = chosen.kind != "none" and chosen.spacing_m is not None and chosen.range_sensor.noise_std_m > 0
-    if controller.implementation == "reference" or noisy_filter:
+    if controller.implementation == "reference" or scenario.safety.filter.draws_range_noise:
         # a filter with range-sensor noise runs on the reference dispatcher only (numpy's generator)
         return ""
     if controller.law == "thesis" and not controller.law_settings:
