@@ -141,6 +141,19 @@ class RunMonitor:
                      self._actuator_c.ctypes.data, len(self._actuator_c), threshold, ctypes.addressof(self._total_c))
         scan = lib.mjb_monitor_scan
         self._scan = lambda: scan(*arguments)
+        self._native = arguments[2:8]
+
+    def native_scan(self, data) -> tuple | None:
+        """The quick look's arguments for the kernel's stepping loop (``mjb_step_watched``: hinge
+        and actuator index arrays, their counts, the angle limit and the saturation threshold)
+        and the warning total seen, while nothing is in progress; None while a pendulum is past
+        its limit, a contact or a saturation is open, or without the kernel: then every watch
+        period needs :meth:`check`."""
+        if getattr(self, "_data", None) is not data:
+            self._bind(data)
+        if self._scan is None or self.past_limit or self.contact_onsets or self.saturated_since:
+            return None
+        return self._native, self._warning_total
 
     def check(self, t: float, data) -> list[Event]:
         """The events new at time ``t`` [s]. The usual case (nothing changed) is one call of the

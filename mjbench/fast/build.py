@@ -186,6 +186,8 @@ def _declare(lib: ctypes.CDLL) -> None:
         "mjb_slot_call": ([i, vp, vp], i),
         "mjb_set_batch": ([vp, i], None),
         "mjb_monitor_scan": ([vp, vp, vp, i, ctypes.c_double, vp, i, ctypes.c_double, vp], i),
+        "mjb_step_watched": ([vp, vp, i, i, vp, i, ctypes.c_double, vp, i, ctypes.c_double, ll, vp, i, vp,
+                              ctypes.c_double, vp, ctypes.c_double, vp, ctypes.c_char_p, i], i),
         "mjb_forward_rows": ([vp, vp, vp, i, i, i, vp, vp, i, vp, vp, vp, vp, vp, vp, i, vp, vp, vp], i),
         "mjb_lockstep_sense": ([i, vp, vp, ll, vp, vp, vp, vp, vp, vp], ll),
         "mjb_lockstep_finish": ([i, vp, vp, ll, vp, vp, vp, vp, vp, vp, i], None),

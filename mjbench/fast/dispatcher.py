@@ -347,6 +347,11 @@ class KernelSafetyFilter:
         self._records: list[tuple] = []  # (t, agent, constraint, change, previous episode's last active time)
         self._events: list = []
 
+    @property
+    def counter_index(self) -> int:
+        """Where in the state vector the kernel counts the episode records it wrote."""
+        return self._layout.off + 1
+
     def drain(self) -> None:
         """Read the kernel ring's new records into ``events`` (do it at least once a watch period:
         the ring holds :func:`mjbench.fast.layout.filter_capacity` records)."""
@@ -357,7 +362,7 @@ class KernelSafetyFilter:
 
         s = self._state()
         lay = self._layout
-        written = int(s[lay.off + 1])
+        written = int(s[self.counter_index])
         # the state set back (mj_setState, a fresh start): keep the records it still holds, the
         # newest of them checked against the ring (a different trajectory wrote different ones)
         kept = min(len(self._records), written)
@@ -614,6 +619,20 @@ class FastNetworkDispatcher(_CallbackProto):
         cheaper than building ``latest``."""
         L = self.params.layout
         return self.state[L.ucmd : L.ucmd + len(self.names)]
+
+    def native_watch(self, faults_forwarded: int, filter_forwarded: int):
+        """The addresses ``mjb_step_watched`` reads (:class:`mjbench.stepping.protocols.NativeWatch`),
+        or None while a Python ``on_tick`` hook is set (it needs the bindings' error handling)."""
+        from mjbench.stepping.protocols import NativeWatch
+
+        if self._on_tick is not None:
+            return None
+        L = self.params.layout
+        base, size = self.state.ctypes.data, self.state.itemsize
+        stop_tick = float(self.faults.due_tick(faults_forwarded)) if self.faults is not None else -1.0
+        ring = base + self.safety_filter.counter_index * size if self.safety_filter is not None else 0
+        return NativeWatch(tick=base + L.tick * size, stop_tick=stop_tick, commanded=base + L.ucmd * size,
+                           n=len(self.names), ring_written=ring, ring_seen=float(filter_forwarded))
 
     def weight_norms(self) -> np.ndarray:
         """||What_i|| (Frobenius) of every agent whose law has adaptive weights (the thesis family),

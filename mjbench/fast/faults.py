@@ -176,6 +176,10 @@ class FaultEventsSoFar:
         self._ticks = np.array([tick for tick, _ in events], dtype=np.int64)
         self._last_tick = last_tick  # a callable
 
+    def due_tick(self, seen: int) -> int:
+        """The tick at which the event after the first ``seen`` is due (-1: no more events)."""
+        return int(self._ticks[seen]) if seen < self._ticks.size else -1
+
     @property
     def events(self) -> list[FaultEvent]:
         count = int(np.searchsorted(self._ticks, self._last_tick(), side="right"))

@@ -1430,6 +1430,60 @@ int mjb_monitor_scan(const mjModel* m, const mjData* d, const int* hinge, int nh
   return bits;
 }
 
+/* ---------------------------------------------------------------- the watched stepping loop */
+
+/* MuJoCo's fatal errors inside mjb_step_watched: the Python bindings catch them only inside
+ * their own calls, so the loop installs this handler (MuJoCo's documentation allows a longjmp
+ * back to the caller) and restores the previous one before it returns. */
+#include <setjmp.h>
+#include <stdio.h>
+static jmp_buf watched_escape;
+static char watched_message[512];
+static void watched_error(const char* message) {
+  snprintf(watched_message, sizeof(watched_message), "%s", message ? message : "MuJoCo error");
+  longjmp(watched_escape, 1);
+}
+
+/* Step a run in chunks of `chunk` physics steps (one watch period each), up to `max_chunks`
+ * chunks, and stop after the first chunk whose end the Python watch must see
+ * (mjbench/stepping/core.py RunCore.advance). After each chunk: the monitor's quick look
+ * (mjb_monitor_scan: its bits 1, 2, 4, 8), the warning total against `warnings_seen` (16), a
+ * non-finite commanded voltage in commanded[0..ncommanded) (32), the controller's tick
+ * *tick >= stop_tick when stop_tick >= 0 (64: a fault event is due), and the safety filter's
+ * ring counter *ring_written against ring_seen when ring_written is given (128). With none of
+ * them the Python watch would find nothing and change nothing, so the loop goes on without it.
+ * Returns the chunks taken; *why the reasons of the last (0: none, all taken quietly); -1 if a
+ * MuJoCo error stopped a step (its message in error[0..error_size)). Called through ctypes,
+ * the loop runs without the GIL; the control callback must not need Python. */
+int mjb_step_watched(const mjModel* m, mjData* d, int chunk, int max_chunks,
+                     const int* hinge, int nhinge, double limit, const int* actuator, int nact, double threshold,
+                     long long warnings_seen, const double* commanded, int ncommanded,
+                     const double* tick, double stop_tick, const double* ring_written, double ring_seen,
+                     int* why, char* error, int error_size) {
+  void (*previous)(const char*) = mju_user_error;
+  volatile int taken = 0;
+  *why = 0;
+  if (setjmp(watched_escape)) {
+    mju_user_error = previous;
+    if (error && error_size > 0) snprintf(error, (size_t)error_size, "%s", watched_message);
+    return -1;
+  }
+  mju_user_error = watched_error;
+  while (taken < max_chunks) {
+    for (int s = 0; s < chunk; s++) mj_step(m, d);
+    taken++;
+    long long total = 0;
+    int bits = mjb_monitor_scan(m, d, hinge, nhinge, limit, actuator, nact, threshold, &total);
+    if (total != warnings_seen) bits |= 16;
+    for (int k = 0; k < ncommanded; k++) if (!isfinite(commanded[k])) bits |= 32;
+    if (stop_tick >= 0 && *tick >= stop_tick) bits |= 64;
+    if (ring_written && *ring_written != ring_seen) bits |= 128;
+    if (bits) { *why = bits; break; }
+  }
+  mju_user_error = previous;
+  return taken;
+}
+
 /* ---------------------------------------------------------------- the run log's forward pass */
 
 /* The rest of each recorded step's mj_forward on a scratch mjData (mjbench/io/forces.py

@@ -166,6 +166,11 @@ class NetworkDispatcher:
             return self._latest.commanded_voltages_v
         return self._latest_values[6]
 
+    def native_watch(self, faults_forwarded: int, filter_forwarded: int):
+        """None: this controller is Python, called by MuJoCo at every tick (the run steps one
+        watch period at a time; :meth:`mjbench.stepping.protocols.Dispatcher.native_watch`)."""
+        return None
+
     @latest.setter
     def latest(self, record: TickRecord) -> None:
         self._latest = record

@@ -11,6 +11,7 @@ one control period per ``step``. Both get the same checks, events, stop rule and
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import dataclasses
 import signal
 import sys
@@ -96,6 +97,9 @@ def _warn_once(message: str) -> None:
     if message not in _warned:
         _warned.add(message)
         print(message, file=sys.stderr)
+
+
+NATIVE_PERIODS = 100  # watch periods per call of the kernel's loop (1 s of simulation at 10 ms): Ctrl-C waits at most that
 
 
 def kernel_or_none():
@@ -200,6 +204,22 @@ class RunCore:
         found: list[Event] = []
         model, data, dispatcher = self.model, self.data, self.dispatcher
         while n > 0 and not self.watch.stop_reason:
+            if n >= self.check_every and self.steps % self.check_every == 0:
+                taken, look = self._native_periods(n // self.check_every)
+                if taken:
+                    self.steps += taken
+                    n -= taken
+                    for sink in self.sinks:
+                        sink.advance(self.store)
+                    if interrupted or dispatcher.interrupted:
+                        raise KeyboardInterrupt
+                    if look:
+                        found += self._check()
+                        if self.watch.stop_reason:
+                            break
+                    if on_chunk is not None:
+                        on_chunk(taken)
+                    continue
             chunk = min(n, self.check_every - self.steps % self.check_every)
             mujoco.mj_step(model, data, chunk)  # the controller ticks inside, keyed on sim time
             self.steps += chunk
@@ -215,6 +235,29 @@ class RunCore:
             if on_chunk is not None:
                 on_chunk(chunk)
         return found
+
+    def _native_periods(self, periods: int) -> tuple[int, bool]:
+        """Up to ``periods`` watch periods (at most NATIVE_PERIODS) in the kernel's loop
+        (``mjb_step_watched``, without the GIL), which stops after the first period the watch
+        must look at. Returns (steps taken, whether to look); (0, False) where the loop cannot
+        be used (no kernel, a Python controller, something in progress the watch follows)."""
+        watch = self.dispatcher.native_watch(self._faults_forwarded, self._filter_forwarded)
+        if watch is None:
+            return 0, False
+        scan = self.watch.monitor.native_scan(self.data)
+        if scan is None:
+            return 0, False
+        (hinge, nhinge, limit, actuator, nact, threshold), warnings_seen = scan
+        lib = self.watch.monitor.kernel
+        why = ctypes.c_int(0)
+        error = ctypes.create_string_buffer(512)
+        done = lib.mjb_step_watched(self.model._address, self.data._address, self.check_every,
+                                    min(periods, NATIVE_PERIODS), hinge, nhinge, limit, actuator, nact, threshold,
+                                    warnings_seen, watch.commanded, watch.n, watch.tick, watch.stop_tick,
+                                    watch.ring_written or None, watch.ring_seen, ctypes.byref(why), error, len(error))
+        if done < 0:
+            raise mujoco.FatalError(error.value.decode("utf-8", "replace"))
+        return done * self.check_every, bool(why.value)
 
     def _check(self) -> list[Event]:
         new = self.watch.check(self.time_s, self.data, self.dispatcher)
