@@ -58,12 +58,17 @@ def test_every_plotted_series_is_a_field_the_log_has(logs):
     for panel, cfg in plots.items():
         assert cfg["paths"], panel
         for series in cfg["paths"]:
-            topic, field = series["value"].rsplit(".", 1)
+            topic, *fields = series["value"].split(".")  # Foxglove's message path: /topic.field.field
             assert topic in decoded, (panel, series["value"])
-            assert hasattr(decoded[topic], field), (panel, series["value"])
+            value = decoded[topic]
+            for field in fields:
+                assert hasattr(value, field), (panel, series["value"])
+                value = getattr(value, field)
+            assert isinstance(value, (float, bool)), (panel, series["value"])
             assert series["timestampMethod"] == "receiveTime" and series["enabled"]
-    assert [s["value"] for s in plots["Plot!agent3"]["paths"]] == ["/agents/agent3.y_m", "/agents/agent3.y_ref_m", "/leader.y0_m"]
-    assert {s["value"] for s in plots["Plot!weights"]["paths"]} >= {f"/agents/agent{i}.w_hat_norm" for i in (1, 2, 3)}
+    assert [s["value"] for s in plots["Plot!agent3"]["paths"]] == [
+        "/run.agents.agent3.y_m", "/run.agents.agent3.y_ref_m", "/run.leader.y0_m"]
+    assert {s["value"] for s in plots["Plot!weights"]["paths"]} >= {f"/run.agents.agent{i}.w_hat_norm" for i in (1, 2, 3)}
 
 
 def test_the_tree_and_the_panels_agree(logs):
@@ -77,7 +82,7 @@ def test_the_tree_and_the_panels_agree(logs):
 
 def test_a_law_without_weights_gets_no_weights_plot(logs):
     fields = log_fields(logs / "consensus" / "run.mcap")
-    assert "w_hat_norm" not in fields["/agents/agent1"]
+    assert "agents.agent1.y_m" in fields["/run"] and "agents.agent1.w_hat_norm" not in fields["/run"]
     assert "Plot!weights" not in run_layout(fields)["configById"]
 
 

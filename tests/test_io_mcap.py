@@ -23,7 +23,7 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
-from mjbench.io.mcap_log import TOPIC_EVENTS, TOPIC_LEADER, TOPIC_SCENE, TOPIC_STATE, agent_topic
+from mjbench.io.mcap_log import TOPIC_EVENTS, TOPIC_RUN, TOPIC_SCENE
 from mjbench.io.replay import read_log
 from mjbench.platform.builder import build_plant
 from mjbench.scenario import load_scenario, load_scenario_text
@@ -72,12 +72,10 @@ def test_run_writes_a_complete_log_with_every_signal(short_run):
         summary = reader.get_summary()
         assert summary is not None and summary.statistics.message_count > 0
         topics = {channel.topic: channel for channel in summary.channels.values()}
-        expected = {agent_topic(n) for n in NAMES} | {TOPIC_LEADER, TOPIC_STATE, TOPIC_EVENTS, "/log", TOPIC_SCENE}
-        assert expected <= set(topics)
+        assert set(topics) == {TOPIC_RUN, TOPIC_EVENTS, "/log", TOPIC_SCENE}
         encodings = {topic: (channel.message_encoding, summary.schemas[channel.schema_id].encoding)
                      for topic, channel in topics.items()}
-        for topic in (agent_topic("agent1"), TOPIC_LEADER, TOPIC_STATE):
-            assert encodings[topic] == ("cdr", "ros2msg")
+        assert encodings[TOPIC_RUN] == ("cdr", "ros2msg")
         for topic in (TOPIC_EVENTS, "/log", TOPIC_SCENE):
             assert encodings[topic] == ("json", "jsonschema")
             schema = summary.schemas[topics[topic].schema_id]
@@ -85,31 +83,34 @@ def test_run_writes_a_complete_log_with_every_signal(short_run):
         assert summary.schemas[topics[TOPIC_SCENE].schema_id].name == "foxglove.SceneUpdate"
         assert summary.schemas[topics["/log"].schema_id].name == "foxglove.Log"
         counts = {ch.topic: summary.statistics.channel_message_counts[ch.id] for ch in summary.channels.values()}
-        assert counts[agent_topic("agent1")] == counts[TOPIC_LEADER] == counts[TOPIC_STATE] == 500  # 5 s at 10 ms
+        assert counts[TOPIC_RUN] == 500  # 5 s at 10 ms
         assert 90 <= counts[TOPIC_SCENE] <= 110  # 20 Hz
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
         attachments = {a.name: a for a in reader.iter_attachments()}
 
     decoded = _decoded(short_run / "run.mcap")
-    leader = {log_time: m for log_time, _, m in decoded[TOPIC_LEADER]}
     # log_time is simulation time in ns (never the wall clock), and the message's own stamp
     times = []
-    for log_time, publish_time, body in decoded[agent_topic("agent3")]:
+    for log_time, publish_time, body in decoded[TOPIC_RUN]:
         assert log_time == round(body.time_s * 1e9) == publish_time
         assert body.timestamp.sec * 10**9 + body.timestamp.nanosec == log_time
         times.append(body.time_s)
-        assert body.e_m == body.y_m - leader[log_time].y0_m
-        assert body.y_tilde_m == body.y_m - body.y_ref_m
     assert times[0] == 0.0 and times[-1] == pytest.approx(4.99) and np.all(np.diff(times) > 0)
-    for key in ("y_m", "y_ref_m", "e_m", "y_tilde_m", "theta_rad", "u_v", "u_commanded_v", "w_hat", "w_hat_norm", "w_max",
-                "z", "x_r", "z_r", "x_measured", "friction_n", "cable_n", "adaptation_on"):
-        assert hasattr(body, key), key
-    assert len(body.w_hat) == 5 and len(body.x_r) == 4 and body.w_max == 2.0
-    assert math.isnan(decoded[agent_topic("agent2")][0][2].theta_rad)  # a bare cart has no angle
+    agent = body.agents.agent3
+    for key in ("y_m", "y_ref_m", "theta_rad", "u_v", "u_commanded_v", "w_hat", "w_hat_norm", "w_max",
+                "z", "x_r", "z_r", "x_measured", "friction_n", "cable_n"):
+        assert hasattr(agent, key), key
+    for key in ("e_m", "y_tilde_m", "time_s"):  # derived or shared: not in an agent's part (issue 24)
+        assert not hasattr(agent, key), key
+    assert hasattr(body, "adaptation_on") and hasattr(body.leader, "y0_m") and hasattr(body.plant, "qvel")
+    assert not hasattr(body.plant, "qpos")  # the agents' y_m and theta_rad are the whole qpos here
+    assert len(agent.w_hat) == 5 and len(agent.x_r) == 4 and agent.w_max == 2.0
+    assert len(body.agents.agent2.w_hat) == 3  # the bare cart: 2 states, sigma = [1, x]
+    assert math.isnan(decoded[TOPIC_RUN][0][2].agents.agent2.theta_rad)  # a bare cart has no angle
 
     run = metadata["mjbench.run"]
     assert run["mujoco_version"] == mujoco.__version__ and run["seed"] == "0" and "mjbench_version" in run
-    assert run["schema_version"] == "2"
+    assert run["schema_version"] == "3" and run["qpos_from_agents"] == "true" and run["nq"] == "5"
     assert {f["name"]: f["key"] for f in json.loads(run["law_fields"])}["W_hat_norm"] == "w_hat_norm"
     assert metadata["mjbench.end"]["state"] == "completed"
     assert attachments["plant.xml"].media_type == "application/xml"
@@ -131,27 +132,26 @@ def test_every_channel_decodes_with_readers_other_than_mjbench_and_agrees_with_r
     run, not from the log), the metrics recomputed from the decoded messages alone are
     metrics.json's, and mjbench's own reader (numpy over the fixed layout) gives the same."""
     decoded = _decoded(short_run / "run.mcap")
-    assert {agent_topic("agent2"), TOPIC_SCENE, "/log", TOPIC_EVENTS, TOPIC_STATE, TOPIC_LEADER} <= set(decoded)
+    assert {TOPIC_SCENE, "/log", TOPIC_EVENTS, TOPIC_RUN} <= set(decoded)
     stored = json.loads((short_run / "metrics.json").read_text())
     with np.load(short_run / "timeseries.npz") as archive:
         series = {name: archive[name] for name in archive.files}
     t = series["time_s"]
     assert t.size == 500 and t[0] == 0.0
-    leader = [m for _, _, m in decoded[TOPIC_LEADER]]
-    np.testing.assert_array_equal([m.time_s for m in leader], t)
-    np.testing.assert_array_equal([m.y0_m for m in leader], series["leader_output_m"])
-    np.testing.assert_array_equal([m.c_m for m in leader], series["command_m"])
+    records = [m for _, _, m in decoded[TOPIC_RUN]]
+    np.testing.assert_array_equal([m.time_s for m in records], t)
+    np.testing.assert_array_equal([m.leader.y0_m for m in records], series["leader_output_m"])
+    np.testing.assert_array_equal([m.leader.c_m for m in records], series["command_m"])
+    np.testing.assert_array_equal([m.adaptation_on for m in records], series["adaptation_on"])
     window = (t >= stored["window_s"][0] - 1e-9) & (t <= stored["window_s"][1] + 1e-9)
     assert stored["window_s"] == [1.0, 5.0] and np.count_nonzero(window) == 400  # 1.00 .. 4.99 s at 10 ms
-    y0 = np.array([m.y0_m for m in leader])
+    y0 = np.array([m.leader.y0_m for m in records])
     for column, name in enumerate(NAMES):
-        messages = [m for _, _, m in decoded[agent_topic(name)]]
-        np.testing.assert_array_equal([m.time_s for m in messages], t, err_msg=name)
+        messages = [getattr(m.agents, name) for m in records]
         for key, array in (("y_m", "output_m"), ("y_ref_m", "reference_output_m"), ("theta_rad", "angle_rad"),
                            ("u_v", "voltage_v"), ("w_hat_norm", "weight_norm")):
             np.testing.assert_array_equal([getattr(m, key) for m in messages], series[array][:, column],
                                           err_msg=f"{name}.{key}")
-        np.testing.assert_array_equal([m.adaptation_on for m in messages], series["adaptation_on"], err_msg=name)
         np.testing.assert_array_equal(np.array([m.w_hat for m in messages]), series[f"field:{name}/W_hat"])
         # the metrics, from the decoded messages alone (numpy, not mjbench.sim.metrics)
         y = np.array([m.y_m for m in messages])[window]
@@ -167,9 +167,8 @@ def test_every_channel_decodes_with_readers_other_than_mjbench_and_agrees_with_r
             assert np.isnan(theta).all() and got["rms_pendulum_angle_rad"] is None
         else:
             assert got["rms_pendulum_angle_rad"] == pytest.approx(np.sqrt(np.mean(theta**2)), rel=1e-12)
-    # the plant state: agent1's slide is qpos[0], y_1 its displacement from the start (0)
-    states = [m for _, _, m in decoded[TOPIC_STATE]]
-    np.testing.assert_array_equal([m.qpos[0] for m in states], series["output_m"][:, 0])
+    # the plant state: the voltages held are the agents' applied ones
+    np.testing.assert_array_equal(np.array([m.plant.ctrl for m in records]), series["voltage_v"])
     # events: the run's own events (metrics.json), each once on /events and once as a foxglove.Log line
     events = [m for _, _, m in decoded[TOPIC_EVENTS]]
     assert [{k: e[k] for k in ("time_s", "kind", "agent", "detail")} for e in events[:-1]] == stored["events"]
@@ -180,17 +179,19 @@ def test_every_channel_decodes_with_readers_other_than_mjbench_and_agrees_with_r
     assert [m["message"] for _, _, m in decoded["/log"]] == [f"{e['kind']}: {e['detail']}" for e in events]
     log = read_log(short_run / "run.mcap")
     for name in NAMES:
-        messages = [m for _, _, m in decoded[agent_topic(name)]]
+        messages = [getattr(m.agents, name) for m in records]
         signals = log.agent_signals[name]
         for key, ours in (("y_m", "y_m"), ("u_v", "u_v"), ("friction_n", "friction_n"), ("w_hat_norm", "W_hat_norm"),
                           ("z", "z"), ("theta_rad", "theta_rad"), ("cable_n", "cable_n")):
             np.testing.assert_array_equal([getattr(m, key) for m in messages], signals[ours], err_msg=f"{name}.{key}")
         np.testing.assert_array_equal(np.array([m.w_hat for m in messages]), signals["W_hat"])
         np.testing.assert_array_equal(np.array([m.x_measured for m in messages]), signals["x_measured"])
-    states = [m for _, _, m in decoded[TOPIC_STATE]]
-    np.testing.assert_array_equal(np.array([m.qpos for m in states]), log.states.qpos)
-    np.testing.assert_array_equal(np.array([m.act for m in states]), log.states.act)
-    np.testing.assert_array_equal([m.y0_m for _, _, m in decoded[TOPIC_LEADER]], log.series.leader_output_m)
+        # the derived signals the log no longer holds: the same float64 operations as the writer did before
+        np.testing.assert_array_equal(signals["e_m"], signals["y_m"] - y0)
+        np.testing.assert_array_equal(signals["y_tilde_m"], signals["y_m"] - signals["y_ref_m"])
+    np.testing.assert_array_equal(np.array([m.plant.act for m in records]), log.states.act)
+    np.testing.assert_array_equal(np.array([m.plant.qvel for m in records]), log.states.qvel)
+    np.testing.assert_array_equal([m.leader.y0_m for m in records], log.series.leader_output_m)
     assert [m["kind"] for _, _, m in decoded[TOPIC_EVENTS]] == [e["kind"] for e in log.events]
 
 
@@ -285,7 +286,7 @@ def test_an_interrupted_run_leaves_a_finalized_log_and_says_where_it_stopped(tmp
         reader = make_reader(stream)
         summary = reader.get_summary()  # the summary and footer were written
         assert summary is not None and summary.statistics.message_count > 0
-        last = max(m.log_time for _, _, m in reader.iter_messages(topics=[agent_topic("agent1")])) / 1e9
+        last = max(m.log_time for _, _, m in reader.iter_messages(topics=[TOPIC_RUN])) / 1e9
         end = {m.name: m.metadata for m in reader.iter_metadata()}["mjbench.end"]
     assert stopped_at - 0.011 <= last <= stopped_at  # everything up to the moment it stopped
     assert end["state"] == "interrupted" and float(end["time_s"]) == pytest.approx(stopped_at, abs=1e-3)

@@ -510,9 +510,9 @@ def test_the_foxglove_layout_plots_the_filter_where_the_log_has_it(tmp_path):
     layout = run_layout(fields)
     panel = layout["configById"]["Plot!safety_filter"]
     paths = [p["value"] for p in panel["paths"]]
-    assert "/agents/agent3.u_filtered_v" in paths and "/agents/agent3.u_commanded_v" in paths
+    assert "/run.agents.agent3.u_filtered_v" in paths and "/run.agents.agent3.u_commanded_v" in paths
     for path in paths:  # every series names a field the log's schema has
-        topic, field = path.rsplit(".", 1)
+        topic, field = path.split(".", 1)
         assert field in fields[topic]
     assert "Plot!safety_filter" in json.dumps(layout["layout"])
 

@@ -623,7 +623,7 @@ class FastNetworkDispatcher(_CallbackProto):
     def native_watch(self, faults_forwarded: int, filter_forwarded: int):
         """The addresses ``mjb_step_watched`` reads (:class:`mjbench.stepping.protocols.NativeWatch`),
         or None while a Python ``on_tick`` hook is set (it needs the bindings' error handling)."""
-        from mjbench.stepping.protocols import NativeWatch
+        from mjbench.sim.dispatcher import NativeWatch
 
         if self._on_tick is not None:
             return None

@@ -4,9 +4,10 @@
 then *Layouts* -> *Import from file...* and pick the JSON. The layout is built from the log's
 own channels and message schemas, so it fits any scenario (any number of agents, any law):
 
-* one **Plot** per agent: ``/agents/NAME.y_m`` (the output y_i, m), ``.y_ref_m`` (the
-  reference y_ri the law tracks) and ``/leader.y0_m`` (the leader's output), with simulation
-  time on the x axis (``log_time`` is simulation time);
+* one **Plot** per agent: ``/run.agents.NAME.y_m`` (the output y_i, m), ``.y_ref_m`` (the
+  reference y_ri the law tracks) and ``/run.leader.y0_m`` (the leader's output), with
+  simulation time on the x axis (``log_time`` is simulation time); a log of schema version 2
+  or older has ``/agents/NAME.y_m`` and ``/leader.y0_m`` instead, and gets those paths;
 * a **Plot** of ``w_hat_norm`` (||What_i||, V) of every agent whose law logs it, with the
   projection bound ``w_max`` dashed;
 * a **Plot** of the applied voltages ``u_v`` (V) and one of the pendulum angles ``theta_rad``;
@@ -48,18 +49,33 @@ def log_fields(path: str | Path) -> dict[str, set[str]]:
     if summary is None or not summary.channels:
         raise MjbenchInputError(f"{path}: an MCAP file without a summary or channels; was the run killed before it closed? "
                                 "(mjbench replay reads such logs)")
+    from mjbench.io.cdr import schema_paths
+
     fields: dict[str, set[str]] = {}
     for channel in summary.channels.values():
         schema = summary.schemas.get(channel.schema_id)
         names: set[str] = set()
         if schema is not None and schema.encoding == "ros2msg":
-            for line in schema.data.decode("utf-8").splitlines():
-                words = line.split("#", 1)[0].split()
-                if line.startswith("=") or len(words) != 2:
-                    continue  # '===' separates nested definitions; constants have three words
-                names.add(words[1])
+            names = schema_paths(schema.data.decode("utf-8"))
         fields[channel.topic] = names
     return fields
+
+
+def _agent_paths(fields: dict[str, set[str]]) -> tuple[dict[str, tuple[str, set[str]]], str | None]:
+    """({agent: (the path its fields follow, its field names)}, the leader's y0 path or None):
+    from ``/run`` (schema version 3: ``/run.agents.NAME.y_m``) or, in older logs, the
+    ``/agents/NAME`` channels and ``/leader``."""
+    if "/run" in fields:
+        run = fields["/run"]
+        agents = sorted({path.split(".")[1] for path in run if path.startswith("agents.") and path.count(".") >= 2})
+        paths = {}
+        for name in agents:
+            prefix = f"agents.{name}."
+            paths[name] = (f"/run.{prefix}", {path[len(prefix):] for path in run if path.startswith(prefix)})
+        return paths, ("/run.leader.y0_m" if "leader.y0_m" in run else None)
+    agents = sorted(topic[len("/agents/"):] for topic in fields if topic.startswith("/agents/"))
+    leader = "/leader.y0_m" if "/leader" in fields and "y0_m" in fields["/leader"] else None
+    return {name: (f"/agents/{name}.", fields[f"/agents/{name}"]) for name in agents}, leader
 
 
 def _series(path: str, label: str, **style) -> dict:
@@ -82,40 +98,47 @@ def _split(items: list, direction: str) -> dict | str:
 
 def run_layout(fields: dict[str, set[str]]) -> dict:
     """The layout (module docstring) for a log with these channels (:func:`log_fields`)."""
-    agents = sorted(topic[len("/agents/"):] for topic in fields if topic.startswith("/agents/"))
+    paths, leader = _agent_paths(fields)
+    agents = sorted(paths)
     if not agents:
-        raise MjbenchInputError("the log has no /agents/NAME channels; is it an mjbench run log?")
+        raise MjbenchInputError("the log has neither a /run channel with agents nor /agents/NAME channels; "
+                                "is it an mjbench run log?")
     config: dict[str, dict] = {}
-    leader = "/leader" in fields and "y0_m" in fields["/leader"]
+
+    def path(name: str, field: str) -> str:
+        return paths[name][0] + field
+
+    def has(name: str, field: str) -> bool:
+        return field in paths[name][1]
+
     agent_panels = []
     for name in agents:
-        have = fields[f"/agents/{name}"]
-        series = [_series(f"/agents/{name}.y_m", "y")]
-        if "y_ref_m" in have:
-            series.append(_series(f"/agents/{name}.y_ref_m", "y_r", lineStyle="dashed"))
+        series = [_series(path(name, "y_m"), "y")]
+        if has(name, "y_ref_m"):
+            series.append(_series(path(name, "y_ref_m"), "y_r", lineStyle="dashed"))
         if leader:
-            series.append(_series("/leader.y0_m", "y0", lineStyle="dotted"))
+            series.append(_series(leader, "y0", lineStyle="dotted"))
         panel = f"Plot!{name}"
         config[panel] = _plot(f"{name}: y, y_r, y0 (m)", series)
         agent_panels.append(panel)
-    weights = [name for name in agents if "w_hat_norm" in fields[f"/agents/{name}"]]
+    weights = [name for name in agents if has(name, "w_hat_norm")]
     summary_panels = []
     if weights:
-        series = [_series(f"/agents/{name}.w_hat_norm", f"{name} ||W||") for name in weights]
-        series += [_series(f"/agents/{name}.w_max", f"{name} W_max", lineStyle="dashed")
-                   for name in weights if "w_max" in fields[f"/agents/{name}"]]
+        series = [_series(path(name, "w_hat_norm"), f"{name} ||W||") for name in weights]
+        series += [_series(path(name, "w_max"), f"{name} W_max", lineStyle="dashed") for name in weights
+                   if has(name, "w_max")]
         config["Plot!weights"] = _plot("||W_hat|| (V)", series)
         summary_panels.append("Plot!weights")
-    config["Plot!voltages"] = _plot("applied voltage u (V)", [_series(f"/agents/{n}.u_v", n) for n in agents])
-    config["Plot!angles"] = _plot("pendulum angle (rad)", [_series(f"/agents/{n}.theta_rad", n) for n in agents
-                                                            if "theta_rad" in fields[f"/agents/{n}"]])
+    config["Plot!voltages"] = _plot("applied voltage u (V)", [_series(path(n, "u_v"), n) for n in agents])
+    config["Plot!angles"] = _plot("pendulum angle (rad)", [_series(path(n, "theta_rad"), n) for n in agents
+                                                            if has(n, "theta_rad")])
     summary_panels += ["Plot!voltages", "Plot!angles"]
-    filtered = [n for n in agents if "u_filtered_v" in fields[f"/agents/{n}"]]
+    filtered = [n for n in agents if has(n, "u_filtered_v")]
     if filtered:
         series = []
         for n in filtered:
-            series += [_series(f"/agents/{n}.u_commanded_v", f"{n} law", lineStyle="dashed"),
-                       _series(f"/agents/{n}.u_filtered_v", f"{n} filtered")]
+            series += [_series(path(n, "u_commanded_v"), f"{n} law", lineStyle="dashed"),
+                       _series(path(n, "u_filtered_v"), f"{n} filtered")]
         config["Plot!safety_filter"] = _plot("safety filter: the law's voltage and the filtered one (V)", series)
         summary_panels.append("Plot!safety_filter")
     side = []

@@ -63,11 +63,13 @@ from mjbench.adverse.monitors import ContactRule
 from mjbench.io.cdr import Field, MessageLayout, msg_field_name
 from mjbench.io.mcap_writer import BlockWriter, FixedRows
 
-SCHEMA_VERSION = "2"  # 1: JSON messages on every channel (mjbench before issue 11)
+SCHEMA_VERSION = "3"  # 1: JSON on every channel (before issue 11); 2: CDR channels /agents/NAME, /leader, /plant/state (before issue 24)
 FLUSH_PERIOD_S = 1.0  # close a chunk and flush the file at least this often (simulation time)
 SCENE_PERIOD_S = 0.05  # 20 Hz 3-D scene for Foxglove
+SCENE_DECIMALS = 5  # the scene's positions (m) and quaternions to 1e-5: 10 um, about 2e-5 rad
 
-TOPIC_LEADER = "/leader"
+TOPIC_RUN = "/run"
+TOPIC_LEADER = "/leader"  # schema version 2 and before: the leader, the plant state and one channel per agent
 TOPIC_STATE = "/plant/state"
 TOPIC_EVENTS = "/events"
 TOPIC_LOG = "/log"
@@ -334,7 +336,8 @@ class _SceneBuilder:
     def values(self, t: float, data, y0: float) -> list:
         """The numbers that change from one scene to the next, in the order :meth:`build` uses
         them: the stamp (sec, nsec), each geom's position and orientation (x, y, z, w), each
-        leader target's position, each label's position."""
+        leader target's position, each label's position; rounded to SCENE_DECIMALS (10 um, and
+        1e-5 of a unit quaternion: what a viewer draws, with a fifth of the digits to store)."""
         ns = max(0, to_ns(t))
         out = [ns // 1_000_000_000, ns % 1_000_000_000]
         quat = self._quat
@@ -349,7 +352,7 @@ class _SceneBuilder:
         for _, g in self.labels:
             position = xpos[g]
             out += [float(position[0]), float(position[1]), float(position[2] + 0.08)]
-        return out
+        return out[:2] + np.round(np.array(out[2:]), SCENE_DECIMALS).tolist()
 
     def values_matrix(self, ns, xpos, xquat, y0) -> tuple[list, np.ndarray]:
         """:meth:`values` for R scenes at once: ``ns`` (R,) their log times (:func:`to_ns_many`),
@@ -365,7 +368,7 @@ class _SceneBuilder:
             columns.append(np.stack([start + y0, xpos[:, geom, 1], xpos[:, geom, 2]], axis=1))
         for _, g in self.labels:
             columns.append(np.stack([xpos[:, g, 0], xpos[:, g, 1], xpos[:, g, 2] + 0.08], axis=1))
-        return stamps, np.concatenate(columns, axis=1)
+        return stamps, np.round(np.concatenate(columns, axis=1), SCENE_DECIMALS)
 
     def encode_matrix(self, stamps: list, floats: np.ndarray) -> list[bytes]:
         """The messages of :meth:`values_matrix`'s output (as :meth:`encode_many` gives them). Numbers equal in every scene
@@ -479,19 +482,17 @@ class _SceneBuilder:
 
 
 # --------------------------------------------------------------------------------------
-# the high-rate channels: fixed-layout CDR (mjbench.io.cdr)
+# the record channel: one fixed-layout CDR message per record instant (mjbench.io.cdr)
 
-AGENT_TYPE = "mjbench_msgs/msg/AgentState"
-LEADER_TYPE = "mjbench_msgs/msg/Leader"
-STATE_TYPE = "mjbench_msgs/msg/PlantState"
+RUN_TYPE = "mjbench_msgs/msg/Run"
+AGENTS_TYPE = "mjbench_msgs/Agents"
+AGENT_TYPE = "mjbench_msgs/AgentState"
+LEADER_TYPE = "mjbench_msgs/Leader"
+STATE_TYPE = "mjbench_msgs/PlantState"
 
 _AGENT_HEAD = (
-    Field("timestamp", "time", comment="simulation time"),
-    Field("time_s", "float64", comment="simulation time (s)"),
     Field("y_m", "float64", comment="output y_i: cart displacement from its start (m), MuJoCo's true state"),
     Field("y_ref_m", "float64", comment="the reference y_ri the law tracks (m); NaN if it reports none"),
-    Field("e_m", "float64", comment="tracking error e_i = y_i - y0 (m)"),
-    Field("y_tilde_m", "float64", comment="y~_i = y_i - y_ri (m, eq. 2.16); NaN if the law reports no reference"),
     Field("theta_rad", "float64", comment="pendulum angle (rad, 0 upright); NaN for a bare cart"),
     Field("u_v", "float64", comment="motor voltage applied (V, after the voltage limit)"),
     Field("u_commanded_v", "float64", comment="voltage the law asked for (V)"),
@@ -500,17 +501,18 @@ _AGENT_TAIL = (
     Field("x_measured", "float64[]", comment="the state the law measured (encoders, filtered velocities)"),
     Field("friction_n", "float64", comment="LuGre friction force on the cart (N, +x)"),
     Field("cable_n", "float64", comment="cable force on the cart: spring + damper + dry drag (N, +x)"),
-    Field("adaptation_on", "bool", comment="adaptive augmentation active"),
 )
 FILTERED_FIELD = Field("u_filtered_v", "float64",
                        comment="voltage after the safety filter, before the actuator faults and the limit (V); "
                                "u_commanded_v where the filter did not act")
-_BASE_KEYS = {f.name for f in _AGENT_HEAD + _AGENT_TAIL + (FILTERED_FIELD,)}
+DERIVED_FIELDS = ("e_m", "y_tilde_m")  # y - y0 and y - y_r: not logged, computed on reading (mjbench.io.replay)
+_BASE_KEYS = {f.name for f in _AGENT_HEAD + _AGENT_TAIL + (FILTERED_FIELD,)} | set(DERIVED_FIELDS) | {"time_s",
+                                                                                                   "adaptation_on"}
 
 
 def law_field_keys(fields) -> dict[str, str]:
-    """{law field name: its name in the ``/agents`` messages} (:func:`mjbench.io.cdr.msg_field_name`:
-    ``W_hat`` -> ``w_hat``); a clash with another field is refused."""
+    """{law field name: its name in an agent's part of the ``/run`` messages}
+    (:func:`mjbench.io.cdr.msg_field_name`: ``W_hat`` -> ``w_hat``); a clash with another field is refused."""
     keys: dict[str, str] = {}
     for f in fields:
         key = msg_field_name(f.name)
@@ -523,10 +525,23 @@ def law_field_keys(fields) -> dict[str, str]:
     return keys
 
 
-def agent_layout(fields, widths: dict[str, int], n_measured: int, *, filtered: bool = False) -> MessageLayout:
-    """The ``/agents/NAME`` messages of one agent: the plant's and the dispatcher's signals plus
-    its law's declared fields (``widths``: their sizes; 1 is a float64, else float64[]); with
-    ``filtered`` (a run behind the safety filter) also ``u_filtered_v``."""
+def agent_keys(names) -> dict[str, str]:
+    """{agent name: its field in ``/run.agents``} (:func:`mjbench.io.cdr.msg_field_name`); two
+    agents that would share one are refused."""
+    keys: dict[str, str] = {}
+    for name in names:
+        key = msg_field_name(name)
+        clash = [other for other, k in keys.items() if k == key]
+        if clash:
+            raise ValueError(f"agents {clash[0]!r} and {name!r} would both be logged as {key!r}: rename one of them")
+        keys[name] = key
+    return keys
+
+
+def agent_fields(fields, widths: dict[str, int], n_measured: int, *, filtered: bool = False) -> tuple:
+    """One agent's part of the ``/run`` messages (``mjbench_msgs/AgentState``): the plant's and the
+    dispatcher's signals plus its law's declared fields (``widths``: their sizes; 1 is a
+    float64, else float64[]); with ``filtered`` (a run behind the safety filter) also ``u_filtered_v``."""
     keys = law_field_keys(fields)
     law = []
     for f in fields:
@@ -537,22 +552,41 @@ def agent_layout(fields, widths: dict[str, int], n_measured: int, *, filtered: b
                          comment=f"law field {f.name}: {f.description}{unit}".replace("\n", " ")))
     tail = (Field("x_measured", "float64[]", n_measured, _AGENT_TAIL[0].comment),) + _AGENT_TAIL[1:]
     head = list(_AGENT_HEAD) + ([FILTERED_FIELD] if filtered else [])
-    return MessageLayout(AGENT_TYPE, head + law + list(tail))
+    return tuple(head + law + list(tail))
 
 
-def leader_layout() -> MessageLayout:
-    return MessageLayout(LEADER_TYPE, [Field("timestamp", "time"), Field("time_s", "float64"),
-                                       Field("y0_m", "float64", comment="leader output y0 (m)"),
-                                       Field("c_m", "float64", comment="command c (m)")])
+def run_layout(agents: dict[str, tuple], model, *, with_qpos: bool) -> MessageLayout:
+    """``/run``: one message per record instant (``agents``: {field name: its AgentState fields}).
+    ``with_qpos``: also MuJoCo's qpos (where the agents' y_m and theta_rad do not cover it)."""
+    state = [Field("qvel", "float64[]", model.nv, "data.qvel"),
+             Field("act", "float64[]", model.na, "data.act (LuGre bristle states)"),
+             Field("ctrl", "float64[]", model.nu, "data.ctrl (motor voltages held over the step)")]
+    if with_qpos:
+        state.insert(0, Field("qpos", "float64[]", model.nq, "data.qpos"))
+    return MessageLayout(RUN_TYPE, [
+        Field("timestamp", "time", comment="simulation time"),
+        Field("time_s", "float64", comment="simulation time (s)"),
+        Field("adaptation_on", "bool", comment="adaptive augmentation active"),
+        Field("leader", "struct", type_name=LEADER_TYPE, comment="the leader", fields=(
+            Field("y0_m", "float64", comment="leader output y0 (m)"), Field("c_m", "float64", comment="command c (m)"))),
+        Field("agents", "struct", type_name=AGENTS_TYPE, comment="one part per agent", fields=tuple(
+            Field(key, "struct", type_name=AGENT_TYPE, fields=fields) for key, fields in agents.items())),
+        Field("plant", "struct", type_name=STATE_TYPE, fields=tuple(state),
+              comment="MuJoCo's state at the record instant, inside the control callback; qpos is the agents' "
+                      "y_m and theta_rad (at the agents' slide_qpos, hinge_qpos) unless logged here"),
+    ])
 
 
-def state_layout(model) -> MessageLayout:
-    """``/plant/state``: MuJoCo's state at the record instant, inside the control callback."""
-    return MessageLayout(STATE_TYPE, [
-        Field("timestamp", "time"), Field("time_s", "float64"),
-        Field("qpos", "float64[]", model.nq, "data.qpos"), Field("qvel", "float64[]", model.nv, "data.qvel"),
-        Field("act", "float64[]", model.na, "data.act (LuGre bristle states)"),
-        Field("ctrl", "float64[]", model.nu, "data.ctrl (motor voltages held over the step)")])
+def qpos_from_agents(plant, names) -> bool:
+    """Whether the agents' ``y_m`` (= qpos at each slide) and ``theta_rad`` (= qpos at each hinge)
+    hold the whole of MuJoCo's qpos (the builder's plants: only carts' slides and hinges)."""
+    covered = set()
+    for name in names:
+        cart = plant.cart(name)
+        covered.add(int(cart.slide_qpos))
+        if cart.hinge_qpos is not None:
+            covered.add(int(cart.hinge_qpos))
+    return covered == set(range(plant.model.nq))
 
 
 _LOG_LEVELS = {"run_end": 2, "adaptation_on": 2, "adaptation_off": 2}
@@ -629,10 +663,11 @@ class McapSink:
                     for law in laws] if laws else [0] * len(names)
         chosen = getattr(getattr(scenario, "safety", None), "filter", None)
         self._filtered = chosen is not None and chosen.kind != "none"
-        self._agent_layouts = [agent_layout(self._law_fields, widths[k], measured[k], filtered=self._filtered)
-                               for k in range(len(names))]
-        self._leader_layout = leader_layout()
-        self._state_layout = state_layout(plant.model)
+        self._agent_keys = agent_keys(names)
+        self._with_qpos = not qpos_from_agents(plant, names)
+        self._layout = run_layout({self._agent_keys[name]: agent_fields(self._law_fields, widths[k], measured[k],
+                                                                        filtered=self._filtered)
+                                   for k, name in enumerate(names)}, plant.model, with_qpos=self._with_qpos)
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._stream = open(self.path, "wb")
@@ -643,6 +678,7 @@ class McapSink:
         layout = [
             {
                 "name": name,
+                "key": self._agent_keys[name],
                 "start_position_m": c.start_position_m,
                 "slide_qpos": c.slide_qpos,
                 "slide_dof": c.slide_dof,
@@ -664,6 +700,8 @@ class McapSink:
                 "python_version": _platform.python_version(),
                 "agents": json.dumps(layout),
                 "stop_geoms": json.dumps(sorted(self._stop_geoms)),
+                "nq": str(plant.model.nq),
+                "qpos_from_agents": "false" if self._with_qpos else "true",
                 "record_period_s": repr(period),
                 "control_period_s": repr(scenario.control.period_s),
                 "timestep_s": repr(scenario.physics.timestep_s),
@@ -679,12 +717,8 @@ class McapSink:
         writer.add_attachment(0, 0, ATTACHMENT_MJCF, "application/xml", plant.to_xml().encode())
         writer.add_attachment(0, 0, ATTACHMENT_SCENARIO, "application/yaml", yaml_text.encode())
         self._channels = {}
-        agent_schema = writer.register_schema(AGENT_TYPE, "ros2msg", self._agent_layouts[0].schema.encode()) if names else 0
-        for name in names:
-            self._channels[agent_topic(name)] = writer.register_channel(agent_topic(name), "cdr", agent_schema)
-        for topic, layout_ in ((TOPIC_LEADER, self._leader_layout), (TOPIC_STATE, self._state_layout)):
-            schema_id = writer.register_schema(layout_.type_name, "ros2msg", layout_.schema.encode())
-            self._channels[topic] = writer.register_channel(topic, "cdr", schema_id)
+        schema_id = writer.register_schema(RUN_TYPE, "ros2msg", self._layout.schema.encode())
+        self._channels[TOPIC_RUN] = writer.register_channel(TOPIC_RUN, "cdr", schema_id)
         for topic, schema in ((TOPIC_EVENTS, EVENT_SCHEMA), (TOPIC_LOG, LOG_SCHEMA)) + (
                 ((TOPIC_SCENE, SCENE_SCHEMA),) if self._scene is not None else ()):
             schema_id = writer.register_schema(schema["title"], "jsonschema", json.dumps(schema).encode())
@@ -763,36 +797,33 @@ class McapSink:
         time_s = block.time_s
         ns = to_ns_many(time_s)
         friction, cable, scenes = self._replay_rows(block, ns)
-        y0 = block.leader_output_m
-        payloads, channels = [], []
+        values = {"timestamp": ns, "time_s": time_s, "adaptation_on": block.adaptation_on,
+                  "leader.y0_m": block.leader_output_m, "leader.c_m": block.command_m,
+                  "plant.qvel": block.qvel, "plant.act": block.act, "plant.ctrl": block.ctrl}
+        if self._with_qpos:
+            values["plant.qpos"] = block.qpos
+        filtered = block.filtered_voltage_v if self._filtered else None
         for k, name in enumerate(self.names):
-            y, yr = block.output_m[:, k], block.reference_output_m[:, k]
-            values = {
-                "timestamp": ns, "time_s": time_s, "y_m": y, "y_ref_m": yr, "e_m": y - y0, "y_tilde_m": y - yr,
-                "theta_rad": block.angle_rad[:, k], "u_v": block.voltage_v[:, k],
-                "u_commanded_v": block.commanded_voltage_v[:, k], "x_measured": block.measurements[k],
-                "friction_n": friction[:, k], "cable_n": cable[:, k], "adaptation_on": block.adaptation_on,
-            }
+            prefix = f"agents.{self._agent_keys[name]}."
+            values.update({
+                prefix + "y_m": block.output_m[:, k], prefix + "y_ref_m": block.reference_output_m[:, k],
+                prefix + "theta_rad": block.angle_rad[:, k], prefix + "u_v": block.voltage_v[:, k],
+                prefix + "u_commanded_v": block.commanded_voltage_v[:, k], prefix + "x_measured": block.measurements[k],
+                prefix + "friction_n": friction[:, k], prefix + "cable_n": cable[:, k],
+            })
             if self._filtered:
-                filtered = block.filtered_voltage_v
-                values["u_filtered_v"] = np.full(T, np.nan) if filtered is None else filtered[:, k]
+                values[prefix + "u_filtered_v"] = np.full(T, np.nan) if filtered is None else filtered[:, k]
             law_values = block.fields[k] if block.fields else {}
             for f in self._law_fields:
                 value = law_values.get(f.name)
-                values[self._field_keys[f.name]] = np.nan if value is None else value
-            payloads.append(self._agent_layouts[k].encode(T, values))
-            channels.append(self._channels[agent_topic(name)])
-        payloads.append(self._leader_layout.encode(T, {"timestamp": ns, "time_s": time_s, "y0_m": y0, "c_m": block.command_m}))
-        channels.append(self._channels[TOPIC_LEADER])
-        payloads.append(self._state_layout.encode(T, {"timestamp": ns, "time_s": time_s, "qpos": block.qpos, "qvel": block.qvel,
-                                                      "act": block.act, "ctrl": block.ctrl}))
-        channels.append(self._channels[TOPIC_STATE])
+                values[prefix + self._field_keys[f.name]] = np.nan if value is None else value
+        payload = self._layout.encode(T, values)
         extras = [(-1, c, t, data) for c, t, data in self._pending]
         self._pending = []
         for r, scene in enumerate(scenes):
             if scene is not None:
                 extras.append((r, self._channels[TOPIC_SCENE], int(ns[r]), scene))
-        self._writer.write_chunk(FixedRows(channels, payloads, ns), extras)
+        self._writer.write_chunk(FixedRows([self._channels[TOPIC_RUN]], [payload], ns), extras)
         self.records += T
         self.last_time_s = float(time_s[-1])
 
@@ -834,8 +865,10 @@ __all__ = [
     "FLUSH_PERIOD_S",
     "SCENE_PERIOD_S",
     "agent_topic",
-    "agent_layout",
+    "agent_fields",
+    "agent_keys",
     "law_field_keys",
+    "run_layout",
     "to_ns",
     "stamp",
 ]

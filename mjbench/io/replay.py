@@ -25,6 +25,7 @@ from mjbench.io.mcap_log import (
     METADATA_RUN,
     TOPIC_EVENTS,
     TOPIC_LEADER,
+    TOPIC_RUN,
     TOPIC_STATE,
     agent_topic,
 )
@@ -190,6 +191,68 @@ def _column(values) -> np.ndarray:
                     dtype=float)
 
 
+def _per_channel(messages: dict, by_topic: dict, schemas: dict, names, key_to_field: dict):
+    """Schema versions 1 and 2: /agents/NAME, /leader and /plant/state -> (agent signals,
+    leader, plant states, the record instants every channel reached)."""
+    wanted = {agent_topic(n) for n in names} | {TOPIC_LEADER, TOPIC_STATE}  # not /scene, /log
+    decoded = {}
+    for topic in wanted:
+        items = messages.get(topic, [])
+        channel = by_topic.get(topic)
+        if channel is not None and channel.message_encoding == "cdr":
+            decoded[topic] = _decode_cdr(items, schemas[channel.schema_id])
+        else:
+            decoded[topic] = _decode_json(items)
+    # one message per channel per record instant; keep the instants every channel reached
+    count = min([len(decoded[agent_topic(n)].get("time_s", ())) for n in names]
+                + [len(decoded[TOPIC_LEADER].get("time_s", ())), len(decoded[TOPIC_STATE].get("time_s", ()))])
+    agent_signals = {}
+    for name in names:
+        columns = decoded[agent_topic(name)]
+        agent_signals[name] = {key_to_field.get(key, key): _column(values)[:count] for key, values in columns.items()}
+    leader = {key: _column(values)[:count] for key, values in decoded[TOPIC_LEADER].items()}
+    states = {key: _column(values)[:count] for key, values in decoded[TOPIC_STATE].items()}
+    return agent_signals, leader, states, count
+
+
+def _split_run(columns: dict, layout: list, run: dict, key_to_field: dict):
+    """Schema version 3: the /run columns -> (agent signals, leader, plant states, records), as
+    the per-channel logs gave them: each agent's signals with its ``time_s``, ``adaptation_on``,
+    e_m = y - y0 and y~ = y - y_r (computed here, the same float64 operations as before) and
+    its law's fields under their own names; the plant's qpos from the agents' y_m and
+    theta_rad where the log says they hold it."""
+    count = len(columns.get("time_s", ()))
+    time_s = columns.get("time_s", np.zeros(0))
+    y0 = columns.get("leader.y0_m", np.zeros(0))
+    adaptation = columns.get("adaptation_on", np.zeros(0, dtype=bool))
+    agent_signals = {}
+    for entry in layout:
+        prefix = f"agents.{entry.get('key', entry['name'])}."
+        own = {key[len(prefix):]: values for key, values in columns.items() if key.startswith(prefix)}
+        signals = {"time_s": time_s}
+        for key, values in own.items():
+            signals[key_to_field.get(key, key)] = _column(values)
+        if "y_m" in signals:
+            signals["e_m"] = signals["y_m"] - y0
+            signals["y_tilde_m"] = signals["y_m"] - signals.get("y_ref_m", np.full(count, np.nan))
+        signals["adaptation_on"] = _column(adaptation)
+        agent_signals[entry["name"]] = signals
+    leader = {"time_s": time_s, "y0_m": y0, "c_m": columns.get("leader.c_m", np.zeros(0))}
+    states = {"time_s": time_s}
+    for key in ("qpos", "qvel", "act", "ctrl"):
+        if f"plant.{key}" in columns:
+            states[key] = columns[f"plant.{key}"]
+    if "qpos" not in states and run.get("qpos_from_agents") == "true":
+        qpos = np.zeros((count, int(run.get("nq", 0))))
+        for entry in layout:
+            signals = agent_signals[entry["name"]]
+            qpos[:, int(entry["slide_qpos"])] = signals["y_m"]
+            if entry.get("hinge_qpos") is not None:
+                qpos[:, int(entry["hinge_qpos"])] = signals["theta_rad"]
+        states["qpos"] = qpos
+    return agent_signals, leader, states, count
+
+
 def read_log(path) -> LoggedRun:
     """Read ``run.mcap`` (see the module docstring); raises MjbenchInputError if it is not a run log."""
     from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
@@ -229,26 +292,14 @@ def read_log(path) -> LoggedRun:
     law_fields = json.loads(run.get("law_fields", "[]"))
     key_to_field = {f.get("key", f["name"]): f["name"] for f in law_fields}
 
-    wanted = {agent_topic(n) for n in names} | {TOPIC_LEADER, TOPIC_STATE}  # not /scene, /log
     by_topic = {channel.topic: channel for channel in channels.values()}
-    decoded = {}
-    for topic in wanted:
-        items = messages.get(topic, [])
-        channel = by_topic.get(topic)
-        if channel is not None and channel.message_encoding == "cdr":
-            decoded[topic] = _decode_cdr(items, schemas[channel.schema_id])
-        else:
-            decoded[topic] = _decode_json(items)
     events = [{k: v for k, v in json.loads(data).items() if k != "timestamp"} for data in messages.get(TOPIC_EVENTS, [])]
-    # one message per channel per record instant; keep the instants every channel reached
-    count = min([len(decoded[agent_topic(n)].get("time_s", ())) for n in names]
-                + [len(decoded[TOPIC_LEADER].get("time_s", ())), len(decoded[TOPIC_STATE].get("time_s", ()))])
-    agent_signals = {}
-    for name in names:
-        columns = decoded[agent_topic(name)]
-        agent_signals[name] = {key_to_field.get(key, key): _column(values)[:count] for key, values in columns.items()}
-    leader = {key: _column(values)[:count] for key, values in decoded[TOPIC_LEADER].items()}
-    states = {key: _column(values)[:count] for key, values in decoded[TOPIC_STATE].items()}
+    if TOPIC_RUN in by_topic:  # schema version 3: one /run message per record instant
+        channel = by_topic[TOPIC_RUN]
+        agent_signals, leader, states, count = _split_run(
+            _decode_cdr(messages.get(TOPIC_RUN, []), schemas[channel.schema_id]), layout, run, key_to_field)
+    else:
+        agent_signals, leader, states, count = _per_channel(messages, by_topic, schemas, names, key_to_field)
     time_s = leader.get("time_s", np.zeros(0))
     n = len(names)
 

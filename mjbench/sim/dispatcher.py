@@ -57,6 +57,27 @@ class TickRecord:
     filtered_voltages_v: np.ndarray | None = None  # after the safety filter (None without one)
 
 
+@dataclass(frozen=True)
+class NativeWatch:
+    """The dispatcher's part of ``mjb_step_watched`` (kernel.c): addresses of doubles in its
+    controller state and the thresholds after which the Python watch must look.
+
+    Attributes:
+        tick: address of the latest tick's number.
+        stop_tick: the tick at which the next fault event is due (-1: none).
+        commanded: address of the N voltages the laws asked for at the latest tick; n: N.
+        ring_written: address of the safety filter's episode counter (0: no filter).
+        ring_seen: the episodes already handed to the run.
+    """
+
+    tick: int
+    stop_tick: float
+    commanded: int
+    n: int
+    ring_written: int = 0
+    ring_seen: float = 0.0
+
+
 class NetworkDispatcher:
     """The ``mjcb_control`` callback driving every agent of the network.
 

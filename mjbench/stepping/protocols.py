@@ -8,11 +8,11 @@ every member (``runtime_checkable`` ``isinstance``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol, Sequence, runtime_checkable
 
 if TYPE_CHECKING:
     from mjbench.adverse.monitors import Event
+    from mjbench.sim.dispatcher import NativeWatch
     from mjbench.sim.metrics import TimeSeries
     from mjbench.sim.recorder import RecordBlock
     from mjbench.stepping.status import RunContext, RunStatus
@@ -92,30 +92,9 @@ class Dispatcher(Protocol):
     def record_store(self, n_ticks: int, every: int, data, *, full: bool) -> RecordStore: ...
 
     def native_watch(self, faults_forwarded: int, filter_forwarded: int) -> "NativeWatch | None":
-        """What the kernel's stepping loop (:class:`NativeWatch`) watches of this dispatcher, or
+        """What the kernel's stepping loop (:class:`mjbench.sim.dispatcher.NativeWatch`) watches of this dispatcher, or
         None where its control callback runs Python (the run then steps one watch period at a time)."""
         ...
-
-
-@dataclass(frozen=True)
-class NativeWatch:
-    """The dispatcher's part of ``mjb_step_watched`` (kernel.c): addresses of doubles in its
-    controller state and the thresholds after which the Python watch must look.
-
-    Attributes:
-        tick: address of the latest tick's number.
-        stop_tick: the tick at which the next fault event is due (-1: none).
-        commanded: address of the N voltages the laws asked for at the latest tick; n: N.
-        ring_written: address of the safety filter's episode counter (0: no filter).
-        ring_seen: the episodes already handed to the run.
-    """
-
-    tick: int
-    stop_tick: float
-    commanded: int
-    n: int
-    ring_written: int = 0
-    ring_seen: float = 0.0
 
 
 @runtime_checkable
