@@ -310,7 +310,7 @@ def test_a_killed_run_leaves_every_flushed_chunk_readable(tmp_path, repo_root):
             summary = None
         assert summary is None
     count, last = _count_messages(log_path)  # the streaming reader gets every complete chunk
-    assert count > 5 * 200 and last >= 2.0
+    assert count > 200 and last >= 2.0  # one /run message per 10 ms record, a /scene per 50 ms
     log = read_log(log_path)
     assert not log.finalized and log.end is None and "not finalized" in log.ended()
     assert log.series.time_s[0] == 0.0 and log.last_time_s >= 1.99

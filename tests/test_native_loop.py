@@ -62,3 +62,19 @@ def test_native_loop_is_used_and_takes_many_periods(monkeypatch):
     result = run_scenario(scenario, progress=False)
     assert result.steps == 15000
     assert sum(calls) == 15000 and max(calls) == core.NATIVE_PERIODS * 10
+
+
+def test_the_log_written_in_its_own_thread_is_the_same_file(tmp_path):
+    """McapSink(threaded=True), the default, writes the bytes the run's own thread writes; an
+    error in the writer thread reaches the run."""
+    scenario = load_scenario("scenarios/adverse/combined.yaml", ["duration=70"])
+    run_scenario(scenario, progress=False, sinks=(McapSink(tmp_path / "thread.mcap"),))
+    run_scenario(scenario, progress=False, sinks=(McapSink(tmp_path / "inline.mcap", threaded=False),))
+    assert (tmp_path / "thread.mcap").read_bytes() == (tmp_path / "inline.mcap").read_bytes()
+
+    class Broken(McapSink):
+        def _write_block(self, block):
+            raise OSError("no space left on device (test)")
+
+    with pytest.raises(OSError, match="no space left"):
+        run_scenario(scenario, progress=False, sinks=(Broken(tmp_path / "broken.mcap"),))

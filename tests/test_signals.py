@@ -237,7 +237,7 @@ def test_a_worker_killed_mid_sweep_loses_only_its_runs_and_a_resume_reruns_those
     """Workers die on SIGTERM (the runner holds it to the end of a chunk of steps): the runs in
     flight with it are recorded ``lost``, the others run on fresh workers, exit 1; a resume reruns
     only the lost ones."""
-    sweep = _sweep(tmp_path, duration_s=60)
+    sweep = _sweep(tmp_path, duration_s=300)  # a run takes about 2 s here: the SIGTERM lands in the first ones
     out = tmp_path / "out"
     process = _start([sys.executable, "-m", "mjbench.cli", "sweep", str(sweep), "--out", str(out), "--jobs", "2",
                       "--no-batch"], tmp_path)

@@ -51,6 +51,7 @@ import json
 import math
 import os
 import platform as _platform
+import queue
 import signal
 import threading
 from pathlib import Path
@@ -66,6 +67,7 @@ from mjbench.io.mcap_writer import BlockWriter, FixedRows
 SCHEMA_VERSION = "3"  # 1: JSON on every channel (before issue 11); 2: CDR channels /agents/NAME, /leader, /plant/state (before issue 24)
 FLUSH_PERIOD_S = 1.0  # close a chunk and flush the file at least this often (simulation time)
 SCENE_PERIOD_S = 0.05  # 20 Hz 3-D scene for Foxglove
+WRITER_QUEUE = 2  # chunks the run may be ahead of the writer thread (each FLUSH_PERIOD_S of records)
 SCENE_DECIMALS = 5  # the scene's positions (m) and quaternions to 1e-5: 10 um, about 2e-5 rad
 
 TOPIC_RUN = "/run"
@@ -606,6 +608,13 @@ class McapSink:
         pendulum_limit_rad: the pendulum limit written in the log's metadata, which the plots and
             the layout draw (default: the scenario's ``safety.pendulum_limit_rad`` if it has one,
             else PENDULUM_LIMIT_DEG); the ``pendulum_limit`` events are the run monitor's.
+        threaded: encode and write in a thread of its own (the default), which runs while the
+            stepping thread is in MuJoCo (the bindings and the kernel's loop release the GIL);
+            the file is the same byte for byte (tested). Rows are handed over a second at a
+            time, at most WRITER_QUEUE chunks ahead of the file (what a SIGKILL can lose more).
+
+    Attributes:
+        records, last_time_s: the records written to the file so far, and the time of the last.
     """
 
     def __init__(
@@ -615,11 +624,13 @@ class McapSink:
         flush_period_s: float = FLUSH_PERIOD_S,
         scene_period_s: float | None = SCENE_PERIOD_S,
         pendulum_limit_rad: float | None = None,
+        threaded: bool = True,
     ):
         self.path = Path(path)
         self.flush_period_s = float(flush_period_s)
         self.scene_period_s = scene_period_s
         self.pendulum_limit_rad = pendulum_limit_rad
+        self.threaded = bool(threaded)
         self.records = 0
         self.last_time_s = 0.0
         self._writer = None
@@ -627,6 +638,10 @@ class McapSink:
         self._finished = False
         self._store = None
         self._own = None
+        self._handed = 0  # rows handed to the writer (written, or queued for it)
+        self._queue = None
+        self._thread = None
+        self._error: BaseException | None = None
         self._pending: list[tuple] = []  # (channel, log_time, bytes) written before the next chunk's rows
 
     # ----------------------------------------------------------------- protocol
@@ -724,6 +739,10 @@ class McapSink:
             schema_id = writer.register_schema(schema["title"], "jsonschema", json.dumps(schema).encode())
             self._channels[topic] = writer.register_channel(topic, "json", schema_id)
         self._stream.flush()
+        if self.threaded:
+            self._queue = queue.Queue(maxsize=WRITER_QUEUE)
+            self._thread = threading.Thread(target=self._work, name=f"mjbench log {self.path.name}", daemon=True)
+            self._thread.start()
 
     def advance(self, store, *, force: bool = False) -> None:
         """Encode the store's new rows: a chunk per FLUSH_PERIOD_S of rows; ``force``: also the
@@ -732,10 +751,10 @@ class McapSink:
             return
         self._store = store
         available = store.count
-        while available - self.records >= self._flush_every or (force and available > self.records):
-            stop = min(available, self.records + self._flush_every)
-            with _signals_held():
-                self._write_block(store.block(self.records, stop))
+        while available - self._handed >= self._flush_every or (force and available > self._handed):
+            stop = min(available, self._handed + self._flush_every)
+            self._do(self._write_block, store.block(self._handed, stop))
+            self._handed = stop
 
     def record(self, dispatcher, data) -> None:
         """Record one instant from a dispatcher and its MjData (for a plant stepped by hand)."""
@@ -756,9 +775,7 @@ class McapSink:
             return
         if self._store is not None:
             self.advance(self._store, force=True)
-        kind, agent = str(event.kind), str(event.agent)
-        with _signals_held():
-            self._pending += self._event(float(event.time_s), kind, agent, str(event.detail), "runner")
+        self._do(self._add_event, float(event.time_s), str(event.kind), str(event.agent), str(event.detail))
 
     def finish(self, status) -> None:
         if self._writer is None or self._finished:
@@ -766,27 +783,70 @@ class McapSink:
         # a second Ctrl-C while an interrupted run closes its log is dropped: it is stopping already
         deliver = str(getattr(status, "state", "")) != "interrupted"
         try:
-            if self._store is not None:
+            if self._store is not None and self._error is None:
                 self.advance(self._store, force=True)
         finally:
             with _signals_held(deliver=deliver):
                 self._finished = True
+                if self._thread is None:
+                    self._close(status)
+                else:
+                    self._queue.put((self._close, (status,)))
+                    self._thread.join()
+                    if self._error is not None:
+                        raise self._error
+
+    # ----------------------------------------------------------------- the writer
+
+    def _do(self, operation, *args) -> None:
+        """Run a write now (unthreaded) or hand it to the writer thread, in order; an error the
+        writer met is raised here, in the run's thread."""
+        if self._error is not None:
+            raise self._error
+        if self._thread is None:
+            with _signals_held():
+                operation(*args)
+        else:
+            self._queue.put((operation, args))
+
+    def _work(self) -> None:
+        """The writer thread: the operations in the order handed over; after an error only the
+        closing one (which closes the file)."""
+        while True:
+            operation, args = self._queue.get()
+            closing = operation == self._close
+            if self._error is None or closing:
                 try:
-                    t = float(getattr(status, "time_s", self.last_time_s))
-                    state = str(getattr(status, "state", "unknown"))
-                    reason = str(getattr(status, "reason", ""))
-                    end = self._event(max(t, self.last_time_s), "run_end", "",
-                                      f"{state} at t = {t:.3f} s" + (f": {reason}" if reason else ""), "mcap_sink")
-                    self._writer.write_chunk(None, [(-1, c, ns, data) for c, ns, data in self._pending + end])
-                    self._pending = []
-                    self._writer.add_metadata(
-                        METADATA_END,
-                        {"state": state, "time_s": repr(t), "reason": reason, "records": str(self.records),
-                         "last_record_time_s": repr(self.last_time_s)},
-                    )
-                    self._writer.finish()
-                finally:
-                    self._stream.close()
+                    operation(*args)
+                except BaseException as error:  # noqa: BLE001 - raised in the run's thread (_do, finish)
+                    if self._error is None:
+                        self._error = error
+            if closing:
+                return
+
+    def _add_event(self, t: float, kind: str, agent: str, detail: str) -> None:
+        self._pending += self._event(t, kind, agent, detail, "runner")
+
+    def _close(self, status) -> None:
+        """The events left, ``run_end``, the end metadata, the summary and the footer; the file closed."""
+        try:
+            if self._error is not None:
+                return
+            t = float(getattr(status, "time_s", self.last_time_s))
+            state = str(getattr(status, "state", "unknown"))
+            reason = str(getattr(status, "reason", ""))
+            end = self._event(max(t, self.last_time_s), "run_end", "",
+                              f"{state} at t = {t:.3f} s" + (f": {reason}" if reason else ""), "mcap_sink")
+            self._writer.write_chunk(None, [(-1, c, ns, data) for c, ns, data in self._pending + end])
+            self._pending = []
+            self._writer.add_metadata(
+                METADATA_END,
+                {"state": state, "time_s": repr(t), "reason": reason, "records": str(self.records),
+                 "last_record_time_s": repr(self.last_time_s)},
+            )
+            self._writer.finish()
+        finally:
+            self._stream.close()
 
     # ----------------------------------------------------------------- internals
 
