@@ -199,24 +199,28 @@ def command_run(args: argparse.Namespace) -> int:
     """Run one scenario headless; write metrics.json, design.json, timeseries.npz, scenario.yaml,
     the log run.mcap (as the run goes) and figures/; with --video also clip.mp4."""
     _import_mujoco_without_gl()
-    from mjbench.io.logged import LOG_NAME, run_logged
+    from mjbench.io.logged import LOG_NAME, figure_jobs, preload_figures, run_logged
     from mjbench.runner import RunInterrupted
 
     scenario = _load(args)
     out = _prepare_out_dir(Path(args.out or f"runs/{scenario.name}"))
     size = _video_size(args) if args.video else None
     log = out / LOG_NAME
+    preload = []  # matplotlib loads while the run steps (from the end of its first chunk)
     try:
-        result = run_logged(scenario, log, progress=None)
+        result = run_logged(scenario, log, progress=None, while_stepping=lambda: preload.append(preload_figures()))
     except RunInterrupted as error:
         print(
             f"mjbench run: the log up to t = {error.status.time_s:.3f} s is in {log} (read it with: mjbench replay {log})",
             file=sys.stderr,
         )
         raise
+    finally:
+        for thread in preload:
+            thread.join()
     from mjbench.io.report import format_metrics_table, write_run  # after the run: nothing in it before the first step
 
-    figures = write_run(out, result)
+    figures = write_run(out, result, figure_jobs=figure_jobs())
     print(format_metrics_table({"run": result.metrics}))
     ended = getattr(result, "ended", None) or {}
     _print_events(result.metrics.get("events", []))
@@ -264,10 +268,9 @@ def command_compare(args: argparse.Namespace) -> int:
     arms = comparison_arms(scenario, args.arms)  # bad arms are refused before anything is written
     what = "adaptation off and on" if args.arms is None else ", ".join(arms)
     print(f"running {scenario.name!r}: {scenario.duration:g} s, {what} ({args.jobs} processes) ...", flush=True)
-    from mjbench.io.report import format_metrics_table, write_comparison
+    from mjbench.io.report import format_metrics_table
 
-    results = compare_logged(scenario, out, jobs=args.jobs, progress=None, arms=args.arms, write_arms=True,
-                             while_writing=lambda done: write_comparison(out, done, arms_written=True))
+    results = compare_logged(scenario, out, jobs=args.jobs, progress=None, arms=args.arms, write=True)
     print(format_metrics_table({arm: r.metrics for arm, r in results.items()}))
     print(f"wrote {out}/comparison.json, {out}/figures/ (with rms_bars.png) and one folder per arm (run.mcap, figures/)")
     if not args.no_report:

@@ -6,6 +6,8 @@ of one scenario (built from the same document, so they cannot drift apart).
 
 from __future__ import annotations
 
+from typing import Callable
+
 import os
 import sys
 import time
@@ -54,7 +56,8 @@ def with_adaptation(scenario: Scenario, mode: str) -> Scenario:
 
 
 def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tuple = (),
-                 progress_label: str | None = None, progress_line: int = 0, law=None) -> RunResult:
+                 progress_label: str | None = None, progress_line: int = 0, law=None,
+                 while_stepping: Callable[[], None] | None = None) -> RunResult:
     """Simulate the scenario for ``duration`` seconds with the controllers at the MuJoCo step.
 
     ``progress`` shows a bar of simulated steps on stderr (default: when stderr is a
@@ -68,6 +71,9 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
 
     ``law``: the control law (a registered name, a :class:`mjbench.laws.Law` subclass or a
     configured instance, deep-copied per agent); default the scenario's ``controller.law``.
+
+    ``while_stepping()`` is called once, after the first chunk of steps: the place to start
+    work that should overlap the stepping (``mjbench run`` imports matplotlib in a thread).
 
     The stepping is :class:`mjbench.stepping.core.RunCore`'s (shared with the learning
     environments; the Monte Carlo batch shares its watch).
@@ -87,7 +93,7 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
         with control_callback(dispatcher), deferred_interrupts() as interrupted:
             if os.environ.get("MJBENCH_TRACE_START"):  # mjbench bench --pipeline: when the first step starts
                 print(f"mjbench-trace first-step {time.time()!r}", file=sys.stderr, flush=True)
-            core.advance(core.n_steps, interrupted=interrupted, on_chunk=None if bar is None else bar.update)
+            core.advance(core.n_steps, interrupted=interrupted, on_chunk=_on_chunk(bar, while_stepping))
         status = core.watch.status(float(data.time))
     except KeyboardInterrupt:
         status = RunStatus("interrupted", float(data.time), "interrupted (Ctrl-C or a termination signal)")
@@ -107,6 +113,21 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, sinks: tup
     implementation = "reference" if isinstance(dispatcher, NetworkDispatcher) else "fast"
     return RunResult(scenario, series, metrics, parts.design, wall, core.steps, events, metrics["ended"], implementation,
                      parts.law, parts.law_settings)
+
+
+def _on_chunk(bar, once: Callable[[], None] | None):
+    """What runs after each chunk of steps: the progress bar's update, and ``once()`` after the first."""
+    if once is None:
+        return None if bar is None else bar.update
+    pending = [once]
+
+    def after(steps: int) -> None:
+        if pending:
+            pending.pop()()
+        if bar is not None:
+            bar.update(steps)
+
+    return after
 
 
 def _close(core: RunCore, bar, status: RunStatus, scheduled=()) -> None:

@@ -333,3 +333,26 @@ def test_the_safety_filters_episodes_are_shaded_on_their_agents_rows_only(tmp_pa
     plot_rows = rows[rows < 0.85 * height]
     assert plot_rows.size and plot_rows.max() < 0.45 * height  # only the first (agent1) panel changed
     assert figure_events({"events": []}) == []
+
+
+def test_figures_drawn_in_two_processes_are_the_files_drawn_in_one(tmp_path):
+    """write_figures(jobs=2) forks a helper for half the figures: the same PNG bytes; a helper
+    that fails is an error naming its figures, not a missing file."""
+    from mjbench.io import figures as F
+    from mjbench.runner import run_scenario
+    from mjbench.scenario import load_scenario
+
+    series = run_scenario(load_scenario(REPO / "scenarios" / "paper.yaml", ["duration=12"]), progress=False).series
+    one = F.write_figures({"run": series}, tmp_path / "one", title="t", w_max=2.0, jobs=1)
+    two = F.write_figures({"run": series}, tmp_path / "two", title="t", w_max=2.0, jobs=2)
+    assert [p.name for p in one] == [p.name for p in two] == [f"{s}.png" for s in F.figure_stems({"run": series})]
+    for a, b in zip(one, two):
+        assert a.read_bytes() == b.read_bytes(), a.name
+    tasks = F.figure_tasks({"run": series}, tmp_path / "bad", title="t")
+
+    def broken():
+        raise ValueError("no ink")
+
+    tasks[1] = (tasks[1][0], broken)  # the helper's first figure (round-robin: tasks 1, 3, ...)
+    with pytest.raises(RuntimeError, match=tasks[1][0].name):
+        F.draw_figures(tasks, jobs=2)

@@ -52,3 +52,19 @@ def test_a_run_gives_what_it_gave_before_issue_24(name, tmp_path):
     assert made.scene_digest(out / "run.mcap") == run["scene"]
     size = (out / "run.mcap").stat().st_size
     assert size < 0.8 * run["log_bytes"], (size, run["log_bytes"])
+
+
+@pytest.mark.parametrize("name", sorted(BEFORE["compare"]))
+def test_a_comparison_gives_what_it_gave_before_issue_24(name, tmp_path):
+    """``mjbench compare``: the arms' folders now written by their workers and every figure drawn
+    after the arms in two processes; the same files as before."""
+    import mujoco
+
+    if mujoco.__version__ != BEFORE["mujoco_version"]:
+        pytest.skip(f"made with MuJoCo {BEFORE['mujoco_version']}, this is {mujoco.__version__}")
+    run = BEFORE["compare"][name]
+    out = tmp_path / name
+    done = subprocess.run([sys.executable, "-m", "mjbench.cli", "compare", *run["args"], "--out", str(out), "--no-report"],
+                          cwd=REPO, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert _maker().compare_outputs(out) == {key: value for key, value in run.items() if key != "args"}

@@ -106,6 +106,8 @@ def first_step(*args, **kwargs):
     os._exit(0)
 
 mujoco.mj_step = first_step
+from mjbench.stepping.core import RunCore
+RunCore._native_periods = first_step  # the kernel's stepping loop (mjb_step_watched)
 from mjbench.cli import main
 main(json.loads(sys.argv[2]))
 print("no physics step was taken", file=sys.stderr)

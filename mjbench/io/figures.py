@@ -103,6 +103,7 @@ def _on_intervals(series: TimeSeries) -> tuple[list[tuple[float, float]], list[f
 # with its samples (32, 70, 122 ms per line for 1, 2, 4; 232 ms for all 50,000).
 OVERSAMPLE = 2
 KEEP_COLUMNS = 3.0 * OVERSAMPLE  # raw samples kept within 3 pixel columns' time of a marked instant
+PNG_COMPRESS_LEVEL = 3  # zlib level of the PNGs: 25 ms a figure against 45 ms at PIL's default 6, 4 % larger
 _ON_FIGURE = None  # test hook: called as _ON_FIGURE(path, figure) just before a figure is saved
 
 
@@ -296,7 +297,7 @@ def save_figure(figure, path: Path, dpi: int = DPI) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(f".{path.stem}.tmp.png")
-    figure.savefig(temporary, dpi=dpi)
+    figure.savefig(temporary, dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     plt.close(figure)
     temporary.replace(path)
     return path
@@ -450,30 +451,122 @@ def write_figures(
     w_max: dict | float | None = None,
     voltage_limit_v: float | None = 10.0,
     events: dict[str, list[dict]] | None = None,
+    only=None,
+    jobs: int = 1,
 ) -> list[Path]:
     """Write the Figs. 2.4-2.10 set into ``out_dir``; one column per arm. Returns the files.
 
     ``events``: per arm, the run's events as in metrics.json (fault windows are shaded and
-    monitor events marked; see the module docstring)."""
-    plt = _pyplot()
+    monitor events marked; see the module docstring). ``only``: the figures (file stems, e.g.
+    ``tracking``) to draw, of those this set has (:func:`figure_stems`). ``jobs``:
+    :func:`draw_figures`."""
+    tasks = figure_tasks(arms, out_dir, title=title, w_max=w_max, voltage_limit_v=voltage_limit_v, events=events,
+                         only=only)
+    return draw_figures(tasks, jobs)
+
+
+def figure_tasks(arms: dict[str, TimeSeries], out_dir, *, title: str, w_max: dict | float | None = None,
+                 voltage_limit_v: float | None = 10.0, events: dict[str, list[dict]] | None = None,
+                 only=None) -> list[tuple[Path, object]]:
+    """The figures of :func:`write_figures` as (path, draw) pairs, ``draw()`` writing one."""
     out = Path(out_dir)
     first = next(iter(arms.values()))
     if not isinstance(w_max, dict):
         w_max = {name: w_max for name in first.agents} if w_max is not None else {}
-    files = [tracking_figure(plt, arms, out / "tracking.png", title, events)]
+    plt = _Pyplot()
+    draw = {
+        "tracking": lambda path: tracking_figure(plt(), arms, path, title, events),
+        "angles": lambda path: angles_figure(plt(), arms, path, title, events),
+        "voltages": lambda path: voltages_figure(plt(), arms, path, title, voltage_limit_v, events),
+        "weight_norms": lambda path: weight_norms_figure(plt(), arms, path, title, w_max, events),
+        "law_fields": lambda path: law_fields_figure(plt(), arms, path, title, events),
+    }
     for k, name in enumerate(first.agents):
         number = f"2.{5 + k}" if k < 3 else "2.5-2.7"
-        files.append(reference_figure(plt, arms, name, out / f"reference_{name}.png", title, number, events))
-    angles = angles_figure(plt, arms, out / "angles.png", title, events)
-    if angles is not None:
-        files.append(angles)
-    files.append(voltages_figure(plt, arms, out / "voltages.png", title, voltage_limit_v, events))
+        draw[f"reference_{name}"] = (lambda agent, number: lambda path: reference_figure(
+            plt(), arms, agent, path, title, number, events))(name, number)
+    tasks = []
+    for stem in figure_stems(arms):
+        if only is None or stem in set(only):
+            path = out / f"{stem}.png"
+            tasks.append((path, (lambda function, path: lambda: function(path))(draw[stem], path)))
+    return tasks
+
+
+class _Pyplot:
+    """matplotlib.pyplot, configured (:func:`_pyplot`) on first use."""
+
+    def __init__(self):
+        self._plt = None
+
+    def __call__(self):
+        if self._plt is None:
+            self._plt = _pyplot()
+        return self._plt
+
+
+def draw_figures(tasks: list[tuple[Path, object]], jobs: int = 1) -> list[Path]:
+    """Run figure ``tasks`` ((path, draw) pairs, e.g. :func:`figure_tasks`, of any number of
+    figure sets) in ``jobs`` processes at once: this one and ``jobs - 1`` forked from it (which
+    inherit the series and the imported matplotlib: nothing is sent to them), where this
+    process can fork safely (no other thread runs), else all here. Returns the files written,
+    in the tasks' order; a helper that fails is a RuntimeError naming its figures."""
+    jobs = max(1, min(int(jobs), len(tasks)))
+    if jobs == 1 or not _can_fork():
+        return [path for path, draw in tasks if draw() is not None]
+    import os
+
+    groups = [tasks[k::jobs] for k in range(jobs)]
+    children = {}
+    for group in groups[1:]:
+        pid = os.fork()
+        if pid == 0:  # the child: draw, then leave at once (no atexit handlers, no flushing of the parent's buffers)
+            code = 1
+            try:
+                for _, draw in group:
+                    draw()
+                code = 0
+            except BaseException as error:  # noqa: BLE001 - reported by the parent through the exit code
+                names = ", ".join(path.name for path, _ in group)
+                os.write(2, f"mjbench: drawing {names} failed: {type(error).__name__}: {error}\n".encode())
+            finally:
+                os._exit(code)
+        children[pid] = group
+    try:
+        for _, draw in groups[0]:
+            draw()
+    finally:
+        failed = []
+        for pid, group in children.items():
+            _, status = os.waitpid(pid, 0)
+            if not (os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0):
+                failed += [str(path) for path, _ in group]
+    if failed:
+        raise RuntimeError(f"drawing {', '.join(failed)} failed in a helper process (see above)")
+    return [path for path, _ in tasks if path.is_file()]
+
+
+def figure_stems(arms: dict[str, TimeSeries]) -> list[str]:
+    """The figures :func:`write_figures` draws for ``arms``, in order (file stems): tracking,
+    reference_NAME per agent, angles (some pendulum), voltages, weight_norms (a law with
+    adaptive weights), law_fields (a law other than the thesis' declaring scalar fields)."""
+    first = next(iter(arms.values()))
+    stems = ["tracking"] + [f"reference_{name}" for name in first.agents]
+    if not np.isnan(first.angle_rad).all():  # angles_figure's rows: the first arm's agents with a pendulum
+        stems.append("angles")
+    stems.append("voltages")
     if any(not np.isnan(series.weight_norm).all() for series in arms.values()):
-        files.append(weight_norms_figure(plt, arms, out / "weight_norms.png", title, w_max, events))
-    fields = law_fields_figure(plt, arms, out / "law_fields.png", title, events)
-    if fields is not None:
-        files.append(fields)
-    return files
+        stems.append("weight_norms")
+    if _law_field_rows(arms):
+        stems.append("law_fields")
+    return stems
+
+
+def _can_fork() -> bool:
+    import os
+    import threading
+
+    return hasattr(os, "fork") and threading.active_count() == 1 and _ON_FIGURE is None
 
 
 MAX_FIELD_ROWS = 12
@@ -482,14 +575,7 @@ MAX_FIELD_ROWS = 12
 def law_fields_figure(plt, arms: dict, path: Path, title: str, events: dict | None = None) -> Path | None:
     """The scalar fields declared by laws other than the thesis' (one row per agent and field,
     one column per arm), or None when there are none."""
-    rows = []
-    for series in arms.values():
-        if series.law == "thesis":
-            continue
-        for key, values in series.fields.items():
-            if values.ndim == 1 and key not in rows and np.isfinite(values).any():
-                rows.append(key)
-    rows = rows[:MAX_FIELD_ROWS]
+    rows = _law_field_rows(arms)
     if not rows:
         return None
     figure, axes = _grid(plt, len(rows), len(arms), f"{title}: the law's logged fields")
@@ -509,6 +595,19 @@ def law_fields_figure(plt, arms: dict, path: Path, title: str, events: dict | No
                 unit = series.field_units.get(key, "")
                 ax.set_ylabel(f"{agent}\n{name}" + (f" [{unit}]" if unit else ""), fontsize=8)
     return _finish(plt, figure, axes, arms, [], path, events)
+
+
+def _law_field_rows(arms: dict) -> list[str]:
+    """The rows of :func:`law_fields_figure`: each scalar field (``agent/field``) with a finite
+    sample, of the laws other than the thesis', at most MAX_FIELD_ROWS."""
+    rows = []
+    for series in arms.values():
+        if series.law == "thesis":
+            continue
+        for key, values in series.fields.items():
+            if values.ndim == 1 and key not in rows and np.isfinite(values).any():
+                rows.append(key)
+    return rows[:MAX_FIELD_ROWS]
 
 
 RMS_PANELS = (

@@ -18,40 +18,67 @@ LOG_NAME = "run.mcap"
 
 
 def run_logged(scenario, log_path, *, progress: bool | None = None, progress_label: str | None = None,
-               progress_line: int = 0):
+               progress_line: int = 0, while_stepping=None):
     """``run_scenario`` with an :class:`McapSink` writing ``log_path``."""
     from mjbench.io.mcap_log import McapSink
     from mjbench.runner import run_scenario
 
     return run_scenario(scenario, progress=progress, sinks=(McapSink(log_path),),
-                        progress_label=progress_label, progress_line=progress_line)
+                        progress_label=progress_label, progress_line=progress_line, while_stepping=while_stepping)
 
 
-def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None = None, line: int = 0):
-    """One arm, logged (in a worker, or in this process with ``jobs`` 1); a stop by Ctrl-C or
+def _run_arm(scenario, log_path: str, progress: bool = False, label: str | None = None, line: int = 0,
+             folder: str | None = None):
+    """One arm, logged (in a worker, or in this process with ``jobs`` 1); with ``folder`` also
+    its run folder but the figures (:func:`mjbench.io.report.write_run`). A stop by Ctrl-C or
     SIGTERM goes on as ``KeyboardInterrupt`` (the pool's signal rule)."""
     from mjbench.runner import RunInterrupted
 
     try:
-        return run_logged(scenario, log_path, progress=progress, progress_label=label, progress_line=line)
+        result = run_logged(scenario, log_path, progress=progress, progress_label=label, progress_line=line)
     except RunInterrupted:
         raise KeyboardInterrupt from None
+    if folder is not None:
+        from mjbench.io.report import write_run
+
+        write_run(Path(folder), result, figures=False)
+    return result
 
 
-def _write_arm(folder: str, result) -> None:
-    """An arm's run folder (metrics, time series, figures), written in a worker process."""
-    from mjbench.io.report import write_run
+FIGURE_JOBS = 2  # processes drawing a run's figures (at most the CPUs)
 
-    write_run(Path(folder), result)
+
+def figure_jobs() -> int:
+    """How many processes draw one run's figures: FIGURE_JOBS, at most the CPUs this process may use."""
+    import os
+
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(FIGURE_JOBS, cpus))
+
+
+def preload_figures():
+    """A thread importing matplotlib for the figures (it runs while the stepping thread is in
+    MuJoCo, without the GIL); join it before the figures fork."""
+    import threading
+
+    def load():
+        from mjbench.io.figures import _pyplot
+
+        _pyplot()
+
+    thread = threading.Thread(target=load, name="mjbench figures import", daemon=True)
+    thread.start()
+    return thread
 
 
 def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = None, arms=None,
-                   write_arms: bool = False, while_writing=None) -> dict:
+                   write: bool = False, figures: bool = True) -> dict:
     """The arms of :func:`mjbench.runner.compare` (default: adaptation off and on), each
-    logging to OUT/ARM/run.mcap. ``write_arms``: also write each arm's run folder OUT/ARM
-    (:func:`mjbench.io.report.write_run`), in the worker processes, while this process calls
-    ``while_writing(results)`` (e.g. the side-by-side figures): the figures of the arms and of
-    the comparison are drawn at the same time. Returns the results by arm label, in order.
+    logging to OUT/ARM/run.mcap. ``write``: also the comparison folder of ``mjbench compare``
+    (:func:`mjbench.io.report.write_comparison`): each arm's run folder, written by the
+    worker that ran it, OUT/comparison.json, and with ``figures`` every figure (each arm's set
+    and the side-by-side one), drawn after the arms by this process and one forked from it
+    (matplotlib is imported here while the arms run). Returns the results by arm label, in order.
 
     Raises:
         KeyboardInterrupt: on Ctrl-C or SIGTERM (module docstring: what is kept).
@@ -70,19 +97,47 @@ def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = 
     try:
         with WorkerPool(jobs, preload=RUNNER_MODULES) as pool:
             for line, (name, arm) in enumerate(arms.items()):
-                pool.submit(name, _run_arm, arm, str(logs[name]), show, name, line % jobs)
-            for done in pool.results(ordered=True):
-                results[done.key] = done.result()
-            if write_arms:
-                for name, result in results.items():
-                    pool.submit(name, _write_arm, str(out / name), result)
-            if while_writing is not None:
-                while_writing(results)
-            for done in pool.results():
-                done.result()
+                pool.submit(name, _run_arm, arm, str(logs[name]), show, name, line % jobs,
+                            str(out / name) if write else None)
+            preload = preload_figures() if write and figures else None  # while the arms run
+            try:
+                for done in pool.results(ordered=True):
+                    results[done.key] = done.result()
+            finally:
+                if preload is not None:
+                    preload.join()
+        if write:
+            from mjbench.io.report import write_comparison
+
+            write_comparison(out, results, figures=False, arms_written=True)
+            if figures:
+                _comparison_figures(out, results)
     except KeyboardInterrupt:
         raise KeyboardInterrupt(_discard_unfinished(out, logs, results)) from None
     return results
+
+
+def _comparison_figures(out: Path, results: dict) -> list[Path]:
+    """Every figure of a comparison folder: each arm's set (OUT/ARM/figures) and the side-by-side
+    one with rms_bars.png (OUT/figures), drawn in :func:`figure_jobs` processes."""
+    from mjbench.io.figures import draw_figures, figure_tasks, write_rms_bars
+    from mjbench.io.report import figure_events
+
+    def tasks(arms: dict, folder: Path, scenario, events: dict) -> list:
+        return figure_tasks(arms, folder, title=scenario.name, w_max=scenario.controller.w_max,
+                            voltage_limit_v=scenario.platform.motor.voltage_limit_v, events=events)
+
+    work = []
+    for name, result in results.items():
+        work += tasks({"run": result.series}, out / name / "figures", result.scenario,
+                      {"run": figure_events(result.metrics)})
+    scenario = next(iter(results.values())).scenario
+    work += tasks({name: r.series for name, r in results.items()}, out / "figures", scenario,
+                  {name: figure_events(r.metrics) for name, r in results.items()})
+    bars = out / "figures" / "rms_bars.png"
+    work.append((bars, lambda: write_rms_bars({name: r.metrics for name, r in results.items()}, bars,
+                                              title=scenario.name)))
+    return draw_figures(work, figure_jobs())
 
 
 def _discard_unfinished(out: Path, logs: dict, finished: dict) -> str:
@@ -94,8 +149,9 @@ def _discard_unfinished(out: Path, logs: dict, finished: dict) -> str:
     for name in logs:
         folder = out / name
         if folder.is_dir():
-            for temporary in folder.rglob(".*.tmp"):
-                temporary.unlink(missing_ok=True)
+            for pattern in (".*.tmp", ".*.tmp.png", ".*.tmp.npz"):
+                for temporary in folder.rglob(pattern):
+                    temporary.unlink(missing_ok=True)
             if name not in finished and not any(folder.iterdir()):
                 folder.rmdir()
     kept = [f"{name} finished (log {logs[name]})" for name in logs if name in finished]
@@ -103,4 +159,4 @@ def _discard_unfinished(out: Path, logs: dict, finished: dict) -> str:
     return "; ".join(kept + ([f"{', '.join(dropped)} did not finish and left no files"] if dropped else []))
 
 
-__all__ = ["run_logged", "compare_logged", "LOG_NAME"]
+__all__ = ["run_logged", "compare_logged", "preload_figures", "figure_jobs", "LOG_NAME"]

@@ -22,9 +22,10 @@ def scenario_yaml(scenario) -> str:
     return yaml.safe_dump(scenario.model_dump(mode="json"), sort_keys=False)
 
 
-def write_run(out: Path, result, *, figures: bool = True) -> list[Path]:
+def write_run(out: Path, result, *, figures: bool = True, figure_jobs: int = 1) -> list[Path]:
     """DIR/metrics.json, design.json, timeseries.npz, scenario.yaml (each written atomically),
-    and DIR/figures/*.png (thesis Figs. 2.4-2.10, :mod:`mjbench.io.figures`). Returns the figures."""
+    and DIR/figures/*.png (thesis Figs. 2.4-2.10, :mod:`mjbench.io.figures`, drawn in
+    ``figure_jobs`` processes). Returns the figures."""
     import mujoco
 
     out.mkdir(parents=True, exist_ok=True)
@@ -50,7 +51,7 @@ def write_run(out: Path, result, *, figures: bool = True) -> list[Path]:
     if not figures:
         return []
     return write_run_figures(out / "figures", {"run": result.series}, result.scenario,
-                             events={"run": figure_events(result.metrics)})
+                             events={"run": figure_events(result.metrics)}, jobs=figure_jobs)
 
 
 def figure_events(metrics: dict) -> list[dict]:
@@ -100,9 +101,11 @@ def metrics_with_fields(metrics: dict, series) -> dict:
     return {**metrics, "law": law_summary(series, tuple(metrics["window_s"]))}
 
 
-def write_run_figures(folder: Path, arms: dict, scenario, events: dict | None = None) -> list[Path]:
+def write_run_figures(folder: Path, arms: dict, scenario, events: dict | None = None, *, only=None,
+                      jobs: int = 1) -> list[Path]:
     """The Figs. 2.4-2.10 set for ``arms`` ({arm: TimeSeries}) of one scenario; ``events``
-    ({arm: metrics.json events}) shades the fault windows and marks the monitor's events."""
+    ({arm: metrics.json events}) shades the fault windows and marks the monitor's events;
+    ``only`` and ``jobs``: :func:`mjbench.io.figures.write_figures`."""
     from mjbench.io.figures import write_figures
 
     return write_figures(
@@ -112,6 +115,8 @@ def write_run_figures(folder: Path, arms: dict, scenario, events: dict | None = 
         w_max=scenario.controller.w_max,
         voltage_limit_v=scenario.platform.motor.voltage_limit_v,
         events=events,
+        only=only,
+        jobs=jobs,
     )
 
 

@@ -72,8 +72,5 @@ def compare(scenario: Scenario | str | PathLike, *, arms: str | Sequence[Arm] | 
 
         return compare_runs(scenario, jobs=jobs, progress=False, arms=arms)
     from mjbench.io.logged import compare_logged
-    from mjbench.io.report import write_comparison
 
-    results = compare_logged(scenario, Path(out), jobs=jobs, progress=False, arms=arms)
-    write_comparison(Path(out), results, figures=figures)
-    return results
+    return compare_logged(scenario, Path(out), jobs=jobs, progress=False, arms=arms, write=True, figures=figures)

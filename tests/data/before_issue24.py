@@ -7,7 +7,7 @@ importable (``PYTHONPATH=.``)::
     git worktree add /tmp/old b2eb700 && cd /tmp/old
     PYTHONPATH=. python /path/to/tests/data/before_issue24.py /path/to/tests/data/before_issue24.json
 
-For short runs of ``mjbench run`` it keeps metrics.json, the log's events in file order, a
+For short runs of ``mjbench run`` (and one ``mjbench compare``) it keeps metrics.json, the log's events in file order, a
 SHA-256 of every signal as ``mjbench replay`` reads it (agents' signals, plant states, leader),
 of every array of timeseries.npz, of every figure's pixels (decoded, so a PNG written with
 other compression settings compares equal), of the 3-D scene's poses rounded to 5 decimals (the
@@ -36,6 +36,9 @@ RUNS = {
     "reference": ["scenarios/paper.yaml", "--set", "duration=12", "--set", "controller.implementation=reference",
                   "--set", "adaptation.switch_time_s=2.0"],
 }
+
+
+COMPARE = {"paper_compare": ["scenarios/paper.yaml", "--set", "duration=30"]}
 
 
 def _sha(array) -> str:
@@ -112,7 +115,28 @@ def main(target: str) -> None:
                                  "figures": figure_digests(folder / "figures"),
                                  "scene": scene_digest(folder / "run.mcap"),
                                  "log_bytes": (folder / "run.mcap").stat().st_size}
+        out["compare"] = {}
+        for name, args in COMPARE.items():
+            folder = Path(tmp) / name
+            subprocess.run([sys.executable, "-m", "mjbench.cli", "compare", *args, "--out", str(folder), "--no-report"],
+                           check=True, capture_output=True)
+            out["compare"][name] = compare_outputs(folder)
+            out["compare"][name]["args"] = args
     Path(target).write_text(json.dumps(out, indent=1, default=str) + "\n")
+
+
+def compare_outputs(folder: Path) -> dict:
+    """What ``mjbench compare`` wrote: comparison.json, the side-by-side figures' pixels, and per
+    arm its metrics.json, figures, time series and logged signals."""
+    arms = {}
+    for arm in ("adaptive_off", "adaptive_on"):
+        log = read_log(folder / arm / "run.mcap")
+        arms[arm] = {"metrics": json.loads((folder / arm / "metrics.json").read_text()),
+                     "figures": figure_digests(folder / arm / "figures"),
+                     "series": series_digests(folder / arm / "timeseries.npz"), "digests": digests(log),
+                     "events": log.events}
+    return {"comparison": json.loads((folder / "comparison.json").read_text()),
+            "figures": figure_digests(folder / "figures"), "arms": arms}
 
 
 if __name__ == "__main__":
