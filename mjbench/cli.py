@@ -520,5 +520,24 @@ def main(argv: list[str] | None = None) -> int:
         _whole_process = False
 
 
+def entry() -> None:
+    """The ``mjbench`` console command: :func:`main`, then a quick exit. Once the command has
+    returned, its files are closed and its output written; what is left is the interpreter's
+    teardown of every imported module (matplotlib, scipy, MuJoCo: about 0.2 s here), which no
+    output depends on. So the atexit functions run (multiprocessing's, logging's, temporary
+    folders' cleanup), the standard streams are flushed, and the process ends with the exit code.
+    A traceback (a bug) leaves the normal way."""
+    import atexit
+
+    code = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BrokenPipeError:  # the reader left: nothing more to say
+        pass
+    atexit._run_exitfuncs()
+    os._exit(int(code or 0))
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

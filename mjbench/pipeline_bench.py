@@ -1,24 +1,36 @@
-"""What a user waits for: the whole ``mjbench run`` against raw MuJoCo stepping (``mjbench bench --pipeline``).
+"""What a user waits for: the whole ``mjbench run`` and ``mjbench compare`` against raw MuJoCo
+stepping of the same plant (``mjbench bench --pipeline``).
 
 Measured in one process, as ratios (these machines are shared and noisy; compare only numbers
-taken together):
-
-In-process numbers are CPU time of this process (``time.process_time``: less sensitive to the
-other tenants of a shared machine than wall time); the command's are wall time.
+taken together). The denominator is **one raw step of the same trajectory**:
 
 * ``raw_rollout_us``: one step of the scenario's compiled plant in ``mujoco.rollout.rollout``
   (no controller, no Python per step), open loop with the voltages the controller applied in a
-  run of the same scenario, so that the carts move and stick as they do in the run;
-* ``loop_us`` / ``logged_loop_us``: the marginal cost per step of :func:`run_scenario` with the
-  scenario's controller and run monitor, without and with the MCAP run log
-  (:class:`~mjbench.io.mcap_log.McapSink`): (wall(D2) - wall(D1)) / (steps(D2) - steps(D1)),
-  so start-up and the last chunk cancel out;
+  run of the same scenario, so that the carts move, slip, stick and touch as they do in the run.
+  This is the fair comparison: MuJoCo's cost per step depends on the state (sliding or stuck
+  LuGre bristles, the constraint solver's iterations, contacts), and a zero-input rollout
+  (``raw_zero_us``, also reported) keeps the carts at rest, which is a cheaper step than the
+  run's (the earlier speed issue's 2.15-2.6x was against that one and against whole processes).
+  ``raw_arm_s`` = raw_rollout_us x the steps of the scenario's full duration: one arm.
+
+CPU time of this process (``time.process_time``: less sensitive to the other tenants of a
+shared machine) for the in-process loops, wall time for the commands and for the logged loop
+(whose writer thread runs beside the stepping: its overlap shows only in wall time):
+
+* ``loop_us`` / ``logged_loop_us`` (CPU) and ``logged_loop_wall_us``: the marginal cost per
+  step of :func:`run_scenario` with the scenario's controller and run monitor, without and
+  with the MCAP run log (:class:`~mjbench.io.mcap_log.McapSink`): (t(D2) - t(D1)) /
+  (steps(D2) - steps(D1)), so start-up and the last chunk cancel out;
 * ``command_us``: the same marginal cost of the whole command (``mjbench run`` in a
   subprocess: start-up, run, log, metrics, time series and figures);
+* ``compare_s``: ``mjbench compare`` of the scenario as written (both arms, logs, figures and
+  the report page), the best of ``repeat``; ``compare_ratio`` = compare_s / raw_arm_s;
 * ``help_s``: ``mjbench --help``; ``first_step_s``: from the command's start to its first
   physics step (the ``MJBENCH_TRACE_START`` hook of :mod:`mjbench.runner`);
-* ``figures_s`` and ``log_bytes_per_s``: the figures of a D2 run, and the log's size per
-  simulated second.
+* ``figures_s``: a D2 run's figures as ``mjbench run`` draws them (two processes);
+  ``comparison_figures_s``: every figure of the comparison (both arms' sets and the side by
+  side one) as ``mjbench compare`` draws them; ``log_bytes_per_s`` and ``log_arm_mb``: the
+  log's size per simulated second, and the adaptation-on arm's log of the comparison.
 """
 
 from __future__ import annotations
@@ -46,9 +58,10 @@ def _applied_voltages(scenario, steps: int):
     return np.repeat(per_tick, substeps, axis=0)[:steps]
 
 
-def _raw_rollout_us(scenario, steps: int, repeat: int) -> float:
+def _raw_rollout_us(scenario, steps: int, repeat: int, *, zero: bool = False) -> float:
     """us per step of ``mujoco.rollout`` on the scenario's plant, open loop with the voltages its
-    controller applied in a run (so the plant moves, slips and sticks as in the run)."""
+    controller applied in a run (so the plant moves, slips and sticks as in the run); ``zero``:
+    with no voltage at all (the carts at rest)."""
     import mujoco
     import numpy as np
     from mujoco import rollout
@@ -63,7 +76,7 @@ def _raw_rollout_us(scenario, steps: int, repeat: int) -> float:
     voltages = _applied_voltages(scenario, steps)
     control = np.zeros((1, voltages.shape[0], model.nu))
     for k, cart in enumerate(plant.carts):
-        control[0, :, cart.actuator] = voltages[:, k]
+        control[0, :, cart.actuator] = 0.0 if zero else voltages[:, k]
     best = float("inf")
     with rollout.Rollout(nthread=0) as runner:
         for _ in range(repeat):
@@ -73,15 +86,15 @@ def _raw_rollout_us(scenario, steps: int, repeat: int) -> float:
     return best / voltages.shape[0] * 1e6
 
 
-def _loop_wall(scenario, duration: float, logged: bool, folder: Path) -> tuple[float, int]:
+def _loop_wall(scenario, duration: float, logged: bool, folder: Path, clock=time.process_time) -> tuple[float, int]:
     from mjbench.io.mcap_log import McapSink
     from mjbench.runner import run_scenario
 
     run = scenario.model_copy(update={"duration": duration})
     sinks = (McapSink(folder / f"run_{duration:g}.mcap"),) if logged else ()
-    start = time.process_time()
+    start = clock()
     result = run_scenario(run, progress=False, sinks=sinks)
-    return time.process_time() - start, result.steps
+    return clock() - start, result.steps
 
 
 def _marginal_us(measure, short: float, long: float, repeat: int) -> float:
@@ -105,21 +118,26 @@ def _command(args: list[str], env: dict | None = None) -> tuple[float, subproces
 
 
 def bench_pipeline(scenario_path: str, overrides: tuple[str, ...] = (), *, short_s: float = 20.0, long_s: float = 80.0,
-                   repeat: int = 3, progress=print) -> dict:
+                   repeat: int = 3, compare: bool = True, progress=print) -> dict:
     """Every measurement of the module docstring for the scenario; returns the JSON-ready results."""
     from mjbench.scenario import load_scenario
 
+    full = load_scenario(scenario_path, list(overrides))
     scenario = load_scenario(scenario_path, list(overrides) + [f"duration={long_s}"])
     steps = int(round(scenario.duration / scenario.physics.timestep_s))
     report = {"scenario": str(scenario_path), "overrides": list(overrides), "short_s": short_s, "long_s": long_s,
-              "repeat": repeat}
+              "repeat": repeat, "duration_s": full.duration}
     progress("raw mujoco.rollout ...")
     report["raw_rollout_us"] = _raw_rollout_us(scenario, min(steps, 20000), repeat)
+    report["raw_zero_us"] = _raw_rollout_us(scenario, min(steps, 20000), repeat, zero=True)
+    report["raw_arm_s"] = report["raw_rollout_us"] * 1e-6 * int(round(full.duration / full.physics.timestep_s))
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
         progress("run loop without and with the log ...")
         report["loop_us"] = _marginal_us(lambda d: _loop_wall(scenario, d, False, tmp), short_s, long_s, repeat)
         report["logged_loop_us"] = _marginal_us(lambda d: _loop_wall(scenario, d, True, tmp), short_s, long_s, repeat)
+        report["logged_loop_wall_us"] = _marginal_us(lambda d: _loop_wall(scenario, d, True, tmp, clock=time.perf_counter),
+                                                     short_s, long_s, repeat)
         progress("the whole command ...")
         sets = [item for o in overrides for item in ("--set", o)]
 
@@ -141,37 +159,101 @@ def bench_pipeline(scenario_path: str, overrides: tuple[str, ...] = (), *, short
             if marks:
                 firsts.append(float(marks[0].split()[-1]) - start)
         report["first_step_s"] = min(firsts) if firsts else None
-        from mjbench.io.figures import write_figures
+        from mjbench.io.figures import draw_figures, figure_tasks
+        from mjbench.io.logged import figure_jobs
         from mjbench.sim.metrics import TimeSeries
 
         series = TimeSeries.load(tmp / f"cmd_{long_s:g}" / "timeseries.npz")
-        times = []
-        for _ in range(repeat):
-            start = time.perf_counter()
-            write_figures({"run": series}, tmp / "figures", title="bench", w_max=scenario.controller.w_max,
-                          voltage_limit_v=scenario.platform.motor.voltage_limit_v)
-            times.append(time.perf_counter() - start)
-        report["figures_s"] = min(times)
+        from mjbench.io.figures import _pyplot
+
+        _pyplot()  # imported first: `mjbench run` imports it while the run steps
+        report["figures_s"] = _best(repeat, lambda: draw_figures(figure_tasks(
+            {"run": series}, tmp / "figures", title="bench", w_max=scenario.controller.w_max,
+            voltage_limit_v=scenario.platform.motor.voltage_limit_v), figure_jobs()))
         report["figures_samples"] = int(series.time_s.size)
+        if compare:
+            progress(f"the whole comparison ({full.duration:g} s arms) ...")
+            walls = []
+            for k in range(repeat):
+                out = tmp / f"compare_{k}"
+                walls.append(_command(["compare", scenario_path, *sets, "--out", str(out)])[0])
+            report["compare_s"] = min(walls)
+            report["compare_ratio"] = report["compare_s"] / report["raw_arm_s"]
+            report["comparison_figures"] = len(list((tmp / "compare_0").rglob("*.png")))
+            arm = tmp / "compare_0" / "adaptive_on" / "run.mcap"
+            report["log_arm_mb"] = arm.stat().st_size / 1e6 if arm.exists() else None
+            report["comparison_figures_s"] = _best(repeat, lambda: _comparison_figures_again(tmp / "compare_0"))
+            report["side_by_side_figures_s"] = _best(repeat, lambda: _comparison_figures_again(tmp / "compare_0",
+                                                                                                 side_by_side=True))
     raw = report["raw_rollout_us"]
-    report["ratios"] = {key: report[key] / raw for key in ("loop_us", "logged_loop_us", "command_us")}
+    report["ratios"] = {key: report[key] / raw for key in ("loop_us", "logged_loop_us", "logged_loop_wall_us", "command_us")}
+    report["ratios"]["raw_zero"] = report["raw_zero_us"] / raw
     return report
+
+
+def _best(repeat: int, work) -> float:
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        work()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def _comparison_figures_again(folder: Path, *, side_by_side: bool = False) -> None:
+    """Every figure of a comparison folder drawn again (as ``mjbench compare`` draws them, from
+    its arms' time series and metrics), into FOLDER/again; ``side_by_side``: only the side-by-side
+    set (OUT/figures, both arms in each figure, without rms_bars.png)."""
+    import json
+
+    from mjbench.io.logged import _comparison_figures
+    from mjbench.runner import RunResult
+    from mjbench.scenario import load_scenario
+    from mjbench.sim.metrics import TimeSeries
+
+    results = {}
+    for arm in ("adaptive_off", "adaptive_on"):
+        scenario = load_scenario(folder / arm / "scenario.yaml")
+        metrics = json.loads((folder / arm / "metrics.json").read_text())
+        results[arm] = RunResult(scenario, TimeSeries.load(folder / arm / "timeseries.npz"), metrics, {}, 0.0, 0)
+    if not side_by_side:
+        _comparison_figures(folder / "again", results)
+        return
+    from mjbench.io.figures import draw_figures, figure_tasks
+    from mjbench.io.logged import figure_jobs
+    from mjbench.io.report import figure_events
+
+    draw_figures(figure_tasks({arm: r.series for arm, r in results.items()}, folder / "again_side", title=scenario.name,
+                              w_max=scenario.controller.w_max, voltage_limit_v=scenario.platform.motor.voltage_limit_v,
+                              events={arm: figure_events(r.metrics) for arm, r in results.items()}), figure_jobs())
 
 
 def format_pipeline(report: dict) -> str:
     raw = report["raw_rollout_us"]
     lines = [f"whole run, {report['scenario']} (marginal cost per 1 ms step, {report['short_s']:g} s against "
              f"{report['long_s']:g} s runs; best of {report['repeat']})",
-             f"  raw mujoco.rollout step        {raw:8.1f} us   1.00x"]
-    for key, label in (("loop_us", "run loop, controller + monitor"), ("logged_loop_us", "  ... with the MCAP log"),
-                       ("command_us", "whole `mjbench run` command")):
-        lines.append(f"  {label:<30} {report[key]:8.1f} us {report[key] / raw:6.2f}x")
+             f"  raw mujoco.rollout step, the run's voltages {raw:8.1f} us   1.00x  (the fair denominator)",
+             f"  raw mujoco.rollout step, zero input         {report['raw_zero_us']:8.1f} us {report['raw_zero_us'] / raw:6.2f}x"]
+    for key, label in (("loop_us", "run loop, controller + monitor (CPU)"), ("logged_loop_us", "  ... with the MCAP log (CPU)"),
+                       ("logged_loop_wall_us", "  ... with the MCAP log (wall)"),
+                       ("command_us", "whole `mjbench run` command (wall)")):
+        lines.append(f"  {label:<43} {report[key]:8.1f} us {report[key] / raw:6.2f}x")
     if report.get("log_bytes_per_s"):
-        lines.append(f"  log size                       {report['log_bytes_per_s'] / 1e3:8.1f} kB per simulated second")
-    lines.append(f"  mjbench --help                 {report['help_s']:8.3f} s")
+        lines.append(f"  log size                                    {report['log_bytes_per_s'] / 1e3:8.1f} kB per simulated second")
+    lines.append(f"  mjbench --help                              {report['help_s']:8.3f} s")
     if report.get("first_step_s") is not None:
-        lines.append(f"  command start -> first step    {report['first_step_s']:8.3f} s")
-    lines.append(f"  figures of a {report['long_s']:g} s run          {report['figures_s']:8.3f} s ({report['figures_samples']} samples)")
+        lines.append(f"  command start -> first step                 {report['first_step_s']:8.3f} s")
+    lines.append(f"  figures of a {report['long_s']:g} s run                       {report['figures_s']:8.3f} s "
+                 f"({report['figures_samples']} samples)")
+    if report.get("compare_s") is not None:
+        lines.append(f"whole comparison, two {report['duration_s']:g} s arms (wall)")
+        lines.append(f"  one raw arm (raw step x its steps)          {report['raw_arm_s']:8.2f} s   1.00x")
+        lines.append(f"  `mjbench compare` (logs, figures, page)     {report['compare_s']:8.2f} s {report['compare_ratio']:6.2f}x")
+        lines.append(f"  its {report.get('comparison_figures', 22)} figures drawn again (both arms' and the side-by-side set) "
+                     f"{report['comparison_figures_s']:6.3f} s")
+        lines.append(f"  the side-by-side set alone                  {report['side_by_side_figures_s']:8.3f} s")
+        if report.get("log_arm_mb") is not None:
+            lines.append(f"  the adaptation-on arm's log                 {report['log_arm_mb']:8.1f} MB")
     return "\n".join(lines)
 
 

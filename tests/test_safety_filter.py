@@ -466,7 +466,7 @@ def test_the_learning_environment_runs_its_policy_behind_the_filter(filtered):
 
 @pytest.mark.parametrize("implementation", ["reference", "fast"])
 def test_the_run_log_carries_the_filtered_voltage_where_a_filter_ran(tmp_path, implementation):
-    """/agents/NAME's u_filtered_v: the law's voltage where the filter let it pass, the bound where
+    """/run.agents.NAME.u_filtered_v: the law's voltage where the filter let it pass, the bound where
     it acted; the compiled controller logs the same values as the reference."""
     from mjbench.io import McapSink, read_log
 

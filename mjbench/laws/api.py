@@ -80,7 +80,7 @@ class LogField:
     """One signal a law logs.
 
     Attributes:
-        name: key in :meth:`Law.log` and in the log's ``/agents/NAME`` messages.
+        name: key in :meth:`Law.log` and in the log's ``/run`` messages (``agents.NAME``).
         unit: SI unit ("m", "V", "m s", "-", ...).
         description: one line.
         size: 1 for a scalar, k for a vector of k numbers; ``"n"`` means the agent's number of
