@@ -106,12 +106,12 @@ def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = 
             finally:
                 if preload is not None:
                     preload.join()
-        if write:
+        if write:  # comparison.json last: a folder with it is complete (an interrupted one has none)
             from mjbench.io.report import write_comparison
 
-            write_comparison(out, results, figures=False, arms_written=True)
             if figures:
                 _comparison_figures(out, results)
+            write_comparison(out, results, figures=False, arms_written=True)
     except KeyboardInterrupt:
         raise KeyboardInterrupt(_discard_unfinished(out, logs, results)) from None
     return results
