@@ -297,6 +297,27 @@ def test_a_log_written_by_the_json_mjbench_still_replays(tmp_path):
     assert log.states.qpos.shape == (150, 5) and [e["kind"] for e in log.events] == ["adaptation_on", "run_end"]
 
 
+def test_a_log_of_schema_version_2_still_replays_and_gets_a_layout(tmp_path):
+    """tests/data/v2_log: 1.5 s of the paper scenario written by mjbench at commit b2eb700 (one
+    channel per agent, /leader, /plant/state); read back as before issue 24."""
+    from mjbench.io.foxglove_layout import log_fields, run_layout
+
+    folder = DATA / "v2_log"
+    log = read_log(folder / "run.mcap")
+    assert log.metadata["schema_version"] == "2" and log.finalized and log.end["state"] == "completed"
+    stored = json.loads((folder / "metrics.json").read_text())
+    assert log.metrics()["agents"] == stored["agents"]
+    with np.load(folder / "timeseries.npz") as series:
+        for name in ("time_s", "output_m", "reference_output_m", "angle_rad", "voltage_v", "weight_norm"):
+            np.testing.assert_array_equal(getattr(log.series, name), series[name], err_msg=name)
+    assert log.states.qpos.shape == (150, 5)
+    np.testing.assert_array_equal(log.agent_signals["agent1"]["e_m"],
+                                  log.agent_signals["agent1"]["y_m"] - log.series.leader_output_m)
+    layout = run_layout(log_fields(folder / "run.mcap"))
+    paths = [p["value"] for p in layout["configById"]["Plot!agent1"]["paths"]]
+    assert paths == ["/agents/agent1.y_m", "/agents/agent1.y_ref_m", "/leader.y0_m"]
+
+
 def test_the_compiled_forward_pass_gives_what_the_python_one_gives_contacts_included():
     kernel, _, plant, scenario, _ = _stepped("thesis", 2.0)
     block = kernel.block(0, kernel.count)
