@@ -173,7 +173,28 @@ def _load(args: argparse.Namespace):
 def _prepare_out_dir(out: Path) -> Path:
     if out.exists() and not out.is_dir():
         raise MjbenchInputError(f"--out {out}: exists and is not a folder; give a folder for the results")
+    _check_writable(out, "--out")
     return out
+
+
+OUTPUT_OPTIONS = ("out", "simulate")  # the options that name something a command writes
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Before any work: every output the command line names (``--out``, ``--simulate``) must be
+    writable (a command's default output folder is checked where it is chosen)."""
+    for option in OUTPUT_OPTIONS:
+        value = getattr(args, option, None)
+        if isinstance(value, (str, Path)) and str(value):
+            _check_writable(Path(value), f"--{option}")
+
+
+def _check_writable(path: Path, option: str) -> None:
+    from mjbench.io.atomic import unwritable_reason
+
+    reason = unwritable_reason(path)
+    if reason is not None:
+        raise MjbenchInputError(f"cannot write {path} ({option}): {reason}; choose another {option}")
 
 
 def command_design(args: argparse.Namespace) -> int:
@@ -491,6 +512,7 @@ def main(argv: list[str] | None = None) -> int:
     single_blas_thread_for_this_process()
     previous = signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     try:
+        _check_outputs(args)
         return args.handler(args)
     except MjbenchInputError as error:
         print(f"mjbench {args.command}: error: {error}", file=sys.stderr)

@@ -7,6 +7,7 @@ imported when a command runs.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -121,8 +122,8 @@ def command_excite(args: argparse.Namespace) -> int:
 
     out = _output_file(args.out, ".csv")
     log_path = _output_file(args.simulate, ".csv") if args.simulate else None
-    if args.noise < 0:
-        raise MjbenchInputError(f"--noise {args.noise}: give an RMS >= 0 (m)")
+    if not math.isfinite(args.noise) or args.noise < 0:
+        raise MjbenchInputError(f"--noise {args.noise}: give a finite RMS >= 0 (m)")
     scenario = load_scenario(args.scenario, args.overrides)
     profile = excitation_profile(scenario)
     if log_path is not None:

@@ -62,12 +62,18 @@ class CartSegments:
 
 def local_fit(time_s: np.ndarray, values: np.ndarray, at_s: float, half_window_s: float):
     """(value, rate, rms about the fit) of a quadratic fitted to the samples within
-    ``half_window_s`` of ``at_s`` (rate in unit/s)."""
+    ``half_window_s`` of ``at_s`` (rate in unit/s); where the log's samples are sparser than
+    that (a run log recorded every 10 ms has 3 or 4 in a 40 ms window), the 4 samples nearest to
+    ``at_s`` instead."""
     lo, hi = np.searchsorted(time_s, [at_s - half_window_s, at_s + half_window_s])
     t = time_s[lo:hi] - at_s
     y = values[lo:hi]
     if t.size < 4:
-        raise ValueError("too few samples around a segment start")
+        if time_s.size < 4:
+            raise ValueError(f"too few samples ({time_s.size}) to fit a cart's state at a segment start")
+        nearest = np.sort(np.argsort(np.abs(time_s - at_s), kind="stable")[:4])
+        t = time_s[nearest] - at_s
+        y = values[nearest]
     basis = np.column_stack([np.ones_like(t), t, t * t])
     coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
     rms = float(np.sqrt(np.mean((basis @ coef - y) ** 2)))

@@ -29,6 +29,7 @@ path names a field that the log's schema has, and that the tree and the panel se
 from __future__ import annotations
 
 import json
+import struct
 from pathlib import Path
 
 from mjbench.errors import MjbenchInputError
@@ -44,21 +45,46 @@ def log_fields(path: str | Path) -> dict[str, set[str]]:
     try:
         with open(path, "rb") as stream:
             summary = make_reader(stream).get_summary()
-    except (OSError, McapError, ValueError) as error:
-        raise MjbenchInputError(f"{path}: cannot read it as an MCAP log ({error})") from None
-    if summary is None or not summary.channels:
-        raise MjbenchInputError(f"{path}: an MCAP file without a summary or channels; was the run killed before it closed? "
-                                "(mjbench replay reads such logs)")
+    except (OSError, McapError, ValueError, struct.error):
+        summary = None
+    if summary is not None and summary.channels:
+        channels, schemas = summary.channels, summary.schemas
+    else:  # no summary (a killed writer): the schemas and channels at the head of the data section
+        channels, schemas = _head_channels(path)
+    if not channels:
+        raise MjbenchInputError(f"{path}: cannot read it as an MCAP log (no channels found)")
     from mjbench.io.cdr import schema_paths
 
     fields: dict[str, set[str]] = {}
-    for channel in summary.channels.values():
-        schema = summary.schemas.get(channel.schema_id)
+    for channel in channels.values():
+        schema = schemas.get(channel.schema_id)
         names: set[str] = set()
         if schema is not None and schema.encoding == "ros2msg":
             names = schema_paths(schema.data.decode("utf-8"))
         fields[channel.topic] = names
     return fields
+
+
+def _head_channels(path: Path) -> tuple[dict, dict]:
+    """({id: Channel}, {id: Schema}) read with MCAP's streaming reader up to the first chunk (the
+    run log registers every channel before it), so a log whose writer was killed works too."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Chunk, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    channels, schemas = {}, {}
+    try:
+        with open(path, "rb") as stream:
+            for record in StreamReader(stream, skip_magic=False).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, (Chunk, Message)):
+                    break
+    except (OSError, McapError, ValueError, EOFError, struct.error) as error:
+        raise MjbenchInputError(f"{path}: cannot read it as an MCAP log ({str(error) or type(error).__name__})") from None
+    return channels, schemas
 
 
 def _agent_paths(fields: dict[str, set[str]]) -> tuple[dict[str, tuple[str, set[str]]], str | None]:

@@ -120,6 +120,13 @@ def load_plugin(path: str | Path) -> list[str]:
             raise LawError(f"--plugin {path}: importing it raised {type(error).__name__}: {error}") from None
         _loaded_plugins.add(key)
     names = []
+    classes: dict[str, str] = {}
+    for _, obj in inspect.getmembers(module, inspect.isclass):
+        if issubclass(obj, Law) and obj.__module__ == module_name and getattr(obj, "name", ""):
+            if obj.name in classes and classes[obj.name] != obj.__qualname__:
+                raise LawError(f"--plugin {path}: classes {classes[obj.name]} and {obj.__qualname__} are both named "
+                               f"{obj.name!r}; give each law its own name")
+            classes[obj.name] = obj.__qualname__
     for _, obj in inspect.getmembers(module, inspect.isclass):
         if issubclass(obj, Law) and obj.__module__ == module_name and getattr(obj, "name", ""):
             register_law(obj, source=f"plugin {path}")

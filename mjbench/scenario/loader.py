@@ -107,6 +107,9 @@ def parse_document(text: str, *, source: str, empty_ok: bool = True) -> dict:
 
 def validate_document(document: dict, *, source: str) -> Scenario:
     """Validate a parsed document into a frozen :class:`Scenario`."""
+    if document.get("kind") == "network":  # the misbehaving-agent network's own schema (mjbench.network)
+        raise MjbenchInputError(f"{source}: a network scenario (kind: network), not a cart scenario: "
+                                f"run it with mjbench network {source}")
     try:
         return Scenario.model_validate(document)
     except pydantic.ValidationError as error:
