@@ -157,3 +157,62 @@ def test_layout_reads_a_log_cut_short_like_replay_does(short_log, tmp_path):
     result = _cli("layout", cut)
     assert result.returncode == 0, result.stderr
     assert (cut / "foxglove_layout.json").is_file()
+
+
+def test_calibrate_checks_its_arguments_before_it_warns_about_the_log(short_log, tmp_path):
+    result = _cli("calibrate", short_log / "run.mcap", "--scenario", "paper", "--fit", "agent1.nokey", "--out", tmp_path / "c")
+    _one_line(result, 2, "--fit 'agent1.nokey': not a fittable parameter")  # no sparse-record warning before it
+    assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize("arms, message", [
+    ("", "--arms: empty; give law names separated by commas"),
+    ("sigma_mod:sigma=0.1:sigma=0.2", "the setting sigma is given twice"),
+    ("adaptive_off,nolaw", "arm nolaw: no law named 'nolaw'"),
+])
+def test_bad_arms_are_one_line(arms, message, tmp_path):
+    result = _cli("compare", "paper", "--set", "duration=12", "--arms", arms, "--out", tmp_path / "x")
+    line = _one_line(result, 2, message)
+    assert "controller.law" not in line
+    assert not (tmp_path / "x").exists()
+
+
+def test_an_unknown_law_in_a_suite_names_the_suite_and_its_laws(tmp_path):
+    suite = tmp_path / "suite.yaml"
+    suite.write_text("name: s\nseeds: [0]\nscenarios:\n  - {name: p, scenario: paper, set: {duration: 12}}\n"
+                     "laws: [adaptive_off, nolaw]\n")
+    result = _cli("suite", suite, "--out", tmp_path / "out", "--no-report", cwd=tmp_path)
+    line = _one_line(result, 2, "suite.yaml: laws: arm nolaw: no law named 'nolaw'")
+    assert "controller.law" not in line and not (tmp_path / "out").exists()
+
+
+def test_report_on_a_file_says_it_is_a_file(short_log):
+    result = _cli("report", short_log / "metrics.json")
+    _one_line(result, 2, "a file, not a folder; give the folder that mjbench run, compare, suite or tune wrote")
+
+
+def test_parallel_env_refuses_a_negative_seed_and_actions_for_no_agent():
+    import numpy as np
+
+    from mjbench.envs.parallel import parallel_env
+
+    for jitter in (0.0, 0.002):
+        env = parallel_env("paper", initial_angle_jitter_rad=jitter, duration_s=12)
+        with pytest.raises(ValueError, match=r"reset\(seed=-1\): give a whole number >= 0"):
+            env.reset(seed=-1)
+    env.reset(seed=0)
+    actions = {name: np.zeros(env.action_space(name).shape) for name in env.agents}
+    with pytest.raises(KeyError, match=r"actions for \['nobody'\], which are not live agents"):
+        env.step({**actions, "nobody": np.zeros(1)})
+    env.step(actions)  # the live agents' actions alone are fine
+
+
+def test_a_numpy_number_in_a_scenario_error_is_shown_as_a_number():
+    import numpy as np
+
+    from mjbench.errors import MjbenchInputError
+    from mjbench.scenario.loader import validate_document
+
+    with pytest.raises(MjbenchInputError) as caught:
+        validate_document({"duration": np.float64(-0.049)}, source="s.yaml")
+    assert "(got -0.049)" in str(caught.value) and "np.float64" not in str(caught.value)

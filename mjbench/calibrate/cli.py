@@ -85,12 +85,12 @@ def command_calibrate(args: argparse.Namespace) -> int:
         raise MjbenchInputError("--max-segments must be >= 0 and --iterations >= 1")
     scenario = load_scenario(args.scenario, args.overrides)
     log = read_measured_log(args.log, scenario, columns=_columns(args.column))
-    for note in log.notes:
-        print(f"mjbench calibrate: warning: {note}", file=sys.stderr)
     keys = parse_keys(args.fit, scenario, log.carts) if args.fit else default_keys(list(log.carts))
     if log.duration_s < segment + 0.05:
         raise MjbenchInputError(f"{args.log}: the log lasts {log.duration_s:.3g} s, shorter than one segment "
                                 f"({segment:g} s) and its start window; give a longer log or a shorter --segment")
+    for note in log.notes:  # after the arguments are known good: a refused command prints only its error
+        print(f"mjbench calibrate: warning: {note}", file=sys.stderr)
     print(f"{log.source}: {log.time_s.size} samples over {log.duration_s:.2f} s, carts {', '.join(log.carts)}; "
           f"fitting {len(keys)} parameters")
     result = calibrate(scenario, log, keys, segment_s=segment, max_segments=args.max_segments or None,

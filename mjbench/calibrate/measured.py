@@ -220,7 +220,7 @@ def _checked_log(table: dict[str, np.ndarray], scenario, *, source: str) -> Meas
                                 f"{sorted(carts)}")
     time = np.asarray(table["time_s"], dtype=float)
     if time.size < MIN_SAMPLES:
-        raise MjbenchInputError(f"{source}: {time.size} samples; at least {MIN_SAMPLES} are needed")
+        raise MjbenchInputError(f"{source}: {time.size} sample{'' if time.size == 1 else 's'}; at least {MIN_SAMPLES} are needed")
     _check_finite(time, "time_s", source)
     steps = np.diff(time)
     if np.any(steps <= 0):

@@ -281,6 +281,8 @@ class CartsParallelEnv(ParallelEnv):
                                "parallel_env steps the plant itself and cannot run inside another simulation")
         self._finish_log(RunStatus("stopped", self._time(), "reset before the episode ended"))
         if seed is not None:
+            if isinstance(seed, bool) or int(seed) != seed or int(seed) < 0:
+                raise ValueError(f"reset(seed={seed!r}): give a whole number >= 0 (the command line's seed rule)")
             self._next_seed = int(seed)
         episode_seed = self._next_seed
         self._next_seed += 1
@@ -344,6 +346,9 @@ class CartsParallelEnv(ParallelEnv):
         missing = [name for name in self.agents if name not in actions]
         if missing:
             raise KeyError(f"no action for agents {missing}; every live agent acts every step ({self.agents})")
+        unknown = [name for name in actions if name not in self.agents]
+        if unknown:
+            raise KeyError(f"actions for {unknown}, which are not live agents of this episode ({self.agents})")
         width = 2 if self.message_mode == "action" else 1
         commanded, outgoing = [], []
         for name, inputs in zip(self._names, self._inputs):

@@ -92,6 +92,9 @@ class ReportPage:
 def folder_kind(folder) -> str:
     """"run", "compare", "suite" or "tune"; MjbenchInputError for anything else."""
     folder = Path(folder)
+    if folder.is_file():
+        raise MjbenchInputError(f"{folder}: a file, not a folder; give the folder that mjbench run, compare, suite or "
+                                "tune wrote (the one holding it, for a file it wrote)")
     if not folder.is_dir():
         raise MjbenchInputError(f"{folder}: no such folder; give a folder that mjbench run, compare, suite or tune wrote")
     if (folder / "tuned.yaml").is_file() or ((folder / "trials.csv").is_file() and (folder / "study.db").is_file()):

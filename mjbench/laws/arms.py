@@ -52,6 +52,8 @@ def parse_arm(spec: str, base: str | Path | None = None) -> Arm:
         key, sep, value = pair.partition("=")
         if not sep or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
             raise MjbenchInputError(f"--arms {spec}: {pair!r} is not key=value")
+        if key in settings:
+            raise MjbenchInputError(f"--arms {spec}: the setting {key} is given twice; give it once")
         try:
             settings[key] = yaml.safe_load(value) if value else None
         except yaml.YAMLError as error:
@@ -82,7 +84,10 @@ def _tuned_arm(text: str, base: Path) -> Arm:
 
 def parse_arms(text: str | None) -> list[Arm]:
     """The arms of ``--arms A,B,...`` (default: adaptive_off, adaptive_on); labels must differ."""
-    specs = [s for s in (text.split(",") if text else DEFAULT_ARMS)]
+    if text is not None and not text.strip():
+        raise MjbenchInputError("--arms: empty; give law names separated by commas, e.g. adaptive_off,sigma_mod "
+                                "(or leave --arms out for adaptive_off,adaptive_on)")
+    specs = [s for s in (text.split(",") if text is not None else DEFAULT_ARMS)]
     arms = [parse_arm(s) for s in specs]
     labels = [a.label for a in arms]
     duplicated = sorted({x for x in labels if labels.count(x) > 1})
@@ -100,9 +105,13 @@ def _label(name: str, settings: dict) -> str:
 
 def arm_scenario(scenario, arm: Arm):
     """The scenario of one arm (the law, its settings, and the built-in arms' adaptation)."""
+    from mjbench.laws.api import LawError
     from mjbench.laws.registry import get_law, instantiate
 
-    law_class = get_law(arm.law)
+    try:
+        law_class = get_law(arm.law)
+    except LawError as error:  # name the arm, not the scenario key the arm sets
+        raise LawError(f"arm {arm.label}: {str(error).removeprefix('controller.law: ')}") from None
     instantiate(law_class, arm.settings, where=f"arm {arm.label}")  # refuse bad settings before any run
     settings = arm.settings
     if arm.law == scenario.controller.law and not arm.settings:

@@ -24,7 +24,9 @@ def problem_message(item: dict, allowed_here: Callable[[], list[str]]) -> str:
         return "required key is missing"
     message = item["msg"].removeprefix("Value error, ")
     if kind != "value_error" and "input" in item and not isinstance(item["input"], (dict, list)):
-        message += f" (got {item['input']!r})"
+        value = item["input"]
+        value = value.item() if hasattr(value, "item") and hasattr(value, "dtype") else value  # a numpy scalar: its number
+        message += f" (got {value!r})"
     return message
 
 

@@ -152,7 +152,10 @@ def load_suite_plan(path: str | Path, split: str = "test", arms: list[str] | Non
             for seed in (all_seeds if seeded[name] else all_seeds[:1]):
                 seeded_scenario = with_seed(base, seed, jitter)
                 for arm in arms:
-                    scenario = arm_scenario(seeded_scenario, arm)
+                    try:
+                        scenario = arm_scenario(seeded_scenario, arm)
+                    except MjbenchInputError as error:
+                        raise MjbenchInputError(f"{path}: laws: {error}") from None
                     scenario = scenario.model_copy(update={"name": _name(name, arm.label)})
                     runs.append(SuiteRun(f"{name}__{arm.label}__s{seed}", name, arm.label, arm.law, seed, scenario))
     return SuitePlan(suite, path, arms, tuple(runs), seeded, split, tuple(names))
