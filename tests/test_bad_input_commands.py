@@ -216,3 +216,19 @@ def test_a_numpy_number_in_a_scenario_error_is_shown_as_a_number():
     with pytest.raises(MjbenchInputError) as caught:
         validate_document({"duration": np.float64(-0.049)}, source="s.yaml")
     assert "(got -0.049)" in str(caught.value) and "np.float64" not in str(caught.value)
+
+
+def test_a_comparison_cut_during_its_figures_has_no_comparison_json(tmp_path, monkeypatch):
+    """comparison.json is written last: a folder that has it is complete."""
+    import mjbench.io.logged as logged
+    from mjbench.scenario import load_scenario
+
+    def interrupted(out, results):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(logged, "_comparison_figures", interrupted)
+    scenario = load_scenario("paper", ["duration=12"])
+    with pytest.raises(KeyboardInterrupt):
+        logged.compare_logged(scenario, tmp_path / "cmp", jobs=2, progress=False, write=True)
+    assert not (tmp_path / "cmp" / "comparison.json").exists()
+    assert (tmp_path / "cmp" / "adaptive_on" / "metrics.json").is_file()  # the arms had finished: kept
