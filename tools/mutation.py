@@ -364,6 +364,18 @@ MUTANTS: tuple[Mutant, ...] = (
         (Edit("mjbench/suite/schema.py", "shared = sorted(set(self.seeds.train) & set(self.seeds.test))", "shared = []"),),
         ("tests/test_suite_splits.py::test_bad_suite_files_are_one_line_exit_2",),
     ),
+    Mutant(
+        "native_loop_misses_faults",
+        "kernel's stepping loop: goes on past a fault event that is due (its tick check removed)",
+        (Edit("mjbench/fast/kernel.c", "    if (stop_tick >= 0 && *tick >= stop_tick) bits |= 64;\n", ""),),
+        ("tests/test_native_loop.py::test_native_loop_equals_the_python_loop",),
+    ),
+    Mutant(
+        "replay_tracking_error_sign",
+        "replay: e = y0 - y instead of y - y0 (schema 3 computes it on reading)",
+        (Edit("mjbench/io/replay.py", 'signals["e_m"] = signals["y_m"] - y0', 'signals["e_m"] = y0 - signals["y_m"]'),),
+        ("tests/test_io_mcap.py::test_every_channel_decodes_with_readers_other_than_mjbench_and_agrees_with_replay",),
+    ),
 )
 
 # The pytest plugin the runs load (-p): refuses to run unless mjbench comes from the copy.
