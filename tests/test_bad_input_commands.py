@@ -232,3 +232,16 @@ def test_a_comparison_cut_during_its_figures_has_no_comparison_json(tmp_path, mo
         logged.compare_logged(scenario, tmp_path / "cmp", jobs=2, progress=False, write=True)
     assert not (tmp_path / "cmp" / "comparison.json").exists()
     assert (tmp_path / "cmp" / "adaptive_on" / "metrics.json").is_file()  # the arms had finished: kept
+
+
+def test_a_log_out_of_time_order_names_plain_numbers(tmp_path):
+    """calibrate on a CSV whose time goes back: the two times as numbers, not np.float64(...)."""
+    log = tmp_path / "lab.csv"
+    rows = ["time_s,agent1.voltage_v,agent1.position_m,agent1.angle_rad"]
+    rows += [f"{t:.3f},0.0,0.0,0.0" for t in [k * 0.001 for k in range(300)]]
+    rows[50] = "0.049,0.0,0.0,0.0"
+    rows[51] = "0.049,0.0,0.0,0.0"
+    log.write_text("\n".join(rows) + "\n")
+    result = _cli("calibrate", log, "--scenario", "paper", "--out", tmp_path / "c")
+    line = _one_line(result, 2, "time_s does not increase at sample")
+    assert "(0.049 then 0.049)" in line and "np.float64" not in line

@@ -225,7 +225,7 @@ def _checked_log(table: dict[str, np.ndarray], scenario, *, source: str) -> Meas
     steps = np.diff(time)
     if np.any(steps <= 0):
         k = int(np.argmax(steps <= 0)) + 1
-        raise MjbenchInputError(f"{source}: time_s does not increase at sample {k} ({time[k - 1]!r} then {time[k]!r}); "
+        raise MjbenchInputError(f"{source}: time_s does not increase at sample {k} ({float(time[k - 1])!r} then {float(time[k])!r}); "
                                 "samples must be in time order without repeats")
     logs = {}
     for name in [c.name for c in scenario.platform.carts if c.name in prefixes]:
@@ -252,7 +252,7 @@ def _check_finite(values: np.ndarray, column: str, source: str) -> None:
     bad = ~np.isfinite(values)
     if bad.any():
         k = int(np.argmax(bad))
-        raise MjbenchInputError(f"{source}: {column} is {values[k]!r} at sample {k}; every sample must be a finite number")
+        raise MjbenchInputError(f"{source}: {column} is {float(values[k])!r} at sample {k}; every sample must be a finite number")
 
 
 __all__ = ["CartLog", "MeasuredLog", "read_measured_log"]
