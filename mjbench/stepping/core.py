@@ -204,36 +204,25 @@ class RunCore:
         found: list[Event] = []
         model, data, dispatcher = self.model, self.data, self.dispatcher
         while n > 0 and not self.watch.stop_reason:
+            taken, look = 0, False
             if n >= self.check_every and self.steps % self.check_every == 0:
                 taken, look = self._native_periods(n // self.check_every)
-                if taken:
-                    self.steps += taken
-                    n -= taken
-                    for sink in self.sinks:
-                        sink.advance(self.store)
-                    if interrupted or dispatcher.interrupted:
-                        raise KeyboardInterrupt
-                    if look:
-                        found += self._check()
-                        if self.watch.stop_reason:
-                            break
-                    if on_chunk is not None:
-                        on_chunk(taken)
-                    continue
-            chunk = min(n, self.check_every - self.steps % self.check_every)
-            mujoco.mj_step(model, data, chunk)  # the controller ticks inside, keyed on sim time
-            self.steps += chunk
-            n -= chunk
+            if not taken:  # one chunk up to the next check, from Python
+                taken = min(n, self.check_every - self.steps % self.check_every)
+                mujoco.mj_step(model, data, taken)  # the controller ticks inside, keyed on sim time
+                look = (self.steps + taken) % self.check_every == 0
+            self.steps += taken
+            n -= taken
             for sink in self.sinks:
                 sink.advance(self.store)
             if interrupted or dispatcher.interrupted:
                 raise KeyboardInterrupt  # Ctrl-C / SIGTERM arrived during the chunk
-            if self.steps % self.check_every == 0:
+            if look:
                 found += self._check()
                 if self.watch.stop_reason:
                     break
             if on_chunk is not None:
-                on_chunk(chunk)
+                on_chunk(taken)
         return found
 
     def _native_periods(self, periods: int) -> tuple[int, bool]:
