@@ -159,17 +159,15 @@ def bench_pipeline(scenario_path: str, overrides: tuple[str, ...] = (), *, short
             if marks:
                 firsts.append(float(marks[0].split()[-1]) - start)
         report["first_step_s"] = min(firsts) if firsts else None
-        from mjbench.io.figures import draw_figures, figure_tasks
+        from mjbench.io.figures import _pyplot
         from mjbench.io.logged import figure_jobs
+        from mjbench.io.report import write_run_figures
         from mjbench.sim.metrics import TimeSeries
 
         series = TimeSeries.load(tmp / f"cmd_{long_s:g}" / "timeseries.npz")
-        from mjbench.io.figures import _pyplot
-
         _pyplot()  # imported first: `mjbench run` imports it while the run steps
-        report["figures_s"] = _best(repeat, lambda: draw_figures(figure_tasks(
-            {"run": series}, tmp / "figures", title="bench", w_max=scenario.controller.w_max,
-            voltage_limit_v=scenario.platform.motor.voltage_limit_v), figure_jobs()))
+        report["figures_s"] = _best(repeat, lambda: write_run_figures(tmp / "figures", {"run": series}, scenario,
+                                                                      jobs=figure_jobs()))
         report["figures_samples"] = int(series.time_s.size)
         if compare:
             progress(f"the whole comparison ({full.duration:g} s arms) ...")
@@ -219,13 +217,11 @@ def _comparison_figures_again(folder: Path, *, side_by_side: bool = False) -> No
     if not side_by_side:
         _comparison_figures(folder / "again", results)
         return
-    from mjbench.io.figures import draw_figures, figure_tasks
     from mjbench.io.logged import figure_jobs
-    from mjbench.io.report import figure_events
+    from mjbench.io.report import figure_events, write_run_figures
 
-    draw_figures(figure_tasks({arm: r.series for arm, r in results.items()}, folder / "again_side", title=scenario.name,
-                              w_max=scenario.controller.w_max, voltage_limit_v=scenario.platform.motor.voltage_limit_v,
-                              events={arm: figure_events(r.metrics) for arm, r in results.items()}), figure_jobs())
+    write_run_figures(folder / "again_side", {arm: r.series for arm, r in results.items()}, scenario,
+                      {arm: figure_events(r.metrics) for arm, r in results.items()}, jobs=figure_jobs())
 
 
 def format_pipeline(report: dict) -> str:

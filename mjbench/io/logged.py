@@ -120,24 +120,14 @@ def compare_logged(scenario, out_dir, *, jobs: int = 2, progress: bool | None = 
 def _comparison_figures(out: Path, results: dict) -> list[Path]:
     """Every figure of a comparison folder: each arm's set (OUT/ARM/figures) and the side-by-side
     one with rms_bars.png (OUT/figures), drawn in :func:`figure_jobs` processes."""
-    from mjbench.io.figures import draw_figures, figure_tasks, write_rms_bars
-    from mjbench.io.report import figure_events
-
-    def tasks(arms: dict, folder: Path, scenario, events: dict) -> list:
-        return figure_tasks(arms, folder, title=scenario.name, w_max=scenario.controller.w_max,
-                            voltage_limit_v=scenario.platform.motor.voltage_limit_v, events=events)
+    from mjbench.io.figures import draw_figures
+    from mjbench.io.report import comparison_figure_tasks, figure_events, run_figure_tasks
 
     work = []
     for name, result in results.items():
-        work += tasks({"run": result.series}, out / name / "figures", result.scenario,
-                      {"run": figure_events(result.metrics)})
-    scenario = next(iter(results.values())).scenario
-    work += tasks({name: r.series for name, r in results.items()}, out / "figures", scenario,
-                  {name: figure_events(r.metrics) for name, r in results.items()})
-    bars = out / "figures" / "rms_bars.png"
-    work.append((bars, lambda: write_rms_bars({name: r.metrics for name, r in results.items()}, bars,
-                                              title=scenario.name)))
-    return draw_figures(work, figure_jobs())
+        work += run_figure_tasks(out / name / "figures", {"run": result.series}, result.scenario,
+                                 {"run": figure_events(result.metrics)})
+    return draw_figures(work + comparison_figure_tasks(out, results), figure_jobs())
 
 
 def _discard_unfinished(out: Path, logs: dict, finished: dict) -> str:

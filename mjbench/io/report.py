@@ -101,23 +101,37 @@ def metrics_with_fields(metrics: dict, series) -> dict:
     return {**metrics, "law": law_summary(series, tuple(metrics["window_s"]))}
 
 
+def run_figure_tasks(folder: Path, arms: dict, scenario, events: dict | None = None, *, only=None) -> list:
+    """The Figs. 2.4-2.10 set for ``arms`` ({arm: TimeSeries}) of one scenario, as the (path, draw)
+    tasks of :func:`mjbench.io.figures.figure_tasks` (its title, W_max and voltage limit from the
+    scenario); ``events`` ({arm: metrics.json events}) shades the fault windows and marks the
+    monitor's events."""
+    from mjbench.io.figures import figure_tasks
+
+    return figure_tasks(arms, folder, title=scenario.name, w_max=scenario.controller.w_max,
+                        voltage_limit_v=scenario.platform.motor.voltage_limit_v, events=events, only=only)
+
+
 def write_run_figures(folder: Path, arms: dict, scenario, events: dict | None = None, *, only=None,
                       jobs: int = 1) -> list[Path]:
-    """The Figs. 2.4-2.10 set for ``arms`` ({arm: TimeSeries}) of one scenario; ``events``
-    ({arm: metrics.json events}) shades the fault windows and marks the monitor's events;
-    ``only`` and ``jobs``: :func:`mjbench.io.figures.write_figures`."""
-    from mjbench.io.figures import write_figures
+    """Draw :func:`run_figure_tasks` in ``jobs`` processes (:func:`mjbench.io.figures.draw_figures`)."""
+    from mjbench.io.figures import draw_figures
 
-    return write_figures(
-        arms,
-        folder,
-        title=scenario.name,
-        w_max=scenario.controller.w_max,
-        voltage_limit_v=scenario.platform.motor.voltage_limit_v,
-        events=events,
-        only=only,
-        jobs=jobs,
-    )
+    return draw_figures(run_figure_tasks(folder, arms, scenario, events, only=only), jobs)
+
+
+def comparison_figure_tasks(out: Path, results: dict) -> list:
+    """A comparison's own figures as tasks: OUT/figures with the arms side by side, then
+    rms_bars.png (RMS off vs on per agent)."""
+    from mjbench.io.figures import write_rms_bars
+
+    scenario = next(iter(results.values())).scenario
+    tasks = run_figure_tasks(out / "figures", {arm: r.series for arm, r in results.items()}, scenario,
+                             events={arm: figure_events(r.metrics) for arm, r in results.items()})
+    bars = out / "figures" / "rms_bars.png"
+    tasks.append((bars, lambda: write_rms_bars({arm: r.metrics for arm, r in results.items()}, bars,
+                                               title=scenario.name)))
+    return tasks
 
 
 def write_comparison(out: Path, results: dict, *, figures: bool = True, arms_written: bool = False) -> list[Path]:
@@ -132,12 +146,9 @@ def write_comparison(out: Path, results: dict, *, figures: bool = True, arms_wri
     write_text_atomic(out / "comparison.json", _json({"arms": {arm: metrics_with_fields(r.metrics, r.series)
                                                                for arm, r in results.items()}}))
     if figures:
-        from mjbench.io.figures import write_rms_bars
+        from mjbench.io.figures import draw_figures
 
-        scenario = next(iter(results.values())).scenario
-        files += write_run_figures(out / "figures", {arm: r.series for arm, r in results.items()}, scenario,
-                                   events={arm: figure_events(r.metrics) for arm, r in results.items()})
-        files.append(write_rms_bars({arm: r.metrics for arm, r in results.items()}, out / "figures" / "rms_bars.png", title=scenario.name))
+        files += draw_figures(comparison_figure_tasks(out, results))
     return files
 
 
