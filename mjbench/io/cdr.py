@@ -208,14 +208,14 @@ def _definitions(blocks: list[str]) -> dict[str, str]:
     return definitions
 
 
-def layout_from_schema(type_name: str, schema: str, message: bytes) -> MessageLayout:
+def layout_from_schema(type_name: str, schema: str, message: bytes | None) -> MessageLayout:
     """The fixed layout of a channel from its ``ros2msg`` schema (as :attr:`MessageLayout.schema`
     writes it: ``TYPE NAME`` lines of ``builtin_interfaces/Time``, ``float64``, ``bool``,
     ``float64[]`` and nested types defined after ``MSG:`` lines) and one of its messages (which
-    gives the sequences' lengths)."""
+    gives the sequences' lengths; None: every sequence empty, for the fields alone)."""
     blocks = schema.split(SEPARATOR)
     definitions = _definitions(blocks)
-    body = memoryview(message)[4:]
+    body = memoryview(message)[4:] if message is not None else None
 
     def parse(text: str, position: int, depth: int) -> tuple[list, int]:
         if depth > 8:
@@ -237,7 +237,7 @@ def layout_from_schema(type_name: str, schema: str, message: bytes) -> MessageLa
                 fields.append(Field(name, "bool"))
             elif kind == "float64[]":
                 position = _align(position, 4)
-                length = int(np.frombuffer(body[position : position + 4], dtype="<u4")[0])
+                length = int(np.frombuffer(body[position : position + 4], dtype="<u4")[0]) if body is not None else 0
                 position += 4
                 if length:
                     position = _align(position, 8) + 8 * length
@@ -254,25 +254,10 @@ def layout_from_schema(type_name: str, schema: str, message: bytes) -> MessageLa
 
 
 def schema_paths(schema: str) -> set[str]:
-    """Every leaf field of a ``ros2msg`` schema, nested ones named with dots (``agents.agent1.y_m``);
-    ``builtin_interfaces/Time`` counts as a leaf. From the text alone (no message needed)."""
-    blocks = schema.split(SEPARATOR)
-    definitions = _definitions(blocks)
-    paths: set[str] = set()
-
-    def walk(text: str, prefix: str, depth: int) -> None:
-        for line in text.splitlines():
-            words = line.split("#", 1)[0].split()
-            if len(words) != 2:
-                continue  # blank, or a constant (TYPE NAME=VALUE has three words once split at '=')
-            kind, name = words
-            if kind in definitions and kind != TIME_TYPE and depth < 8:
-                walk(definitions[kind], f"{prefix}{name}.", depth + 1)
-            else:
-                paths.add(prefix + name)
-
-    walk(blocks[0], "", 0)
-    return paths
+    """Every leaf field of a ``ros2msg`` schema that :func:`layout_from_schema` reads, nested ones
+    named with dots (``agents.agent1.y_m``), ``builtin_interfaces/Time`` as one; from the text
+    alone (no message needed)."""
+    return {f.name for f in layout_from_schema("", schema, None).columns}
 
 
 __all__ = ["Field", "schema_paths", "MessageLayout", "msg_field_name", "layout_from_schema", "ENCAPSULATION_CDR_LE"]

@@ -60,7 +60,10 @@ def log_fields(path: str | Path) -> dict[str, set[str]]:
         schema = schemas.get(channel.schema_id)
         names: set[str] = set()
         if schema is not None and schema.encoding == "ros2msg":
-            names = schema_paths(schema.data.decode("utf-8"))
+            try:
+                names = schema_paths(schema.data.decode("utf-8"))
+            except ValueError:  # a type mjbench does not write: no field the layout could plot
+                names = set()
         fields[channel.topic] = names
     return fields
 
