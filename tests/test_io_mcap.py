@@ -343,3 +343,18 @@ def test_scene_and_log_messages_carry_every_key_foxglove_requires(short_run):
         logs = [json.loads(m.data) for _, _, m in make_reader(stream).iter_messages(topics=["/log"])]
     assert logs and all({"timestamp", "level", "message", "name", "file", "line"} <= set(entry) for entry in logs)
     assert all(entry["level"] in (1, 2, 3, 4, 5) for entry in logs)  # foxglove.LogLevel: DEBUG .. FATAL
+
+
+def test_names_that_would_share_a_message_field_are_refused():
+    """Agents and law fields become ROS 2 field names (lower case): two that map to one are refused."""
+    from types import SimpleNamespace
+
+    from mjbench.io.mcap_log import agent_keys, law_field_keys
+
+    assert agent_keys(["agent1", "Cart-2"]) == {"agent1": "agent1", "Cart-2": "cart_2"}
+    with pytest.raises(ValueError, match="agents 'Cart' and 'cart' would both be logged as 'cart'"):
+        agent_keys(["Cart", "cart"])
+    with pytest.raises(ValueError, match="the law's field 'w' would be logged as 'w', which 'W' already is"):
+        law_field_keys([SimpleNamespace(name="W"), SimpleNamespace(name="w")])
+    with pytest.raises(ValueError, match="the law's field 'e_m' would be logged as 'e_m', which 'e_m' already is"):
+        law_field_keys([SimpleNamespace(name="e_m")])  # replay computes e_m: a law may not log one

@@ -512,32 +512,31 @@ _BASE_KEYS = {f.name for f in _AGENT_HEAD + _AGENT_TAIL + (FILTERED_FIELD,)} | s
                                                                                                    "adaptation_on"}
 
 
+def _message_keys(names, reserved, clash) -> dict[str, str]:
+    """{name: :func:`mjbench.io.cdr.msg_field_name` of it}; a key in ``reserved`` or shared by two
+    names is refused with ValueError(``clash(name, the other name or the key, key)``)."""
+    keys: dict[str, str] = {}
+    for name in names:
+        key = msg_field_name(name)
+        other = [n for n, k in keys.items() if k == key]
+        if key in reserved or other:
+            raise ValueError(clash(name, other[0] if other else key, key))
+        keys[name] = key
+    return keys
+
+
 def law_field_keys(fields) -> dict[str, str]:
     """{law field name: its name in an agent's part of the ``/run`` messages}
     (:func:`mjbench.io.cdr.msg_field_name`: ``W_hat`` -> ``w_hat``); a clash with another field is refused."""
-    keys: dict[str, str] = {}
-    for f in fields:
-        key = msg_field_name(f.name)
-        clash = [name for name, k in keys.items() if k == key]
-        if key in _BASE_KEYS or clash:
-            other = clash[0] if clash else key
-            raise ValueError(f"the law's field {f.name!r} would be logged as {key!r}, which {other!r} already is: "
-                             "rename one of them")
-        keys[f.name] = key
-    return keys
+    return _message_keys([f.name for f in fields], _BASE_KEYS, lambda name, other, key: (
+        f"the law's field {name!r} would be logged as {key!r}, which {other!r} already is: rename one of them"))
 
 
 def agent_keys(names) -> dict[str, str]:
     """{agent name: its field in ``/run.agents``} (:func:`mjbench.io.cdr.msg_field_name`); two
     agents that would share one are refused."""
-    keys: dict[str, str] = {}
-    for name in names:
-        key = msg_field_name(name)
-        clash = [other for other, k in keys.items() if k == key]
-        if clash:
-            raise ValueError(f"agents {clash[0]!r} and {name!r} would both be logged as {key!r}: rename one of them")
-        keys[name] = key
-    return keys
+    return _message_keys(names, (), lambda name, other, key: (
+        f"agents {other!r} and {name!r} would both be logged as {key!r}: rename one of them"))
 
 
 def agent_fields(fields, widths: dict[str, int], n_measured: int, *, filtered: bool = False) -> tuple:
