@@ -38,6 +38,7 @@ each figure twice. ``docs/performance.md`` ("Figures") has the measurements.
 from __future__ import annotations
 
 import math
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -483,14 +484,11 @@ def figure_tasks(arms: dict[str, TimeSeries], out_dir, *, title: str, w_max: dic
     }
     for k, name in enumerate(first.agents):
         number = f"2.{5 + k}" if k < 3 else "2.5-2.7"
-        draw[f"reference_{name}"] = (lambda agent, number: lambda path: reference_figure(
-            plt(), arms, agent, path, title, number, events))(name, number)
-    tasks = []
-    for stem in figure_stems(arms):
-        if only is None or stem in set(only):
-            path = out / f"{stem}.png"
-            tasks.append((path, (lambda function, path: lambda: function(path))(draw[stem], path)))
-    return tasks
+        draw[f"reference_{name}"] = partial(lambda agent, number, path: reference_figure(
+            plt(), arms, agent, path, title, number, events), name, number)
+    wanted = None if only is None else set(only)
+    return [(out / f"{stem}.png", partial(draw[stem], out / f"{stem}.png")) for stem in figure_stems(arms)
+            if wanted is None or stem in wanted]
 
 
 class _Pyplot:
