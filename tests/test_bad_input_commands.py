@@ -118,15 +118,6 @@ def test_a_network_scenario_given_to_run_is_one_line(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_a_network_scenario_in_a_suite_is_one_line(tmp_path):
-    suite = tmp_path / "suite.yaml"
-    suite.write_text("name: s\nseeds: [0]\nscenarios:\n  - {name: n, scenario: network/thesis_fig37_driver5}\n"
-                     "laws: [adaptive_off]\n")
-    result = _cli("suite", suite, "--out", tmp_path / "out", "--no-report", cwd=tmp_path)
-    _one_line(result, 2, "a network scenario (kind: network)")
-    assert not (tmp_path / "out").exists()
-
-
 def test_two_laws_with_one_name_in_one_plugin_are_refused(tmp_path):
     plugin = tmp_path / "two_same.py"
     plugin.write_text(textwrap.dedent("""\
@@ -177,12 +168,16 @@ def test_bad_arms_are_one_line(arms, message, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_an_unknown_law_in_a_suite_names_the_suite_and_its_laws(tmp_path):
+@pytest.mark.parametrize("entry, laws, message", [
+    ("{name: n, scenario: network/thesis_fig37_driver5}", "[adaptive_off]", "a network scenario (kind: network)"),
+    ("{name: p, scenario: paper, set: {duration: 12}}", "[adaptive_off, nolaw]",
+     "suite.yaml: laws: arm nolaw: no law named 'nolaw'"),  # the suite and its laws, not controller.law
+])
+def test_a_bad_suite_entry_is_one_line(entry, laws, message, tmp_path):
     suite = tmp_path / "suite.yaml"
-    suite.write_text("name: s\nseeds: [0]\nscenarios:\n  - {name: p, scenario: paper, set: {duration: 12}}\n"
-                     "laws: [adaptive_off, nolaw]\n")
+    suite.write_text(f"name: s\nseeds: [0]\nscenarios:\n  - {entry}\nlaws: {laws}\n")
     result = _cli("suite", suite, "--out", tmp_path / "out", "--no-report", cwd=tmp_path)
-    line = _one_line(result, 2, "suite.yaml: laws: arm nolaw: no law named 'nolaw'")
+    line = _one_line(result, 2, message)
     assert "controller.law" not in line and not (tmp_path / "out").exists()
 
 
