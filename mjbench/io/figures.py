@@ -452,24 +452,20 @@ def write_figures(
     w_max: dict | float | None = None,
     voltage_limit_v: float | None = 10.0,
     events: dict[str, list[dict]] | None = None,
-    only=None,
     jobs: int = 1,
 ) -> list[Path]:
     """Write the Figs. 2.4-2.10 set into ``out_dir``; one column per arm. Returns the files.
 
     ``events``: per arm, the run's events as in metrics.json (fault windows are shaded and
-    monitor events marked; see the module docstring). ``only``: the figures (file stems, e.g.
-    ``tracking``) to draw, of those this set has (:func:`figure_stems`). ``jobs``:
-    :func:`draw_figures`."""
-    tasks = figure_tasks(arms, out_dir, title=title, w_max=w_max, voltage_limit_v=voltage_limit_v, events=events,
-                         only=only)
+    monitor events marked; see the module docstring). ``jobs``: :func:`draw_figures`."""
+    tasks = figure_tasks(arms, out_dir, title=title, w_max=w_max, voltage_limit_v=voltage_limit_v, events=events)
     return draw_figures(tasks, jobs)
 
 
 def figure_tasks(arms: dict[str, TimeSeries], out_dir, *, title: str, w_max: dict | float | None = None,
-                 voltage_limit_v: float | None = 10.0, events: dict[str, list[dict]] | None = None,
-                 only=None) -> list[tuple[Path, object]]:
-    """The figures of :func:`write_figures` as (path, draw) pairs, ``draw()`` writing one."""
+                 voltage_limit_v: float | None = 10.0,
+                 events: dict[str, list[dict]] | None = None) -> list[tuple[Path, object]]:
+    """The figures of :func:`write_figures` (:func:`figure_stems`) as (path, draw) pairs, ``draw()`` writing one."""
     out = Path(out_dir)
     first = next(iter(arms.values()))
     if not isinstance(w_max, dict):
@@ -486,9 +482,7 @@ def figure_tasks(arms: dict[str, TimeSeries], out_dir, *, title: str, w_max: dic
         number = f"2.{5 + k}" if k < 3 else "2.5-2.7"
         draw[f"reference_{name}"] = partial(lambda agent, number, path: reference_figure(
             plt(), arms, agent, path, title, number, events), name, number)
-    wanted = None if only is None else set(only)
-    return [(out / f"{stem}.png", partial(draw[stem], out / f"{stem}.png")) for stem in figure_stems(arms)
-            if wanted is None or stem in wanted]
+    return [(out / f"{stem}.png", partial(draw[stem], out / f"{stem}.png")) for stem in figure_stems(arms)]
 
 
 class _Pyplot:

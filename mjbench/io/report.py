@@ -101,7 +101,7 @@ def metrics_with_fields(metrics: dict, series) -> dict:
     return {**metrics, "law": law_summary(series, tuple(metrics["window_s"]))}
 
 
-def run_figure_tasks(folder: Path, arms: dict, scenario, events: dict | None = None, *, only=None) -> list:
+def run_figure_tasks(folder: Path, arms: dict, scenario, events: dict | None = None) -> list:
     """The Figs. 2.4-2.10 set for ``arms`` ({arm: TimeSeries}) of one scenario, as the (path, draw)
     tasks of :func:`mjbench.io.figures.figure_tasks` (its title, W_max and voltage limit from the
     scenario); ``events`` ({arm: metrics.json events}) shades the fault windows and marks the
@@ -109,15 +109,15 @@ def run_figure_tasks(folder: Path, arms: dict, scenario, events: dict | None = N
     from mjbench.io.figures import figure_tasks
 
     return figure_tasks(arms, folder, title=scenario.name, w_max=scenario.controller.w_max,
-                        voltage_limit_v=scenario.platform.motor.voltage_limit_v, events=events, only=only)
+                        voltage_limit_v=scenario.platform.motor.voltage_limit_v, events=events)
 
 
-def write_run_figures(folder: Path, arms: dict, scenario, events: dict | None = None, *, only=None,
+def write_run_figures(folder: Path, arms: dict, scenario, events: dict | None = None, *,
                       jobs: int = 1) -> list[Path]:
     """Draw :func:`run_figure_tasks` in ``jobs`` processes (:func:`mjbench.io.figures.draw_figures`)."""
     from mjbench.io.figures import draw_figures
 
-    return draw_figures(run_figure_tasks(folder, arms, scenario, events, only=only), jobs)
+    return draw_figures(run_figure_tasks(folder, arms, scenario, events), jobs)
 
 
 def comparison_figure_tasks(out: Path, results: dict) -> list:
